@@ -1,0 +1,31 @@
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import vffasa
+from vffasa.errors import PhysicalInertiaWarning
+
+
+@pytest.fixture(scope="session")
+def croc() -> vffasa.Robot:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalInertiaWarning)
+        return vffasa.robots.load("crocodile")
+
+
+@pytest.fixture(scope="session")
+def solo() -> vffasa.Robot:
+    return vffasa.robots.load("solo12")
+
+
+def random_state(robot: vffasa.Robot, rng: np.random.Generator, scale: float = 0.5):
+    """A random configuration (unit quaternion, torso within limits) and velocity."""
+    q = robot.standing_configuration()
+    q[:3] += rng.normal(scale=0.1, size=3)
+    quat = pin.Quaternion(pin.exp3(rng.normal(scale=scale, size=3)))
+    q[3:7] = quat.coeffs()
+    q[7:] = rng.uniform(-0.5, 0.5, size=robot.n_torso)
+    v = rng.normal(size=robot.nv)
+    return q, v
