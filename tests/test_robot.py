@@ -191,7 +191,7 @@ def test_bad_state_is_rejected(croc, q_bad, v_bad):
         v[2] = np.inf
     elif v_bad is not None:
         v = v_bad
-    with pytest.raises(ConfigurationError, match="expected|non-finite"):
+    with pytest.raises(ConfigurationError, match=r"expected|non-finite"):
         croc.dynamics(q, v)
 
 
