@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import warnings
+import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -108,6 +109,20 @@ _SKEW[2, 1], _SKEW[1, 2], _SKEW[2, 3] = -1.0, 1.0, 1.0
 _SKEW[0, 5], _SKEW[1, 6], _SKEW[0, 7] = -1.0, -1.0, 1.0
 
 
+def _point_jacobians(J: np.ndarray, points: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """World-aligned linear Jacobians (k, 3, nv) of body points at world positions ``points``.
+
+    The velocity of the body point at p is v_O + ω × p = J_lin − [p]× J_ang in Pinocchio's WORLD
+    convention (``data.J`` after ``computeJointJacobians``), masked to the joints that move it.
+    """
+    k = points.shape[0]
+    jac = np.empty((k, 3, J.shape[1]))
+    jac[:] = J[:3]
+    jac -= ((points @ _SKEW).reshape(3 * k, 3) @ J[3:]).reshape(k, 3, -1)
+    jac *= mask
+    return jac
+
+
 @dataclass
 class Robot:
     """Reduced model of a legged robot: free-flyer base, torso joints, feet.
@@ -140,16 +155,10 @@ class Robot:
         self.data = self.model.createData()
         self._foot_index = {f.name: i for i, f in enumerate(self.feet)}
         self._damping = np.asarray(self.model.damping, dtype=float).copy()
-        nv = self.model.nv
-        # Columns of v that move each foot's link (its joint's support), as a 0/1 mask.
-        self._support_mask = np.zeros((len(self.feet), 1, nv))
-        for i, foot in enumerate(self.feet):
-            for j in self.model.supports[foot.joint_id]:
-                if j == 0:
-                    continue
-                jm = self.model.joints[j]
-                self._support_mask[i, 0, jm.idx_v : jm.idx_v + jm.nv] = 1.0
         self._mass = float(pin.computeTotalMass(self.model))
+        self._joint_mask_cache: dict[tuple[int, ...], np.ndarray] = {}
+        # Columns of v that move each foot's link (its joint's support), as a 0/1 mask.
+        self._support_mask = self._joint_mask(tuple(f.joint_id for f in self.feet))
         self._stance_cache: dict[
             tuple[str, ...] | None, tuple[list[int], tuple[str, ...], np.ndarray]
         ] = {}
@@ -473,6 +482,56 @@ class Robot:
         q = self.check_configuration(q)
         return np.asarray(pin.centerOfMass(self.model, self.data, q), dtype=float).copy()
 
+    def point_jacobians(
+        self, q: np.ndarray, links: Sequence[int], points: np.ndarray
+    ) -> np.ndarray:
+        """World-aligned linear Jacobians (k, 3, nv) of body points (eq. 23).
+
+        Args:
+            q: Configuration (nq,), assumed valid (no checks: this is the plant's hot path).
+            links: For each point, the index of the reduced-model joint whose body carries it.
+            points: World positions (k, 3) [m] of the points at q.
+        """
+        pin.computeJointJacobians(self.model, self.data, q)
+        mask = self._joint_mask(tuple(links))
+        return _point_jacobians(self.data.J, np.asarray(points, dtype=float), mask)
+
+    def _joint_mask(self, links: tuple[int, ...]) -> np.ndarray:
+        mask = self._joint_mask_cache.get(links)
+        if mask is None:
+            mask = np.zeros((len(links), 1, self.nv))
+            for i, j in enumerate(links):
+                for s in self.model.supports[j]:
+                    if s == 0:
+                        continue
+                    jm = self.model.joints[s]
+                    mask[i, 0, jm.idx_v : jm.idx_v + jm.nv] = 1.0
+            self._joint_mask_cache[links] = mask
+        return mask
+
+    def link_com(self, link: str) -> tuple[int, np.ndarray]:
+        """Where a URDF link's own centre of mass is, on the reduced model.
+
+        Returns:
+            The index of the reduced-model joint carrying the link, and the link's CoM in that
+            joint's frame [m] (from the URDF's ``<inertial>``; the link origin if it has none).
+
+        Raises:
+            UnknownNameError: No such link.
+        """
+        if not self.model.existFrame(link):
+            raise UnknownNameError("link", link, [f.name for f in self.model.frames])
+        frame = self.model.frames[self.model.getFrameId(link)]
+        local = np.zeros(3)
+        root = ET.parse(str(self.urdf_path)).getroot()
+        for el in root.iter("link"):
+            if el.get("name") == link:
+                origin = el.find("inertial/origin")
+                if origin is not None:
+                    local = np.array([float(x) for x in origin.get("xyz", "0 0 0").split()])
+                break
+        return int(frame.parentJoint), np.asarray(frame.placement.act(local), dtype=float)
+
     # ------------------------------------------------------------------ dynamics
     def dynamics(
         self,
@@ -531,12 +590,7 @@ class Robot:
             if not math.isfinite(float(pos.ravel() @ pos.ravel())):
                 raise ConfigurationError("foot_positions has non-finite entries")
             pos = pos.copy()
-        # Velocity of the link point at p: v_O + w x p = J_lin - [p]x J_ang (WORLD convention),
-        # masked to the joints that move the foot's link.
-        jac = np.empty((k, 3, model.nv))
-        jac[:] = J[:3]
-        jac -= ((pos @ _SKEW).reshape(3 * k, 3) @ J[3:]).reshape(k, 3, -1)
-        jac *= mask
+        jac = _point_jacobians(J, pos, mask)
         return Dynamics(
             q=q,
             v=v,
