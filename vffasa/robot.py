@@ -37,7 +37,7 @@ from vffasa.errors import (
 )
 from vffasa.inertia import check_urdf_inertias
 
-__all__ = ["Dynamics", "Foot", "Robot"]
+__all__ = ["Dynamics", "Foot", "Robot", "point_jacobians"]
 
 #: Largest quaternion-norm drift that is silently normalized; anything further is rejected.
 QUATERNION_TOLERANCE = 1e-3
@@ -109,7 +109,7 @@ _SKEW[2, 1], _SKEW[1, 2], _SKEW[2, 3] = -1.0, 1.0, 1.0
 _SKEW[0, 5], _SKEW[1, 6], _SKEW[0, 7] = -1.0, -1.0, 1.0
 
 
-def _point_jacobians(J: np.ndarray, points: np.ndarray, mask: np.ndarray) -> np.ndarray:
+def point_jacobians(J: np.ndarray, points: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """World-aligned linear Jacobians (k, 3, nv) of body points at world positions ``points``.
 
     The velocity of the body point at p is v_O + ω × p = J_lin − [p]× J_ang in Pinocchio's WORLD
@@ -158,7 +158,7 @@ class Robot:
         self._mass = float(pin.computeTotalMass(self.model))
         self._joint_mask_cache: dict[tuple[int, ...], np.ndarray] = {}
         # Columns of v that move each foot's link (its joint's support), as a 0/1 mask.
-        self._support_mask = self._joint_mask(tuple(f.joint_id for f in self.feet))
+        self._support_mask = self.support_mask(tuple(f.joint_id for f in self.feet))
         self._stance_cache: dict[
             tuple[str, ...] | None, tuple[list[int], tuple[str, ...], np.ndarray]
         ] = {}
@@ -493,10 +493,11 @@ class Robot:
             points: World positions (k, 3) [m] of the points at q.
         """
         pin.computeJointJacobians(self.model, self.data, q)
-        mask = self._joint_mask(tuple(links))
-        return _point_jacobians(self.data.J, np.asarray(points, dtype=float), mask)
+        mask = self.support_mask(tuple(links))
+        return point_jacobians(self.data.J, np.asarray(points, dtype=float), mask)
 
-    def _joint_mask(self, links: tuple[int, ...]) -> np.ndarray:
+    def support_mask(self, links: tuple[int, ...]) -> np.ndarray:
+        """0/1 mask (k, 1, nv) of the velocity entries that move each given joint's body."""
         mask = self._joint_mask_cache.get(links)
         if mask is None:
             mask = np.zeros((len(links), 1, self.nv))
@@ -590,7 +591,7 @@ class Robot:
             if not math.isfinite(float(pos.ravel() @ pos.ravel())):
                 raise ConfigurationError("foot_positions has non-finite entries")
             pos = pos.copy()
-        jac = _point_jacobians(J, pos, mask)
+        jac = point_jacobians(J, pos, mask)
         return Dynamics(
             q=q,
             v=v,
