@@ -1,0 +1,149 @@
+"""Sensor and actuator noise of the paper's section IV.
+
+Additive Gaussian noise with the paper's standard deviations, scaled by a level: ``none`` (0),
+``low`` (0.1×) and ``high`` (1×). Where each noise enters:
+
+========================  ========  ==============================================================
+signal                    σ (high)  where it enters
+========================  ========  ==============================================================
+base position             10 mm     measurement: the controller's q (world frame, per axis)
+base attitude             1°        measurement: the controller's orientation, R_meas = exp(δ) R,
+                                    δ ∈ R³ in {w} with σ per axis
+torso joint angles        0.1°      measurement: the controller's torso joint positions
+foot position             5 mm      measurement: the world foot points the controller's Jacobians
+                                    (eq. 22–24) are built at
+contact force             2 N       actuation: added per component to each commanded foot force
+                                    before the plant applies it (and clips it to what the contact
+                                    can transmit)
+joint torque              1 N·m     actuation: added to each commanded torso torque
+========================  ========  ==============================================================
+
+The paper names no velocity noise. The controller's velocity comes from
+:class:`VelocitySource`: ``"true"`` (the plant's velocity, no noise — what ``vffasa reproduce``
+uses, so that the paper's six noise sources are the only ones) or ``"filtered"`` (a backward
+difference of the noisy measured configuration through a first-order low-pass filter of stated
+cut-off). Metrics are always computed on the true state.
+
+All draws come from one ``numpy.random.Generator`` seeded by the run's seed, in a fixed order
+per control step, so the same seed gives a bit-identical run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from vffasa.errors import ScenarioError
+
+__all__ = ["NOISE_LEVELS", "PAPER_NOISE_STD", "NoiseModel", "VelocityFilter"]
+
+#: Multipliers of the paper's standard deviations.
+NOISE_LEVELS: dict[str, float] = {"none": 0.0, "low": 0.1, "high": 1.0}
+
+#: Standard deviations at the "high" level (section IV), SI units.
+PAPER_NOISE_STD: dict[str, float] = {
+    "foot_position": 0.005,  # [m]
+    "contact_force": 2.0,  # [N]
+    "joint_torque": 1.0,  # [N m]
+    "base_attitude": math.radians(1.0),  # [rad]
+    "base_position": 0.010,  # [m]
+    "torso_angle": math.radians(0.1),  # [rad]
+}
+
+
+@dataclass
+class NoiseModel:
+    """Seeded additive Gaussian noise at one level.
+
+    Args:
+        level: "none", "low" or "high" (or a float multiplier).
+        seed: Seed of the generator.
+    """
+
+    level: str | float = "none"
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.level, str):
+            if self.level not in NOISE_LEVELS:
+                raise ScenarioError(
+                    f"unknown noise level {self.level!r}; expected one of {list(NOISE_LEVELS)}"
+                )
+            self.scale = NOISE_LEVELS[self.level]
+        else:
+            self.scale = float(self.level)
+            if not math.isfinite(self.scale) or self.scale < 0:
+                raise ScenarioError(f"noise multiplier must be >= 0, got {self.level}")
+        self.rng = np.random.default_rng(self.seed)
+        s = {k: v * self.scale for k, v in PAPER_NOISE_STD.items()}
+        self.std = s
+
+    @property
+    def active(self) -> bool:
+        """Whether any noise is drawn."""
+        return self.scale > 0.0
+
+    def measure_configuration(self, q: np.ndarray) -> np.ndarray:
+        """The controller's configuration: base position, attitude and torso angles with noise."""
+        if not self.active:
+            return q
+        qm = q.copy()
+        qm[0:3] += self.rng.normal(0.0, self.std["base_position"], 3)
+        delta = self.rng.normal(0.0, self.std["base_attitude"], 3)
+        R = pin.Quaternion(q[3:7]).toRotationMatrix()
+        qm[3:7] = pin.Quaternion(pin.exp3(delta) @ R).coeffs()
+        qm[7:] += self.rng.normal(0.0, self.std["torso_angle"], q.shape[0] - 7)
+        return qm
+
+    def measure_feet(self, positions: np.ndarray) -> np.ndarray:
+        """The controller's knowledge of the world foot points (k, 3)."""
+        if not self.active:
+            return positions
+        return positions + self.rng.normal(0.0, self.std["foot_position"], positions.shape)
+
+    def actuate(self, forces: np.ndarray, torques: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Commanded foot forces (k, 3) and torso torques with actuation noise."""
+        if not self.active:
+            return forces, torques
+        f = forces + self.rng.normal(0.0, self.std["contact_force"], forces.shape)
+        t = torques + self.rng.normal(0.0, self.std["joint_torque"], torques.shape)
+        return f, t
+
+
+class VelocityFilter:
+    """Velocity estimate from measured configurations: backward difference + first-order low-pass.
+
+    Args:
+        model: Pinocchio model (for the difference on the configuration manifold).
+        dt: Sampling period [s].
+        cutoff: Low-pass cut-off frequency [Hz].
+    """
+
+    def __init__(self, model: pin.Model, dt: float, cutoff: float = 20.0) -> None:
+        if cutoff <= 0 or dt <= 0:
+            raise ScenarioError("velocity filter needs dt > 0 and cutoff > 0")
+        self.model = model
+        self.dt = dt
+        tau = 1.0 / (2.0 * math.pi * cutoff)
+        self.alpha = dt / (tau + dt)
+        self._q_prev: np.ndarray | None = None
+        self._v: np.ndarray | None = None
+
+    def reset(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Start from a known configuration and velocity."""
+        self._q_prev = q.copy()
+        self._v = v.copy()
+
+    def update(self, q_meas: np.ndarray) -> np.ndarray:
+        """The filtered velocity after a new measurement."""
+        if self._q_prev is None or self._v is None:
+            self.reset(q_meas, np.zeros(self.model.nv))
+            assert self._v is not None
+            return self._v.copy()
+        raw = pin.difference(self.model, self._q_prev, q_meas) / self.dt
+        self._v = self._v + self.alpha * (raw - self._v)
+        self._q_prev = q_meas.copy()
+        return self._v.copy()

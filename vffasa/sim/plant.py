@@ -1,0 +1,286 @@
+"""The simulated robot: forward dynamics with only the forces a contact can transmit.
+
+The plant integrates Pinocchio's articulated-body algorithm (``pin.aba``) of its own
+:class:`vffasa.Robot` — which may differ from the controller's model (full inertia vs the
+controller's diagonal one, parameter errors) — at a fixed step (0.002 s, as the paper).
+
+Contact model, the paper's massless legs made explicit:
+
+* A stance foot is a point fixed in the world (its *anchor*). The commanded foot force acts at the
+  anchor on the torso link that carries the leg, through that link point's Jacobian (eq. 23, 27).
+* A foot cannot pull: a commanded force with a normal component ≤ 0 applies zero.
+* Friction: a tangential force beyond the true (circular) cone μ f_n saturates at μ f_n in the
+  commanded direction and the foot **slips**: while slipping, its anchor follows the tangential
+  velocity of the link point it loads; it sticks again as soon as the command returns inside
+  the cone. Each slip is logged.
+* Torso torques saturate at the joint effort limits (URDF, or a given limit).
+* Joint damping f_r = −c q̇ acts on the torso joints (eq. 7).
+
+The integrator is semi-implicit Euler (``v ← v + a dt``, ``q ← q ⊕ v dt``) by default, or
+classical RK4 for accuracy studies.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from vffasa.errors import ScenarioError
+from vffasa.robot import Robot, point_jacobians
+
+__all__ = ["ExternalForce", "Plant", "PlantStep"]
+
+
+@dataclass(frozen=True)
+class ExternalForce:
+    """A force applied to a body point, e.g. a push.
+
+    Attributes:
+        joint_id: Reduced-model joint whose body is pushed.
+        local_point: Point of application in that joint's frame [m].
+        force: Force in the world frame [N].
+    """
+
+    joint_id: int
+    local_point: np.ndarray
+    force: np.ndarray
+
+
+@dataclass(frozen=True)
+class PlantStep:
+    """What the plant applied during one step.
+
+    Attributes:
+        forces: Applied world foot forces (n_feet, 3) [N]; zero for swing feet.
+        torques: Applied torso torques (n_torso,) [N m].
+        slipping: Whether each foot slipped (n_feet,).
+        saturated: Whether each torso torque hit its limit (n_torso,).
+    """
+
+    forces: np.ndarray
+    torques: np.ndarray
+    slipping: np.ndarray
+    saturated: np.ndarray
+
+
+class Plant:
+    """Forward dynamics of a robot standing on point feet.
+
+    Args:
+        robot: The plant's model.
+        mu: Friction coefficient of the ground (true circular cone).
+        dt: Integration step [s].
+        torque_limit: Torso torque limits [N m] (default: the URDF's effort limits).
+        gravity: Whether gravity acts (switch off for conservation tests).
+        damping: Whether joint damping acts.
+        integrator: "semi-implicit" (default) or "rk4".
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        mu: float = 0.5,
+        dt: float = 0.002,
+        torque_limit: float | Sequence[float] | None = None,
+        gravity: bool = True,
+        damping: bool = True,
+        integrator: str = "semi-implicit",
+    ) -> None:
+        if not (np.isfinite(mu) and mu > 0):
+            raise ScenarioError(f"friction coefficient mu must be > 0, got {mu}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise ScenarioError(f"time step dt must be > 0, got {dt}")
+        if integrator not in ("semi-implicit", "rk4"):
+            raise ScenarioError(f"unknown integrator {integrator!r}; expected semi-implicit, rk4")
+        self.robot = robot
+        self.model = robot.model.copy()
+        if not gravity:
+            self.model.gravity = pin.Motion.Zero()
+        self.data = self.model.createData()
+        self.mu = float(mu)
+        self.dt = float(dt)
+        self.integrator = integrator
+        limit = robot.torso_effort_limits if torque_limit is None else torque_limit
+        self.torque_limit = np.broadcast_to(np.asarray(limit, dtype=float), (robot.n_torso,)).copy()
+        self.damping = robot.damping if damping else np.zeros(robot.nv)
+        self.n_feet = len(robot.feet)
+        self._foot_joints = tuple(f.joint_id for f in robot.feet)
+        self.normals = np.tile([0.0, 0.0, 1.0], (self.n_feet, 1))
+        self.q = robot.standing_configuration()
+        self.v = np.zeros(robot.nv)
+        self.anchors = robot.nominal_foot_positions()
+        self.stance = np.ones(self.n_feet, dtype=bool)
+
+    # ------------------------------------------------------------------ state
+    def reset(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        anchors: np.ndarray,
+        stance: np.ndarray | None = None,
+        normals: np.ndarray | None = None,
+    ) -> None:
+        """Set the state, the feet's world anchor points and which feet are in stance."""
+        self.q = self.robot.check_configuration(q).copy()
+        self.v = self.robot.check_velocity(v).copy()
+        self.anchors = np.array(anchors, dtype=float).reshape(self.n_feet, 3)
+        self.stance = (
+            np.ones(self.n_feet, dtype=bool) if stance is None else np.asarray(stance, bool).copy()
+        )
+        if normals is not None:
+            self.normals = np.array(normals, dtype=float).reshape(self.n_feet, 3)
+
+    def link_points(self, q: np.ndarray | None = None) -> np.ndarray:
+        """World positions (n_feet, 3) of the link points that carry the feet in the reference."""
+        return self.robot.foot_positions(self.q if q is None else q)
+
+    # ------------------------------------------------------------------ contact
+    def realizable(
+        self, forces: np.ndarray, stance: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The forces the contacts can transmit, and which feet slip.
+
+        Args:
+            forces: Commanded world foot forces (n_feet, 3) [N].
+            stance: Stance mask (default: the plant's).
+
+        Returns:
+            Applied forces (n_feet, 3) and the slip mask (n_feet,).
+        """
+        stance = self.stance if stance is None else stance
+        applied = np.zeros((self.n_feet, 3))
+        slipping = np.zeros(self.n_feet, dtype=bool)
+        mu = self.mu
+        # A few feet: scalar arithmetic is cheaper than a dozen small-array numpy calls.
+        for i, (f, nrm) in enumerate(zip(forces.tolist(), self.normals.tolist(), strict=True)):
+            if not stance[i]:
+                continue
+            fn = f[0] * nrm[0] + f[1] * nrm[1] + f[2] * nrm[2]
+            if fn <= 0.0:
+                continue  # a foot cannot pull
+            t0, t1, t2 = f[0] - fn * nrm[0], f[1] - fn * nrm[1], f[2] - fn * nrm[2]
+            ft = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+            scale = 1.0
+            if ft > mu * fn:
+                scale = mu * fn / ft
+                slipping[i] = True
+            applied[i] = (
+                fn * nrm[0] + scale * t0,
+                fn * nrm[1] + scale * t1,
+                fn * nrm[2] + scale * t2,
+            )
+        return applied, slipping
+
+    # ------------------------------------------------------------------ dynamics
+    def _generalized_force(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        forces: np.ndarray,
+        torques: np.ndarray,
+        external: Sequence[ExternalForce],
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """τ = E_τ τ + Σ J_iᵀ f_i + Σ J_pushᵀ f_push − c q̇, and the feet's link-point Jacobians."""
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)  # also the forward kinematics
+        if external:
+            joints = self._foot_joints + tuple(e.joint_id for e in external)
+            pushed = [data.oMi[e.joint_id].act(e.local_point) for e in external]
+            points = np.vstack([self.anchors, *pushed])
+            ext_forces = [e.force for e in external]
+        else:
+            joints, points, ext_forces = self._foot_joints, self.anchors, []
+        jac = point_jacobians(data.J, points, self.robot.support_mask(joints))
+        all_forces = np.vstack([forces, *ext_forces]) if ext_forces else forces
+        tau = np.einsum("kin,ki->n", jac, all_forces)
+        tau[6:] += torques
+        tau -= self.damping * v
+        return tau, jac[: self.n_feet]
+
+    def _acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return np.asarray(pin.aba(self.model, self.data, q, v, tau), dtype=float).copy()
+
+    def step(
+        self,
+        forces: np.ndarray,
+        torques: np.ndarray,
+        external: Sequence[ExternalForce] = (),
+    ) -> PlantStep:
+        """Advance one step under commanded foot forces and torso torques (zero-order hold).
+
+        Args:
+            forces: Commanded world foot forces (n_feet, 3) [N] (rows of swing feet ignored).
+            torques: Commanded torso torques (n_torso,) [N m].
+            external: Other forces (pushes).
+
+        Returns:
+            What was applied.
+        """
+        applied, slipping = self.realizable(np.asarray(forces, dtype=float))
+        tq = np.asarray(torques, dtype=float)
+        saturated = np.abs(tq) > self.torque_limit
+        tq = np.clip(tq, -self.torque_limit, self.torque_limit)
+        q, v, dt = self.q, self.v, self.dt
+        tau, jac = self._generalized_force(q, v, applied, tq, external)
+        if self.integrator == "semi-implicit":
+            a = self._acceleration(q, v, tau)
+            v_next = v + a * dt
+            q_next = pin.integrate(self.model, q, v_next * dt)
+        else:
+            v_next, q_next = self._rk4(q, v, applied, tq, external)
+        if np.any(slipping):
+            # A slipping foot follows the tangential velocity of the link point it loads.
+            point_vel = np.einsum("kin,n->ki", jac, v_next)
+            n = self.normals
+            tangential = point_vel - np.einsum("ki,ki->k", point_vel, n)[:, None] * n
+            self.anchors = self.anchors + np.where(slipping[:, None], tangential * dt, 0.0)
+        self.q, self.v = q_next, v_next
+        return PlantStep(applied, tq, slipping, saturated)
+
+    def _rk4(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        forces: np.ndarray,
+        torques: np.ndarray,
+        external: Sequence[ExternalForce],
+    ) -> tuple[np.ndarray, np.ndarray]:
+        model, dt = self.model, self.dt
+
+        def deriv(qi: np.ndarray, vi: np.ndarray) -> np.ndarray:
+            tau, _ = self._generalized_force(qi, vi, forces, torques, external)
+            return self._acceleration(qi, vi, tau)
+
+        a1 = deriv(q, v)
+        v2 = v + 0.5 * dt * a1
+        q2 = pin.integrate(model, q, 0.5 * dt * v)
+        a2 = deriv(q2, v2)
+        v3 = v + 0.5 * dt * a2
+        q3 = pin.integrate(model, q, 0.5 * dt * v2)
+        a3 = deriv(q3, v3)
+        v4 = v + dt * a3
+        q4 = pin.integrate(model, q, dt * v3)
+        a4 = deriv(q4, v4)
+        dq = dt / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
+        v_next = v + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        return v_next, pin.integrate(model, q, dq)
+
+    # ------------------------------------------------------------------ diagnostics
+    def energy(self) -> float:
+        """Kinetic plus potential energy [J] of the current state."""
+        kinetic = pin.computeKineticEnergy(self.model, self.data, self.q, self.v)
+        potential = pin.computePotentialEnergy(self.model, self.data, self.q)
+        return float(kinetic + potential)
+
+    def momentum(self) -> np.ndarray:
+        """Spatial momentum (linear, angular about the world origin) in {w} (6,)."""
+        pin.computeCentroidalMomentum(self.model, self.data, self.q, self.v)
+        com = self.data.com[0]
+        h = self.data.hg
+        lin = np.asarray(h.linear, dtype=float)
+        ang = np.asarray(h.angular, dtype=float) + np.cross(com, lin)
+        return np.concatenate([lin, ang])
