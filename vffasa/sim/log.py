@@ -117,7 +117,9 @@ class Run:
             path = path.with_name(path.name + ".npz")
         buf = io.BytesIO()
         meta = {**self.metadata, "format": LOG_FORMAT}
-        np.savez_compressed(buf, __metadata__=np.array(json.dumps(meta)), **self.arrays)
+        payload: dict[str, np.ndarray] = {"__metadata__": np.array(json.dumps(meta))}
+        payload.update(self.arrays)
+        np.savez_compressed(buf, **payload)  # type: ignore[arg-type]
         atomic_write(path, buf.getvalue())
         return path
 

@@ -1,0 +1,251 @@
+"""Performance metrics of section V, on the true state of a run.
+
+The primitives work on plain arrays (time [s], signal, reference) so they can be checked on
+synthetic signals; :func:`run_metrics` applies them to a :class:`vffasa.sim.log.Run` with the
+paper's definitions:
+
+* **Standing** (window "standing"): rise time of p_z to within 1 mm of the standing height and
+  staying until the window ends (``None`` when it never gets there, e.g. MF-PD's sag — then also
+  the settling time to within 1 mm of its own final height, as the paper's "0.832 s, 167 mm");
+  final height (mean of the window's last 0.1 s).
+* **Push** (window "push", the push from its start to 0.5 s after its end): peak |p_y − p_y,d|;
+  recovery time to within 2 mm after the push ends; peak roll deviation ("roll overshoot") and the
+  time back within 0.5°.
+* **Tracking** (window "tracking"): RMSE of each of the states, in degrees and millimetres.
+* **Fault** (window "fault"): mean right-front f_z over the last 0.5 s and the peak |τ_f1|; the
+  reductions against the W = I run are :func:`fault_reduction`.
+* **Step time**: statistics of the control step's wall time after 10 warm-up steps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = [
+    "fault_reduction",
+    "peak_deviation",
+    "recovery_time",
+    "rise_time",
+    "rmse",
+    "run_metrics",
+    "settling_time",
+    "step_time_stats",
+]
+
+
+def _none_if_nan(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def recovery_time(
+    t: np.ndarray, error: np.ndarray, tol: float, start: float, end: float | None = None
+) -> float | None:
+    """Time after ``start`` until |error| ≤ tol and stays so until ``end``.
+
+    Args:
+        t: Sample times [s] (increasing).
+        error: Signal minus its target.
+        tol: Tolerance band (same unit as ``error``).
+        start: Time the clock starts [s].
+        end: End of the window (default: the last sample).
+
+    Returns:
+        The time [s] from ``start`` to entering the band for good, 0 if inside throughout, or
+        ``None`` if the signal is outside the band at the window's end.
+    """
+    end = float(t[-1]) + 1e-12 if end is None else end
+    sel = (t >= start - 1e-12) & (t < end - 1e-12)
+    if not np.any(sel):
+        return None
+    ts, es = t[sel], np.abs(error[sel])
+    outside = np.nonzero(es > tol)[0]
+    if outside.size == 0:
+        return 0.0
+    last = outside[-1]
+    if last == ts.size - 1:
+        return None
+    return float(ts[last + 1] - start)
+
+
+def rise_time(
+    t: np.ndarray, y: np.ndarray, target: float, tol: float = 0.001, end: float | None = None
+) -> float | None:
+    """Time from t[0] to within ``tol`` of ``target`` for good (see :func:`recovery_time`)."""
+    return recovery_time(t, y - target, tol, float(t[0]), end)
+
+
+def settling_time(
+    t: np.ndarray, y: np.ndarray, tol: float, end: float | None = None, tail: float = 0.1
+) -> tuple[float | None, float]:
+    """Time to within ``tol`` of the signal's own final value, and that value.
+
+    The final value is the mean over the last ``tail`` seconds before ``end``.
+    """
+    end = float(t[-1]) + 1e-12 if end is None else end
+    tail_sel = (t >= end - tail - 1e-12) & (t < end - 1e-12)
+    final = float(np.mean(y[tail_sel])) if np.any(tail_sel) else float(y[-1])
+    return recovery_time(t, y - final, tol, float(t[0]), end), final
+
+
+def peak_deviation(
+    t: np.ndarray, error: np.ndarray, start: float, end: float
+) -> tuple[float, float]:
+    """Largest |error| on [start, end) and when it happens [s]."""
+    sel = (t >= start - 1e-12) & (t < end - 1e-12)
+    if not np.any(sel):
+        return math.nan, math.nan
+    e = np.abs(error[sel])
+    i = int(np.argmax(e))
+    return float(e[i]), float(t[sel][i])
+
+
+def rmse(error: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """Root mean square of each column of ``error`` over the masked rows."""
+    e = error if mask is None else error[mask]
+    if e.shape[0] == 0:
+        return np.full(e.shape[1:], np.nan)
+    return np.sqrt(np.mean(e**2, axis=0))
+
+
+def step_time_stats(step_time: np.ndarray, warmup: int = 10) -> dict[str, float]:
+    """Statistics of the control step's wall time [µs], after ``warmup`` control steps.
+
+    Returns:
+        mean, std, median, p99, max [µs], and the share of steps within 4 ms and 1 ms [%].
+    """
+    s = step_time[np.isfinite(step_time)][warmup:] * 1e6
+    if s.size == 0:
+        return {}
+    return {
+        "mean_us": float(np.mean(s)),
+        "std_us": float(np.std(s, ddof=1)) if s.size > 1 else 0.0,
+        "median_us": float(np.median(s)),
+        "p99_us": float(np.percentile(s, 99)),
+        "max_us": float(np.max(s)),
+        "within_4ms_pct": float(100.0 * np.mean(s <= 4000.0)),
+        "within_1ms_pct": float(100.0 * np.mean(s <= 1000.0)),
+        "count": int(s.size),
+    }
+
+
+def _phase(run, name: str) -> tuple[float, float] | None:
+    phases = run.metadata.get("scenario", {}).get("phases", {})
+    window = phases.get(name)
+    return None if window is None else (float(window[0]), float(window[1]))
+
+
+def _state_index(run, name: str) -> int:
+    return list(run.metadata["state_names"]).index(name)
+
+
+def run_metrics(run) -> dict[str, object]:
+    """The paper's metrics of a run, grouped by phase (see the module docstring).
+
+    Lengths in mm, angles in degrees, times in s. Phases the scenario lacks are omitted.
+    """
+    t, x, xr = run["t"], run["x"], run["x_ref"]
+    out: dict[str, object] = {"status": run.status}
+    if run.metadata.get("message"):
+        out["message"] = run.metadata["message"]
+    h = float(run.metadata.get("standing_height", 0.2))
+    ipz, ipy, iroll = (_state_index(run, s) for s in ("pz", "py", "roll"))
+
+    standing = _phase(run, "standing")
+    if standing is not None and t.size and t[-1] >= standing[1] - 0.01:
+        sel = run.window(*standing)
+        rt = rise_time(t[sel], x[sel, ipz], h, 0.001, standing[1])
+        st, final = settling_time(t[sel], x[sel, ipz], 0.001, standing[1])
+        out["standing"] = {
+            "rise_time_s": rt,
+            "final_pz_mm": final * 1e3,
+            "settling_time_s": st,
+        }
+
+    push = _phase(run, "push")
+    pushes = [
+        c for c in run.metadata.get("scenario", {}).get("components", []) if c["type"] == "Push"
+    ]
+    if push is not None and pushes and t.size and t[-1] >= push[1] - 0.01:
+        p_end = float(pushes[0]["end"])
+        ey = x[:, ipy] - xr[:, ipy]
+        er = np.degrees(x[:, iroll] - xr[:, iroll])
+        peak, _ = peak_deviation(t, ey, push[0], push[1])
+        roll_peak, _ = peak_deviation(t, er, push[0], push[1])
+        out["push"] = {
+            "peak_py_mm": peak * 1e3,
+            "recovery_s": recovery_time(t, ey, 0.002, p_end, push[1]),
+            "roll_overshoot_deg": roll_peak,
+            "roll_recovery_s": recovery_time(t, er, 0.5, p_end, push[1]),
+        }
+
+    tracking = _phase(run, "tracking")
+    if tracking is not None and t.size and t[-1] >= tracking[1] - 0.01:
+        sel = run.window(*tracking)
+        err = _report_units(x - xr)
+        values = rmse(err, sel)
+        names = run.state_names
+        out["tracking"] = {
+            "rmse": {_rmse_key(n, i): float(values[i]) for i, n in enumerate(names)},
+        }
+
+    fault = _phase(run, "fault")
+    if fault is not None and t.size and t[-1] >= fault[1] - 0.01:
+        feet = run.foot_names
+        sel_tail = run.window(fault[1] - 0.5, fault[1])
+        sel = run.window(*fault)
+        entry: dict[str, object] = {}
+        if "rf" in feet:
+            entry["rf_fz_mean_n"] = float(np.mean(run["forces"][sel_tail, feet.index("rf"), 2]))
+        if run["torques"].shape[1]:
+            entry["tau_f1_peak_nm"] = float(np.max(np.abs(run["torques"][sel, 0])))
+        out["fault"] = entry
+
+    out["step_time"] = step_time_stats(run["step_time"])
+    return out
+
+
+def _report_units(err: np.ndarray) -> np.ndarray:
+    out = err.copy()
+    out[:, 0:3] = np.degrees(out[:, 0:3])
+    out[:, 3:6] *= 1e3
+    out[:, 6:] = np.degrees(out[:, 6:])
+    return out
+
+
+def _rmse_key(name: str, index: int) -> str:
+    return f"{name}_mm" if 3 <= index < 6 else f"{name}_deg"
+
+
+def fault_reduction(weighted: dict[str, object], nominal: dict[str, object]) -> dict[str, object]:
+    """Reductions achieved by raising weights (section V.C), from two runs' metrics.
+
+    Returns:
+        ``rf_fz_reduction_pct`` = 1 − mean f_z,rf (weighted) / mean f_z,rf (W = I), over the
+        last 0.5 s, and ``tau_f1_peak_reduction_pct`` on the peak |τ_f1| over the fault window,
+        in percent, with the values they compare.
+    """
+    w = weighted.get("fault") or {}
+    n = nominal.get("fault") or {}
+    out: dict[str, object] = {}
+    if not isinstance(w, dict) or not isinstance(n, dict):
+        return out
+    if "rf_fz_mean_n" in w and "rf_fz_mean_n" in n and n["rf_fz_mean_n"]:
+        out["rf_fz_nominal_n"] = n["rf_fz_mean_n"]
+        out["rf_fz_weighted_n"] = w["rf_fz_mean_n"]
+        out["rf_fz_reduction_pct"] = 100.0 * (1.0 - w["rf_fz_mean_n"] / n["rf_fz_mean_n"])
+    if "tau_f1_peak_nm" in w and "tau_f1_peak_nm" in n and n["tau_f1_peak_nm"]:
+        out["tau_f1_peak_nominal_nm"] = n["tau_f1_peak_nm"]
+        out["tau_f1_peak_weighted_nm"] = w["tau_f1_peak_nm"]
+        out["tau_f1_peak_reduction_pct"] = 100.0 * (1.0 - w["tau_f1_peak_nm"] / n["tau_f1_peak_nm"])
+    return out
+
+
+def summarize(values: Sequence[float | None]) -> dict[str, float | None]:
+    """Mean, min and max of the defined values."""
+    vals = [v for v in values if v is not None and math.isfinite(v)]
+    if not vals:
+        return {"mean": None, "min": None, "max": None}
+    return {"mean": float(np.mean(vals)), "min": float(min(vals)), "max": float(max(vals))}
