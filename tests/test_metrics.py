@@ -39,9 +39,7 @@ def test_peak_deviation_and_window():
     peak, when = metrics.peak_deviation(T, err, 1.0, 2.0)
     assert peak == pytest.approx(0.054, rel=1e-6)
     assert when == pytest.approx(1.25, abs=1e-3)
-    assert (
-        metrics.peak_deviation(T, err, 5.0, 6.0)[0] != metrics.peak_deviation(T, err, 5.0, 6.0)[0]
-    )
+    assert math.isnan(metrics.peak_deviation(T, err, 5.0, 6.0)[0])  # empty window
 
 
 def test_rmse_of_a_sine():
