@@ -10,11 +10,15 @@ import enum
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from vffasa.errors import AllocationError, UnknownNameError
 from vffasa.robot import Dynamics, Robot
+
+if TYPE_CHECKING:
+    from vffasa.legs import LegTorques
 
 __all__ = ["Allocation", "AllocationStatus", "Allocator", "Weights"]
 
@@ -136,6 +140,9 @@ class Allocation:
         active: Names of the active inequality constraints (e.g. "rf:friction", "lh:f_max",
             "q_f1:tau_max").
         message: Human-readable detail on a non-SOLVED status.
+        legs: Joint torques of the stance legs, when the allocator was asked for them
+            (``legs=True``); check :attr:`legs_ok` — a leg over its effort limit or reach is
+            flagged there, never clipped.
     """
 
     u: np.ndarray
@@ -149,6 +156,12 @@ class Allocation:
     solve_time: float = 0.0
     active: tuple[str, ...] = ()
     message: str = ""
+    legs: LegTorques | None = None
+
+    @property
+    def legs_ok(self) -> bool:
+        """False when a stance leg exceeds an effort limit or its reach, or its IK failed."""
+        return self.legs is None or self.legs.ok
 
     def force(self, foot: str) -> np.ndarray:
         """Force [N] of a stance foot; zero for a foot in swing."""

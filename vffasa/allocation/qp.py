@@ -1,0 +1,450 @@
+"""The constrained allocation of eq. (31) as a quadratic program on ProxSuite's dense backend.
+
+    min_u ½ uᵀ W_n u   s.t.  B̂ u = û,                    (eq. 29–30)
+                             A_cone,i f_i ≤ 0            (friction pyramid about normal n_i)
+                             f_min ≤ n_iᵀ f_i ≤ f_max     (unilateral, bounded normal force)
+                             |τ_j| ≤ τ_max                (torso torques)
+
+The paper states this problem (eq. 31) but solves only its equality-constrained part (eq. 32–38);
+this allocator enforces the inequalities too.
+
+Solution strategy per step, every branch bounded in time:
+
+1. The weighted pseudoinverse (eq. 37) is the optimum of the equality-constrained problem. When it
+   satisfies every inequality it is also the optimum of eq. (31) (the KKT conditions hold with zero
+   inequality multipliers), so it is returned exactly, without calling the solver (``shortcut``).
+2. Otherwise ProxSuite solves the hard problem, warm-started from the previous solution, on one
+   workspace per stance set that is updated in place (B̂, û; W_n and the cone rows when they change).
+3. If the hard problem is infeasible (a push beyond friction, a demand needing a pulling foot, too
+   few feet), a slack s enters the equality, B̂ u − s = û, with cost ½ ρ sᵀ s (ρ ≫ W_n): the result
+   is the input inside every limit whose B̂ u comes closest to û in the least-squares sense,
+   status RELAXED, with the residual B̂ u − û. A feasible problem never gets the slack.
+4. If ProxSuite fails on both, the pseudoinverse clipped into the limits is returned, status
+   FALLBACK.
+
+Inputs are checked before ProxSuite sees them (it does not check NaN or bound order), iterations
+are capped, and a workspace restarts cold after any non-solved status.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import proxsuite
+
+from vffasa.allocation.base import Allocation, AllocationStatus, Allocator, Weights
+from vffasa.allocation.friction import FrictionCone, check_normal
+from vffasa.allocation.mapping import MappingWorkspace
+from vffasa.allocation.pinv import (
+    check_demand,
+    finish,
+    weighted_pinv,
+    weights_key,
+    weights_unchanged,
+)
+from vffasa.errors import AllocationError, SingularMappingError
+from vffasa.legs import LegKinematics, make_leg_kinematics
+from vffasa.robot import Dynamics, Robot
+
+__all__ = ["QPAllocator"]
+
+_P = proxsuite.proxqp
+_D = _P.dense
+_SOLVED = _P.QPSolverOutput.PROXQP_SOLVED
+_WARM = _P.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+#: Stand-in for an infinite lower bound (ProxSuite is given finite numbers only).
+_NEG_INF = -1e20
+_UP = np.array([0.0, 0.0, 1.0])
+
+
+class _Solver:
+    """One ProxSuite dense workspace, created on first use, then updated and warm-started."""
+
+    def __init__(self, n: int, n_eq: int, n_in: int, owner: QPAllocator) -> None:
+        self.n, self.n_eq, self.n_in = n, n_eq, n_in
+        self.owner = owner
+        self.qp: Any = None
+
+    def solve(
+        self,
+        H: np.ndarray,
+        A: np.ndarray,
+        b: np.ndarray,
+        C: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        new_H: bool,
+        new_C: bool,
+    ) -> tuple[np.ndarray | None, int, str]:
+        qp = self.qp
+        if qp is None:
+            qp = _D.QP(self.n, self.n_eq, self.n_in, False, _D.HessianType.Diagonal)
+            s = qp.settings
+            s.eps_abs = self.owner.eps_abs
+            s.eps_rel = 0.0
+            s.max_iter = self.owner.max_iter
+            s.max_iter_in = self.owner.max_iter_in
+            s.verbose = False
+            s.initial_guess = _WARM  # before init(): setting it later can crash ProxSuite
+            qp.init(H, np.zeros(self.n), A, b, C, lo, hi)
+            self.qp = qp
+        elif new_H or new_C:
+            qp.update(H=H, A=A, b=b, C=C, l=lo, u=hi, update_preconditioner=True)
+        else:
+            qp.update(A=A, b=b, update_preconditioner=False)
+        qp.solve()
+        res = qp.results
+        info = res.info
+        x = res.x
+        ok = info.status == _SOLVED and math.isfinite(float(x @ x))
+        if not ok:
+            self.qp = None  # cold restart: a fresh workspace at the next solve
+        return (x.copy() if ok else None), int(info.iter), str(info.status).rsplit(".", 1)[-1]
+
+
+class _Problem:
+    """Everything that depends on the stance set: sizes, constraint rows, workspaces."""
+
+    def __init__(self, owner: QPAllocator, stance: tuple[str, ...], nv: int) -> None:
+        self.owner = owner
+        k, nt = len(stance), owner.robot.n_torso
+        self.stance, self.k, self.nt, self.nv = stance, k, nt, nv
+        self.mw = MappingWorkspace(k, nt, nv)
+        self.m = m = self.mw.m
+        self.BtW = np.empty_like(self.mw.Bt)
+        nf = owner.cone.n_rows
+        self.rows_per_foot = nf + 1
+        self.n_in = n_in = k * (nf + 1) + nt
+        self.C = np.zeros((n_in, m))
+        self.l = np.full(n_in, _NEG_INF)
+        self.ub = np.zeros(n_in)
+        lo_names: list[str] = []
+        hi_names: list[str] = []
+        for i, foot in enumerate(stance):
+            r0 = i * (nf + 1)
+            self.l[r0 + nf], self.ub[r0 + nf] = owner.f_min, owner.f_max
+            lo_names += [""] * nf + [f"{foot}:f_min"]
+            hi_names += [f"{foot}:friction"] * nf + [f"{foot}:f_max"]
+        r0 = k * (nf + 1)
+        for j, name in enumerate(owner.robot.torso_joints):
+            self.C[r0 + j, 3 * k + j] = 1.0
+            self.l[r0 + j], self.ub[r0 + j] = -owner.tau_max[j], owner.tau_max[j]
+            lo_names.append(f"{name}:tau_max")
+            hi_names.append(f"{name}:tau_max")
+        self.lo_names, self.hi_names = lo_names, hi_names
+        self.normals = np.tile(_UP, (k, 1))
+        self._normals_key = b""
+        self.set_normals(None)
+        self.H = np.zeros((m, m))
+        self.w_key: tuple[object, ...] = ()
+        self.w_inv = np.ones((m, 1))
+        self.new_H = True
+        # Relaxed problem: x = [u, s], B̂ u − s = û, cost ½ uᵀWu + ½ ρ sᵀs.
+        self.Hr = np.zeros((m + nv, m + nv))
+        self.Hr.flat[(m + nv + 1) * m :: m + nv + 1] = owner.slack_weight
+        self.Ar = np.zeros((nv, m + nv))
+        self.Ar[:, m:] = -np.eye(nv)
+        self.Cr = np.zeros((n_in, m + nv))
+        self.Cr[:, :m] = self.C
+        self.hard = _Solver(m, nv, n_in, owner)
+        self.relaxed = _Solver(m + nv, nv, n_in, owner)
+        self.new_C_hard = self.new_C_relaxed = True
+        self.new_H_relaxed = True
+
+    def set_normals(self, normals: np.ndarray | None) -> None:
+        if normals is None:
+            if self._normals_key == b"up":
+                return
+            n = np.tile(_UP, (self.k, 1))
+            key = b"up"
+        else:
+            arr = np.asarray(normals, dtype=float)
+            if arr.shape != (self.k, 3):
+                raise AllocationError(
+                    f"normals has shape {arr.shape}; expected ({self.k}, 3), one unit normal per "
+                    f"stance foot {list(self.stance)}"
+                )
+            key = arr.tobytes()
+            if key == self._normals_key:
+                return
+            n = np.array([check_normal(r) for r in arr])
+        nf = self.owner.cone.n_rows
+        for i in range(self.k):
+            r0 = i * (nf + 1)
+            self.C[r0 : r0 + nf, 3 * i : 3 * i + 3] = self.owner.cone.rows(n[i])
+            self.C[r0 + nf, 3 * i : 3 * i + 3] = n[i]
+        self.normals = n
+        self._normals_key = key
+        if hasattr(self, "Cr"):
+            self.Cr[:, : self.m] = self.C
+        # Stacked rows D u ≥ e: the upper bounds of every row, the finite lower bounds.
+        fin = self.l > _NEG_INF
+        self.D = np.vstack([-self.C, self.C[fin]])
+        self.e = np.concatenate([-self.ub, self.l[fin]])
+        self.new_C_hard = self.new_C_relaxed = True
+
+    def set_weights(self, w: np.ndarray, key: tuple[object, ...]) -> None:
+        self.H.flat[:: self.m + 1] = w
+        self.Hr.flat[: (self.m + self.nv + 1) * self.m : self.m + self.nv + 1] = w
+        self.w_inv = (1.0 / w).reshape(-1, 1)
+        self.w_key = key
+        self.new_H = self.new_H_relaxed = True
+
+    def active(self, Cu: np.ndarray, tol: float) -> tuple[str, ...]:
+        lo = np.flatnonzero(Cu - self.l <= tol)
+        hi = np.flatnonzero(self.ub - Cu <= tol)
+        names = [self.lo_names[i] for i in lo] + [self.hi_names[i] for i in hi]
+        return tuple(dict.fromkeys(n for n in names if n))
+
+
+class QPAllocator(Allocator):
+    """Eq. (31) on ProxSuite: weighted least-norm input inside the friction cones and limits.
+
+    Args:
+        robot: The robot.
+        mu: Friction coefficient μ (paper: 0.5).
+        f_min: Smallest normal force of a stance foot [N] (default 1 N: low enough for an unloaded
+            foot to reach the paper's 2.45 N, above 0 so a stance foot keeps contact).
+        f_max: Largest normal force [N] (paper: 300 N).
+        tau_max: Largest torso torque magnitude [N m], one value or one per torso joint (paper:
+            100 N m).
+        cone: ``"inscribed"`` (n facets inside the true cone) or ``"pyramid"`` (the paper's
+            |f_x|, |f_y| ≤ μ f_z, which reaches √2 μ at its corners); see
+            :mod:`vffasa.allocation.friction`.
+        n_facets: Facets of the inscribed pyramid.
+        weights: Initial weights W_n (default identity).
+        eps_abs: ProxSuite's absolute tolerance (equality residual and KKT conditions) [N, N m].
+        max_iter: Iteration cap of each ProxSuite solve.
+        max_iter_in: Inner iteration cap of each ProxSuite solve.
+        slack_weight: Weight ρ of the equality slack in the relaxed problem (much larger than W_n).
+        shortcut: Return the closed form when it already satisfies every limit (exact; see the
+            module docstring). False always calls ProxSuite.
+        rcond: Rank threshold of the closed form (see :class:`WeightedPseudoInverse`).
+        legs: Also compute the stance legs' joint torques: True or a
+            :class:`vffasa.legs.LegKinematics`.
+
+    Raises:
+        AllocationError: A limit that is not finite, f_min < 0, f_min > f_max, τ_max ≤ 0, a bad
+            cone, tolerance or iteration cap.
+    """
+
+    name = "qp"
+
+    def __init__(
+        self,
+        robot: Robot,
+        mu: float = 0.5,
+        f_min: float = 1.0,
+        f_max: float = 300.0,
+        tau_max: float | Sequence[float] = 100.0,
+        cone: str = "inscribed",
+        n_facets: int = 8,
+        weights: Weights | None = None,
+        eps_abs: float = 1e-7,
+        max_iter: int = 200,
+        max_iter_in: int = 200,
+        slack_weight: float = 1e4,
+        shortcut: bool = True,
+        rcond: float = 1e-12,
+        legs: bool | LegKinematics | None = None,
+    ) -> None:
+        super().__init__(robot, weights)
+        f_min, f_max = float(f_min), float(f_max)
+        if not (math.isfinite(f_min) and math.isfinite(f_max)):
+            raise AllocationError(f"f_min = {f_min}, f_max = {f_max}: expected finite values [N]")
+        if f_min < 0.0:
+            raise AllocationError(f"f_min = {f_min} N; expected >= 0 (a foot cannot pull)")
+        if f_min > f_max:
+            raise AllocationError(
+                f"f_min = {f_min} N > f_max = {f_max} N: no normal force satisfies both"
+            )
+        try:
+            tau = np.broadcast_to(np.asarray(tau_max, dtype=float), (robot.n_torso,)).copy()
+        except ValueError:
+            raise AllocationError(
+                f"tau_max = {tau_max!r}: expected one value or {robot.n_torso}"
+            ) from None
+        if not np.all(np.isfinite(tau)) or np.any(tau <= 0.0):
+            raise AllocationError(f"tau_max = {tau.tolist()} N m; expected finite and > 0")
+        if not (math.isfinite(eps_abs) and eps_abs > 0.0):
+            raise AllocationError(f"eps_abs = {eps_abs}; expected finite and > 0")
+        if int(max_iter) < 1 or int(max_iter_in) < 1:
+            raise AllocationError(
+                f"max_iter = {max_iter}, max_iter_in = {max_iter_in}: expected >= 1"
+            )
+        if not (math.isfinite(slack_weight) and slack_weight > 0.0):
+            raise AllocationError(f"slack_weight = {slack_weight}; expected finite and > 0")
+        self.cone = FrictionCone(float(mu), cone, int(n_facets))
+        self.mu = float(mu)
+        self.f_min, self.f_max, self.tau_max = f_min, f_max, tau
+        self.eps_abs = float(eps_abs)
+        self.max_iter, self.max_iter_in = int(max_iter), int(max_iter_in)
+        self.slack_weight = float(slack_weight)
+        self.shortcut = bool(shortcut)
+        self.rcond = float(rcond)
+        self.active_tol = max(1e-6, 10.0 * self.eps_abs)
+        self.legs = make_leg_kinematics(robot, legs)
+        self._problems: dict[tuple[str, ...], _Problem] = {}
+
+    def reset(self) -> None:
+        """Drop every workspace (the next step starts cold)."""
+        self._problems.clear()
+        if self.legs is not None:
+            self.legs.reset()
+
+    def problem_rows(
+        self, stance: Sequence[str], nv: int, normals: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The inequality rows (C, l, u) of the QP for a stance: l ≤ C u ≤ u_bound.
+
+        Per stance foot: the cone facets, then the normal-force row; then the torso rows. A lower
+        bound of −1e20 stands for −∞.
+        """
+        p = _Problem(self, tuple(stance), nv)
+        p.set_normals(normals)
+        return p.C.copy(), p.l.copy(), p.ub.copy()
+
+    def _problem(self, stance: tuple[str, ...], nv: int) -> _Problem:
+        p = self._problems.get(stance)
+        if p is None:
+            p = self._problems[stance] = _Problem(self, stance, nv)
+        return p
+
+    def allocate(
+        self,
+        dynamics: Dynamics,
+        u_hat: np.ndarray,
+        normals: np.ndarray | None = None,
+    ) -> Allocation:
+        """Allocate û under eq. (31)'s limits.
+
+        Args:
+            dynamics: Robot terms at the measured state (stance feet and their Jacobians).
+            u_hat: Virtual generalized force (nv,) [N, N m].
+            normals: Unit contact normals (k, 3) in {w} of the stance feet (default +z).
+
+        Returns:
+            The allocation: SOLVED (B̂ u = û, every limit met), RELAXED (the closest input inside
+            the limits; see ``residual``) or FALLBACK (the clipped pseudoinverse).
+
+        Raises:
+            AllocationError: A non-finite û or Jacobian, or normals of the wrong shape.
+        """
+        t0 = time.perf_counter()
+        stance = dynamics.stance
+        nv = dynamics.v.shape[0]
+        u_hat = check_demand(u_hat, nv)
+        p = self._problem(stance, nv)
+        p.set_normals(normals)
+        Bt = p.mw.update(dynamics)
+        if not math.isfinite(float(Bt.sum())):
+            raise AllocationError("foot Jacobians of the dynamics have non-finite entries")
+        if not weights_unchanged(self.weights, stance, p.w_key):
+            p.set_weights(self.weights.vector(stance), weights_key(self.weights, stance))
+        tol = self.active_tol
+        if self.shortcut and p.k > 0:
+            try:
+                u, _, _ = weighted_pinv(Bt, p.w_inv, u_hat, self.rcond, None, p.BtW)
+            except SingularMappingError:
+                u = None
+            if u is not None:
+                slack = float((p.D @ u - p.e).min())  # every row of l ≤ C u ≤ u_bound
+                if slack >= 0.0:
+                    active = p.active(p.C @ u, tol) if slack <= tol else ()
+                    return finish(
+                        self.legs, dynamics, u, Bt, u_hat, AllocationStatus.SOLVED, t0, 0, active
+                    )
+        # Hard problem (eq. 31).
+        B = Bt.T
+        x, iters, status = p.hard.solve(p.H, B, u_hat, p.C, p.l, p.ub, p.new_H, p.new_C_hard)
+        p.new_H = p.new_C_hard = False
+        if x is not None:
+            return finish(
+                self.legs,
+                dynamics,
+                x,
+                Bt,
+                u_hat,
+                AllocationStatus.SOLVED,
+                t0,
+                iters,
+                p.active(p.C @ x, tol),
+            )
+        # Relaxed problem: closest feasible input.
+        p.Ar[:, : p.m] = B
+        xr, iters_r, status_r = p.relaxed.solve(
+            p.Hr, p.Ar, u_hat, p.Cr, p.l, p.ub, p.new_H_relaxed, p.new_C_relaxed
+        )
+        p.new_H_relaxed = p.new_C_relaxed = False
+        if xr is not None:
+            u = xr[: p.m].copy()
+            res = Bt.T @ u - u_hat
+            return finish(
+                self.legs,
+                dynamics,
+                u,
+                Bt,
+                u_hat,
+                AllocationStatus.RELAXED,
+                t0,
+                iters + iters_r,
+                p.active(p.C @ u, tol),
+                message=(
+                    f"B̂u = û is infeasible inside the limits (ProxSuite: {status}); closest "
+                    f"feasible input, |B̂u − û| = {math.sqrt(float(res @ res)):.4g}"
+                ),
+            )
+        u = self._fallback(p, Bt, u_hat)
+        return finish(
+            self.legs,
+            dynamics,
+            u,
+            Bt,
+            u_hat,
+            AllocationStatus.FALLBACK,
+            t0,
+            iters + iters_r,
+            p.active(p.C @ u, tol),
+            message=(
+                f"ProxSuite failed on the hard ({status}) and relaxed ({status_r}) problems; "
+                "pseudoinverse clipped into the limits"
+            ),
+        )
+
+    def _fallback(self, p: _Problem, Bt: np.ndarray, u_hat: np.ndarray) -> np.ndarray:
+        """The (damped) pseudoinverse clipped into the cones and limits."""
+        u, _, _ = weighted_pinv(Bt, p.w_inv, u_hat, self.rcond, 1e-3, p.BtW)
+        for i in range(p.k):
+            n = p.normals[i]
+            f = self.cone.project(u[3 * i : 3 * i + 3], n)
+            fn = float(f @ n)
+            if fn < self.f_min:
+                f = f + (self.f_min - fn) * n
+            elif fn > self.f_max:
+                f = f * (self.f_max / fn)
+            u[3 * i : 3 * i + 3] = f
+        np.clip(u[3 * p.k :], -self.tau_max, self.tau_max, out=u[3 * p.k :])
+        return u
+
+    def parameters(self) -> dict[str, object]:
+        """The allocator's parameters, JSON-serializable."""
+        out = super().parameters()
+        out.update(
+            mu=self.mu,
+            f_min=self.f_min,
+            f_max=self.f_max,
+            tau_max=self.tau_max.tolist(),
+            cone=self.cone.kind,
+            n_facets=self.cone.n_facets,
+            eps_abs=self.eps_abs,
+            max_iter=self.max_iter,
+            max_iter_in=self.max_iter_in,
+            slack_weight=self.slack_weight,
+            shortcut=self.shortcut,
+            legs=self.legs is not None,
+        )
+        return out
