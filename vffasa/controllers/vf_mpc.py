@@ -1,0 +1,369 @@
+"""VF-MPC: model-predictive control of the virtual-force model (eq. 7), the paper's third baseline.
+
+The paper (section IV) states only the model (eq. 7), the horizons (Np = 8, Nc = 3) and that the
+cost weighs the state error, its derivative and the change of the control between steps. This
+implementation:
+
+* **Model.** The feedforward of eq. (18), ``û_ff = M q̈_d + C q̇ + G - f_r`` (as DC-PD), leaves the
+  error dynamics (eq. 19) ``M_w ë = Δ`` in the paper's world-aligned coordinates, where
+  ``Δ = û - û_ff`` is the feedback part and ``M_w = T M Tᵀ`` the world-aligned inertia at the
+  measured state (frozen over the horizon). State ``x = [e, ė]`` (2m), input Δ (m).
+* **Discretization.** Exact zero-order hold at the control period dt (the continuous model is a
+  double integrator): ``e⁺ = e + dt ė + dt²/2 M_w⁻¹ Δ``, ``ė⁺ = ė + dt M_w⁻¹ Δ``.
+* **Horizons.** Np prediction steps, Nc free moves; Δ is held at its last free value after Nc.
+* **Cost.** ``Σ_{k=1..Np} (e_kᵀ Qe e_k + ė_kᵀ Qd ė_k) + Σ_{k=0..Np-1} Δ_kᵀ R Δ_k
+  + Σ_{k=0..Nc-1} (û_k - û_{k-1})ᵀ S (û_k - û_{k-1})``, with û_{-1} the previously applied
+  virtual force (û_k - û_{k-1} = Δ_k - Δ_{k-1} inside the horizon, as û_ff is held). The input
+  weight is on Δ, not on û: holding the robot against gravity costs nothing, so there is no
+  steady-state sag.
+* **Weights — Bryson's rule, fixed before any comparison.** Each weight is one over the square of
+  the largest acceptable value of its term: ``Qe = diag(1/e_max²)``, ``Qd = diag(1/ė_max²)``,
+  ``R = diag(1/Δ_max²)``, ``S = diag(1/δ_max²)``, with by default
+  ``e_max`` = 1° for angles and torso joints and 10 mm for positions (the paper's attitude and
+  position noise levels), ``ė_max = e_max / 0.1 s`` (an error undone in 0.1 s),
+  ``Δ_max`` = the box limit below (the feedback may use the whole actuation), and
+  ``δ_max = 0.1 Δ_max`` per step (the full range in ten control steps, 20 ms at 500 Hz).
+* **Limits.** A box ``|û_i| ≤ u_lim,i`` on every predicted û (paper coordinates), by default
+  ``u_lim`` = n_feet f_max for the base force (f_max = 300 N, the paper's), n_feet f_max r_max
+  for the base moment (r_max the largest horizontal distance of a nominal foot from the base
+  origin) and τ_max = 100 N m (the paper's) for torso joints.
+* **Solver.** The problem is condensed to a dense QP in the scaled moves ``z = Δ / Δ_max``
+  (Nc m variables, box constraints only) and solved by ProxSuite's dense backend, one workspace
+  kept and warm-started from the previous solution; inputs are checked for finiteness first, the
+  iterations are capped, and after any status other than solved the next call restarts cold.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import proxsuite
+
+from vffasa.controllers._common import PaperFrameController, torso_repeat, validate_gains
+from vffasa.controllers.base import Reference, VirtualForce
+from vffasa.errors import ControllerError
+from vffasa.robot import Dynamics, Robot
+
+__all__ = ["VFMPC", "MPCVirtualForce"]
+
+#: The paper's foot-force and torso-torque limits (section IV) [N], [N m].
+PAPER_FOOT_FORCE_MAX = 300.0
+PAPER_TORSO_TORQUE_MAX = 100.0
+#: Bryson maxima of the default weights: attitude/torso error [rad], position error [m], and the
+#: time [s] in which such an error is to be undone (sets ė_max), and the number of control steps
+#: for a full-range change of û (sets δ_max).
+DEFAULT_ANGLE_ERROR = math.radians(1.0)
+DEFAULT_POSITION_ERROR = 0.010
+DEFAULT_ERROR_TIME = 0.1
+DEFAULT_SLEW_STEPS = 10.0
+
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+
+
+@dataclass(frozen=True)
+class MPCVirtualForce(VirtualForce):
+    """VF-MPC output: û and its parts, plus the QP's outcome.
+
+    Attributes:
+        status: "solved", or the ProxSuite status name when the QP did not converge (then û uses
+            the last iterate clipped into the box, and the next call restarts cold).
+        iterations: ProxSuite iterations.
+        plan: The Nc planned feedback moves Δ (Nc, m), paper coordinates [N, N m].
+    """
+
+    status: str = "solved"
+    iterations: int = 0
+    plan: np.ndarray | None = None
+
+
+def _positive(
+    name: str,
+    value: Sequence[float] | np.ndarray | float,
+    size: int,
+    names: Sequence[str],
+    unit: str,
+    allow_inf: bool = False,
+) -> np.ndarray:
+    arr = np.array(value, dtype=float).ravel()
+    if arr.shape == (1,):
+        arr = np.full(size, arr[0])
+    if allow_inf:
+        finite = np.where(np.isinf(arr) & (arr > 0), 1.0, arr)
+        validate_gains(name, finite, size, names, unit)
+    else:
+        validate_gains(name, arr, size, names, unit)
+    zero = np.flatnonzero(arr <= 0.0)
+    if zero.size:
+        i = int(zero[0])
+        raise ControllerError(f"{name}[{i}] ({names[i]}) is {arr[i]}; expected > 0 [{unit}]")
+    return arr
+
+
+class VFMPC(PaperFrameController):
+    """Virtual-force MPC (section IV) on a condensed dense QP solved by ProxSuite.
+
+    Args:
+        robot: The robot model.
+        horizon: Prediction horizon Np (steps). The paper's: 8.
+        control_horizon: Control horizon Nc ≤ Np (free moves). The paper's: 3.
+        dt: Control period [s] (the model's discretization step). The paper's: 0.002.
+        max_error: Bryson maximum of e (m,) or scalar [rad, m]. Default 1° / 10 mm.
+        max_error_rate: Bryson maximum of ė [rad/s, m/s]. Default ``max_error / 0.1 s``.
+        max_force: Bryson maximum of the feedback Δ [N m, N]. Default: ``force_limit``.
+        max_force_change: Bryson maximum of the per-step change of û [N m, N]. Default
+            ``0.1 max_force``; ``inf`` drops the rate term.
+        force_limit: Box ``|û_i| ≤ force_limit_i`` in paper coordinates [N m, N, N m]. Default:
+            the rule in the module docstring (foot force 300 N, torso torque 100 N m).
+        diagonal_inertia: Use only ``diag(T M Tᵀ)`` in the model and feedforward, as the paper's
+            simulation does (see :class:`VFFASA`).
+        eps_abs: ProxSuite absolute tolerance on the scaled problem.
+        max_iter: Cap on ProxSuite iterations per solve.
+
+    Raises:
+        ControllerError: Horizons or dt out of range, or non-positive maxima/limits.
+        GainError: A per-coordinate vector of the wrong length or with non-finite entries.
+    """
+
+    name = "vf-mpc"
+
+    def __init__(
+        self,
+        robot: Robot,
+        horizon: int = 8,
+        control_horizon: int = 3,
+        dt: float = 0.002,
+        max_error: Sequence[float] | np.ndarray | float | None = None,
+        max_error_rate: Sequence[float] | np.ndarray | float | None = None,
+        max_force: Sequence[float] | np.ndarray | float | None = None,
+        max_force_change: Sequence[float] | np.ndarray | float | None = None,
+        force_limit: Sequence[float] | np.ndarray | float | None = None,
+        diagonal_inertia: bool = False,
+        eps_abs: float = 1e-6,
+        max_iter: int = 200,
+    ) -> None:
+        super().__init__(robot)
+        if int(horizon) != horizon or horizon < 1:
+            raise ControllerError(f"horizon is {horizon}; expected an integer Np ≥ 1")
+        if int(control_horizon) != control_horizon or not 1 <= control_horizon <= horizon:
+            raise ControllerError(
+                f"control_horizon is {control_horizon}; expected an integer 1 ≤ Nc ≤ Np = {horizon}"
+            )
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ControllerError(f"dt is {dt}; expected a positive control period [s]")
+        if not (math.isfinite(eps_abs) and eps_abs > 0.0):
+            raise ControllerError(f"eps_abs is {eps_abs}; expected a positive tolerance")
+        if int(max_iter) != max_iter or max_iter < 1:
+            raise ControllerError(f"max_iter is {max_iter}; expected a positive integer")
+        m = self._m
+        names = self.coordinate_names
+        self.horizon = int(horizon)
+        self.control_horizon = int(control_horizon)
+        self.dt = float(dt)
+        self.diagonal_inertia = bool(diagonal_inertia)
+        self.eps_abs = float(eps_abs)
+        self.max_iter = int(max_iter)
+
+        ang = "rad for angles, m for positions"
+        if max_error is None:
+            max_error = torso_repeat(
+                [DEFAULT_ANGLE_ERROR] * 3 + [DEFAULT_POSITION_ERROR] * 3,
+                [DEFAULT_ANGLE_ERROR],
+                robot.n_torso,
+            )
+        self.max_error = _positive("max_error", max_error, m, names, ang)
+        if max_error_rate is None:
+            max_error_rate = self.max_error / DEFAULT_ERROR_TIME
+        self.max_error_rate = _positive("max_error_rate", max_error_rate, m, names, ang + " per s")
+        if force_limit is None:
+            force_limit = self.default_force_limit(robot)
+        self.force_limit = _positive("force_limit", force_limit, m, names, "N m, N")
+        self.max_force = _positive(
+            "max_force", self.force_limit if max_force is None else max_force, m, names, "N m, N"
+        )
+        if max_force_change is None:
+            max_force_change = self.max_force / DEFAULT_SLEW_STEPS
+        self.max_force_change = _positive(
+            "max_force_change", max_force_change, m, names, "N m, N", allow_inf=True
+        )
+        self._build_condensed()
+        self._qp: proxsuite.proxqp.dense.QP | None = None
+        self._u_prev_w: np.ndarray | None = None
+        self.last_status = "not run"
+
+    # ------------------------------------------------------------------ construction
+    @staticmethod
+    def default_force_limit(robot: Robot) -> np.ndarray:
+        """Default box on û (6 + n_torso,): moment, force, torso torques [N m, N, N m]."""
+        n_feet = len(robot.feet)
+        r_max = max(float(np.hypot(*f.nominal_position[:2])) for f in robot.feet)
+        f = n_feet * PAPER_FOOT_FORCE_MAX
+        return torso_repeat([f * r_max] * 3 + [f] * 3, [PAPER_TORSO_TORQUE_MAX], robot.n_torso)
+
+    def _build_condensed(self) -> None:
+        """Constant parts of the condensed QP (prediction sums over the horizon)."""
+        m, Np, Nc, dt = self._m, self.horizon, self.control_horizon, self.dt
+        Ce = np.zeros((Np, Nc))  # e_k  ∋ Ce[k-1, i] M_w⁻¹ Δ_i   [s²]
+        Cd = np.zeros((Np, Nc))  # ė_k  ∋ Cd[k-1, i] M_w⁻¹ Δ_i   [s]
+        for k in range(1, Np + 1):
+            for j in range(k):
+                i = min(j, Nc - 1)
+                Ce[k - 1, i] += (k - j - 0.5) * dt * dt
+                Cd[k - 1, i] += dt
+        steps = np.arange(1, Np + 1) * dt
+        Qe = np.diag(1.0 / self.max_error**2)
+        Qd = np.diag(1.0 / self.max_error_rate**2)
+        # State cost in accelerations a_i = M_w⁻¹ Δ_i: aᵀ K a + 2 aᵀ L x0.
+        self._K = np.kron(Ce.T @ Ce, Qe) + np.kron(Cd.T @ Cd, Qd)
+        ce = Ce.sum(axis=0)[:, None]
+        ce2 = (Ce * steps[:, None]).sum(axis=0)[:, None]
+        cd = Cd.sum(axis=0)[:, None]
+        self._L = np.hstack([np.kron(ce, Qe), np.kron(ce2, Qe) + np.kron(cd, Qd)])
+        # Input and rate weights in z = Δ / Δ_max: R_z = I, S_z = (Δ_max / δ_max)² I.
+        counts = np.ones(Nc)
+        counts[-1] = Np - Nc + 1
+        s_w = (self.max_force / self.max_force_change) ** 2
+        self._s_w = s_w
+        tri = 2.0 * np.eye(Nc) - np.eye(Nc, k=1) - np.eye(Nc, k=-1)
+        tri[-1, -1] = 1.0
+        self._Hconst = np.kron(np.diag(counts), np.eye(m)) + np.kron(tri, np.diag(s_w))
+        n = Nc * m
+        self._n = n
+        self._Gb = np.zeros((n, n))
+        self._Gblocks = np.lib.stride_tricks.as_strided(
+            self._Gb, shape=(Nc, m, m), strides=((n + 1) * m * 8, n * 8, 8)
+        )
+        self._lb = np.empty(n)
+        self._ub = np.empty(n)
+
+    def _new_qp(self) -> proxsuite.proxqp.dense.QP:
+        qp = proxsuite.proxqp.dense.QP(self._n, 0, 0, True)
+        qp.settings.eps_abs = self.eps_abs
+        qp.settings.eps_rel = 0.0
+        qp.settings.max_iter = self.max_iter
+        qp.settings.max_iter_in = 50
+        qp.settings.verbose = False
+        # Must be set before init(): changing it between init() and the first solve() crashes
+        # ProxSuite 0.8 with box constraints.
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        return qp
+
+    def reset(self) -> None:
+        """Drop the QP workspace and the previous û (the next call starts cold)."""
+        self._qp = None
+        self._u_prev_w = None
+        self.last_status = "not run"
+
+    # ------------------------------------------------------------------ control
+    def virtual_force(self, dynamics: Dynamics, reference: Reference) -> MPCVirtualForce:
+        """û = û_ff + Tᵀ Δ_0, Δ_0 the first move of the condensed QP [N, N m].
+
+        Raises:
+            ReferenceTrajectoryError: A reference of the wrong size or with non-finite entries.
+            ControllerError: Non-finite dynamics terms.
+        """
+        if dynamics.v.shape != self._shape:
+            self._check_dynamics(dynamics)
+        rq, rv, ra = self._reference_arrays(reference)
+        e, ed = self._errors(dynamics, rq, rv)
+        M = dynamics.M
+        T, TT = self._T, self._TT
+        m = self._m
+        Mw = T.dot(M).dot(TT)
+        if self.diagonal_inertia:
+            d = np.diag(Mw).copy()
+            c = np.zeros(m)
+            self._subtract_velocity_product(c, dynamics.v)
+            ff = TT.dot(d * ra)
+            ff += M.dot(c)
+            Minv = np.diag(1.0 / d)
+        else:
+            a = TT.dot(ra)
+            self._subtract_velocity_product(a, dynamics.v)
+            ff = M.dot(a)
+            Minv = np.linalg.inv(Mw)
+        ff += dynamics.nle
+        ff -= dynamics.damping_force
+        ff_w = T.dot(ff)
+        # Condensed QP in z = Δ / Δ_max: ½ zᵀ H z + gᵀ z, box lb ≤ z ≤ ub.
+        G = Minv * self.max_force  # (m, m): accelerations per unit z
+        self._Gblocks[...] = G
+        Gb = self._Gb
+        H = Gb.T.dot(self._K).dot(Gb)
+        H += self._Hconst
+        x0 = np.concatenate([e, ed])
+        g = Gb.T.dot(self._L.dot(x0))
+        if self._u_prev_w is not None:
+            g[:m] -= self._s_w * (self._u_prev_w - ff_w) / self.max_force
+        lb = (-self.force_limit - ff_w) / self.max_force
+        ub = (self.force_limit - ff_w) / self.max_force
+        self._lb[:] = np.tile(lb, self.control_horizon)
+        self._ub[:] = np.tile(ub, self.control_horizon)
+        scale = 1.0 / float(np.max(np.diag(H)))
+        H *= scale
+        g *= scale
+        if not (
+            math.isfinite(float(H.sum()))
+            and math.isfinite(float(g.sum()))
+            and math.isfinite(float(self._lb.sum() + self._ub.sum()))
+        ):
+            reference.check(m)
+            raise ControllerError(
+                "vf-mpc: the QP has non-finite data; expected finite dynamics terms (M, nle, "
+                "damping) and reference"
+            )
+        qp = self._qp
+        if qp is None:
+            qp = self._new_qp()
+            qp.init(H, g, None, None, None, None, None, self._lb, self._ub)
+            self._qp = qp
+        else:
+            qp.update(H=H, g=g, l_box=self._lb, u_box=self._ub)
+        qp.solve()
+        info = qp.results.info
+        z = qp.results.x
+        if info.status == _SOLVED:
+            status = "solved"
+        else:
+            status = str(info.status.name)
+            self._qp = None  # restart cold: warm starts through failures are slow
+            z = np.where(np.isfinite(z), z, 0.0)
+        z = np.clip(z, self._lb, self._ub)
+        self.last_status = status
+        plan = z.reshape(self.control_horizon, m) * self.max_force
+        u_w = ff_w + plan[0]
+        self._u_prev_w = u_w
+        u = TT.dot(u_w)
+        return MPCVirtualForce(
+            u_hat=u,
+            base_moment=u_w[0:3],
+            base_force=u_w[3:6],
+            torso_torques=u_w[6:],
+            error=e,
+            error_rate=ed,
+            status=status,
+            iterations=int(info.iter),
+            plan=plan,
+        )
+
+    def parameters(self) -> dict[str, object]:
+        """Horizons, period, Bryson maxima, limits, options and solver settings."""
+        return {
+            "name": self.name,
+            "horizon": self.horizon,
+            "control_horizon": self.control_horizon,
+            "dt": self.dt,
+            "max_error": self.max_error.tolist(),
+            "max_error_rate": self.max_error_rate.tolist(),
+            "max_force": self.max_force.tolist(),
+            "max_force_change": [
+                x if math.isfinite(x) else "inf" for x in self.max_force_change.tolist()
+            ],
+            "force_limit": self.force_limit.tolist(),
+            "diagonal_inertia": self.diagonal_inertia,
+            "eps_abs": self.eps_abs,
+            "max_iter": self.max_iter,
+            "coordinates": list(self.coordinate_names),
+        }
