@@ -237,7 +237,12 @@ def weights_unchanged(weights: Weights, stance: Sequence[str], key: tuple[object
     if len(key) != len(stance) + 2 or key[0] is not weights or key[1] is not weights.torso:
         return False
     feet = weights.feet
-    return all(feet[n] is a for n, a in zip(stance, key[2:], strict=True))
+    i = 2
+    for n in stance:
+        if feet[n] is not key[i]:
+            return False
+        i += 1
+    return True
 
 
 def finish(

@@ -99,11 +99,13 @@ class _Solver:
         qp.solve()
         res = qp.results
         info = res.info
-        x = res.x
-        ok = info.status == _SOLVED and math.isfinite(float(x @ x))
-        if not ok:
-            self.qp = None  # cold restart: a fresh workspace at the next solve
-        return (x.copy() if ok else None), int(info.iter), str(info.status).rsplit(".", 1)[-1]
+        status = info.status
+        if status == _SOLVED:
+            x = np.array(res.x)
+            if math.isfinite(float(x @ x)):
+                return x, info.iter, ""
+        self.qp = None  # cold restart: a fresh workspace at the next solve
+        return None, int(info.iter), str(status).rsplit(".", 1)[-1]
 
 
 class _Problem:
@@ -195,8 +197,8 @@ class _Problem:
         self.new_H = self.new_H_relaxed = True
 
     def active(self, Cu: np.ndarray, tol: float) -> tuple[str, ...]:
-        lo = np.flatnonzero(Cu - self.l <= tol)
-        hi = np.flatnonzero(self.ub - Cu <= tol)
+        lo = (Cu - self.l <= tol).nonzero()[0]
+        hi = (self.ub - Cu <= tol).nonzero()[0]
         names = [self.lo_names[i] for i in lo] + [self.hi_names[i] for i in hi]
         return tuple(dict.fromkeys(n for n in names if n))
 
@@ -372,7 +374,7 @@ class QPAllocator(Allocator):
                 AllocationStatus.SOLVED,
                 t0,
                 iters,
-                p.active(p.C @ x, tol),
+                p.active(p.C @ x, tol) if float((p.D @ x - p.e).min()) <= tol else (),
             )
         # Relaxed problem: closest feasible input.
         p.Ar[:, : p.m] = B
