@@ -15,6 +15,7 @@ share their values) and a robot without torso joints keeps the six base gains.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -101,7 +102,9 @@ class MFPD(_PD):
         """
         if dynamics.v.shape != self._shape:
             self._check_dynamics(dynamics)
-        rq, rv, _ = self._reference_arrays(reference)
+        rq, rv, ra = self._reference_arrays(reference)
+        if not math.isfinite(sum(ra.tolist())):  # unused by the law, but still a bad reference
+            reference.check(self._m)
         e, ed = self._errors(dynamics, rq, rv)
         w = self._nkp * e
         w += self._nkd * ed
