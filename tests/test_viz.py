@@ -154,6 +154,13 @@ def test_html_export_animates_the_robot(full_run: Run) -> None:
     assert positions.shape == (len(rep.frames), 3)
     assert np.ptp(positions[:, 2]) > 0.1  # the body rises as the robot stands up
     assert {"forces/rf/shaft", "support/edge0", "reference/frame", "feet/rf/slip"} <= set(tracks)
+    # Colors animate the material of the object meshcat puts under each node's group.
+    import umsgpack
+
+    clips = {a["path"]: a["clip"] for a in umsgpack.unpackb(window.animation)["animations"]}
+    color = clips["/meshcat/forces/rf/shaft/<object>"]["tracks"]
+    assert [t["name"] for t in color] == [".material.color"]
+    assert ".material.color" not in {t["name"] for t in clips["/meshcat/forces/rf/shaft"]["tracks"]}
 
 
 # ----------------------------------------------------------------------------- browser

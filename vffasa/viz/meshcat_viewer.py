@@ -522,13 +522,16 @@ class ReplayScene:
         anim = meshcat.animation.Animation(default_framerate=fps)
         last = len(fr) - 1
         for path, props in tracks.items():
-            clip = AnimationClip(fps=fps)
             for prop, (jstype, values) in props.items():
                 frames = list(range(len(values)))
                 if all(v == values[0] for v in values):
                     frames, values = [0, last], [values[0], values[0]]
+                # A node's pose and visibility are on its group; its material is on the object
+                # meshcat puts under the group at "<object>".
+                target = f"{path}/<object>" if prop.startswith("material.") else path
+                key = self.vis[target].path
+                clip = anim.clips.setdefault(key, AnimationClip(fps=fps))
                 clip.tracks[prop] = AnimationTrack(prop, jstype, frames, values)
-            anim.clips[self.vis[path].path] = clip
         self.vis.set_animation(anim, play=True, repetitions=1)
         return tracks
 
