@@ -8,6 +8,7 @@ corrupt log raises :class:`~vffasa.errors.LogError`), which the main command pri
 from __future__ import annotations
 
 import argparse
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -68,6 +69,11 @@ def cmd_view(args: argparse.Namespace) -> int:
         _report_reach(rep)
         return 0
     server, rep = mv.replay(run, args.robot, args.port, args.fps, args.force_scale)
+
+    def stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stop)  # a terminated view also stops its server
     try:
         print(f"replay of {args.run} at {server.web_url}  (Ctrl-C to stop)", flush=True)
         _report_reach(rep)
@@ -77,6 +83,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         return 0
     finally:
+        signal.signal(signal.SIGTERM, previous)
         server.close()
 
 

@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import atexit
 import base64
+import contextlib
+import io
 import json
 import math
 import subprocess
@@ -233,7 +235,8 @@ class MeshcatServer:
 
     def visualizer(self) -> meshcat.Visualizer:
         """A meshcat visualizer connected to this server."""
-        return meshcat.Visualizer(zmq_url=self.zmq_url)
+        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL on connecting
+            return meshcat.Visualizer(zmq_url=self.zmq_url)
 
     def close(self) -> None:
         """Stop the server (idempotent)."""
