@@ -16,11 +16,16 @@ Solution strategy per step, every branch bounded in time:
 2. Otherwise ProxSuite solves the hard problem, warm-started from the previous solution, on one
    workspace per stance set that is updated in place (B̂, û; W_n and the cone rows when they change).
 3. If the hard problem is infeasible (a push beyond friction, a demand needing a pulling foot, too
-   few feet), a slack s enters the equality, B̂ u − s = û, with cost ½ ρ sᵀ s (ρ ≫ W_n): the result
-   is the input inside every limit whose B̂ u comes closest to û in the least-squares sense,
-   status RELAXED, with the residual B̂ u − û. A feasible problem never gets the slack.
+   few feet), a slack s enters the equality, B̂ u − s = û, with cost ½ ρ sᵀ s (ρ ≫ W_n); the slack
+   is eliminated (cost ½ uᵀWu + ½ ρ |B̂ u − û|², inequalities only, so the problem is always
+   feasible and ProxSuite's infeasibility test cannot misfire): the result is the input inside
+   every limit whose B̂ u comes closest to û in the least-squares sense, status RELAXED, with the
+   residual B̂ u − û. A feasible problem never gets the slack.
 4. If ProxSuite fails on both, the pseudoinverse clipped into the limits is returned, status
    FALLBACK.
+
+ProxSuite is loaded through :mod:`vffasa._proxsuite` (its SSE build), whose answers are a
+deterministic function of the problem, so seeded runs are bit-reproducible.
 
 Inputs are checked before ProxSuite sees them (it does not check NaN or bound order), iterations
 are capped, and a workspace restarts cold after any non-solved status.
@@ -34,8 +39,8 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import proxsuite
 
+from vffasa._proxsuite import proxsuite
 from vffasa.allocation.base import Allocation, AllocationStatus, Allocator, Weights
 from vffasa.allocation.friction import FrictionCone, check_normal
 from vffasa.allocation.mapping import MappingWorkspace
@@ -56,6 +61,7 @@ _P = proxsuite.proxqp
 _D = _P.dense
 _SOLVED = _P.QPSolverOutput.PROXQP_SOLVED
 _WARM = _P.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+_COLD = _P.InitialGuess.NO_INITIAL_GUESS
 #: Stand-in for an infinite lower bound (ProxSuite is given finite numbers only).
 _NEG_INF = -1e20
 _UP = np.array([0.0, 0.0, 1.0])
@@ -64,16 +70,19 @@ _UP = np.array([0.0, 0.0, 1.0])
 class _Solver:
     """One ProxSuite dense workspace, created on first use, then updated and warm-started."""
 
-    def __init__(self, n: int, n_eq: int, n_in: int, owner: QPAllocator) -> None:
+    def __init__(self, n: int, n_eq: int, n_in: int, owner: QPAllocator, diagonal: bool) -> None:
         self.n, self.n_eq, self.n_in = n, n_eq, n_in
         self.owner = owner
+        self.hessian = _D.HessianType.Diagonal if diagonal else _D.HessianType.Dense
         self.qp: Any = None
+        self.first = True
 
     def solve(
         self,
         H: np.ndarray,
-        A: np.ndarray,
-        b: np.ndarray,
+        g: np.ndarray | None,
+        A: np.ndarray | None,
+        b: np.ndarray | None,
         C: np.ndarray,
         lo: np.ndarray,
         hi: np.ndarray,
@@ -81,22 +90,33 @@ class _Solver:
         new_C: bool,
     ) -> tuple[np.ndarray | None, int, str]:
         qp = self.qp
+        g0 = np.zeros(self.n) if g is None else g
         if qp is None:
-            qp = _D.QP(self.n, self.n_eq, self.n_in, False, _D.HessianType.Diagonal)
+            qp = _D.QP(self.n, self.n_eq, self.n_in, False, self.hessian)
             s = qp.settings
             s.eps_abs = self.owner.eps_abs
             s.eps_rel = 0.0
             s.max_iter = self.owner.max_iter
             s.max_iter_in = self.owner.max_iter_in
             s.verbose = False
-            s.initial_guess = _WARM  # before init(): setting it later can crash ProxSuite
-            qp.init(H, np.zeros(self.n), A, b, C, lo, hi)
+            # The first solve starts from zero: "warm start with the previous result" before any
+            # result exists reads an uninitialized one.
+            s.initial_guess = _COLD
+            qp.init(H, g0, A, b, C, lo, hi)
             self.qp = qp
+            self.first = True
         elif new_H or new_C:
-            qp.update(H=H, A=A, b=b, C=C, l=lo, u=hi, update_preconditioner=True)
+            qp.update(H=H, g=g0, A=A, b=b, C=C, l=lo, u=hi, update_preconditioner=True)
+        elif A is not None:
+            qp.update(g=g0, A=A, b=b, update_preconditioner=False)
         else:
-            qp.update(A=A, b=b, update_preconditioner=False)
+            qp.update(H=H, g=g0, update_preconditioner=False)
         qp.solve()
+        if self.first:
+            # Only now is there a previous result to warm-start from (no box constraints here,
+            # so switching after the first solve is safe).
+            qp.settings.initial_guess = _WARM
+            self.first = False
         res = qp.results
         info = res.info
         status = info.status
@@ -143,19 +163,16 @@ class _Problem:
         self.set_normals(None)
         self.H = np.zeros((m, m))
         self.w_key: tuple[object, ...] = ()
+        self.w = np.ones(m)
         self.w_inv = np.ones((m, 1))
         self.new_H = True
-        # Relaxed problem: x = [u, s], B̂ u − s = û, cost ½ uᵀWu + ½ ρ sᵀs.
-        self.Hr = np.zeros((m + nv, m + nv))
-        self.Hr.flat[(m + nv + 1) * m :: m + nv + 1] = owner.slack_weight
-        self.Ar = np.zeros((nv, m + nv))
-        self.Ar[:, m:] = -np.eye(nv)
-        self.Cr = np.zeros((n_in, m + nv))
-        self.Cr[:, :m] = self.C
-        self.hard = _Solver(m, nv, n_in, owner)
-        self.relaxed = _Solver(m + nv, nv, n_in, owner)
+        # Relaxed problem: the slack s = B̂ u − û eliminated, cost ½ uᵀWu + ½ ρ |B̂ u − û|², i.e.
+        # H_r = W + ρ B̂ᵀB̂, g_r = −ρ B̂ᵀû, inequalities only (always feasible).
+        self.Hr = np.zeros((m, m))
+        self.gr = np.zeros(m)
+        self.hard = _Solver(m, nv, n_in, owner, diagonal=True)
+        self.relaxed = _Solver(m, 0, n_in, owner, diagonal=False)
         self.new_C_hard = self.new_C_relaxed = True
-        self.new_H_relaxed = True
 
     def set_normals(self, normals: np.ndarray | None) -> None:
         if normals is None:
@@ -181,8 +198,6 @@ class _Problem:
             self.C[r0 + nf, 3 * i : 3 * i + 3] = n[i]
         self.normals = n
         self._normals_key = key
-        if hasattr(self, "Cr"):
-            self.Cr[:, : self.m] = self.C
         # Stacked rows D u ≥ e: the upper bounds of every row, the finite lower bounds.
         fin = self.l > _NEG_INF
         self.D = np.vstack([-self.C, self.C[fin]])
@@ -191,10 +206,10 @@ class _Problem:
 
     def set_weights(self, w: np.ndarray, key: tuple[object, ...]) -> None:
         self.H.flat[:: self.m + 1] = w
-        self.Hr.flat[: (self.m + self.nv + 1) * self.m : self.m + self.nv + 1] = w
+        self.w = w
         self.w_inv = (1.0 / w).reshape(-1, 1)
         self.w_key = key
-        self.new_H = self.new_H_relaxed = True
+        self.new_H = True
 
     def active(self, Cu: np.ndarray, tol: float) -> tuple[str, ...]:
         lo = (Cu - self.l <= tol).nonzero()[0]
@@ -362,7 +377,7 @@ class QPAllocator(Allocator):
                     )
         # Hard problem (eq. 31).
         B = Bt.T
-        x, iters, status = p.hard.solve(p.H, B, u_hat, p.C, p.l, p.ub, p.new_H, p.new_C_hard)
+        x, iters, status = p.hard.solve(p.H, None, B, u_hat, p.C, p.l, p.ub, p.new_H, p.new_C_hard)
         p.new_H = p.new_C_hard = False
         if x is not None:
             return finish(
@@ -377,13 +392,18 @@ class QPAllocator(Allocator):
                 p.active(p.C @ x, tol) if float((p.D @ x - p.e).min()) <= tol else (),
             )
         # Relaxed problem: closest feasible input.
-        p.Ar[:, : p.m] = B
+        rho = self.slack_weight
+        np.matmul(Bt, B, out=p.Hr)
+        p.Hr *= rho
+        p.Hr.flat[:: p.m + 1] += p.w
+        np.matmul(Bt, u_hat, out=p.gr)
+        p.gr *= -rho
         xr, iters_r, status_r = p.relaxed.solve(
-            p.Hr, p.Ar, u_hat, p.Cr, p.l, p.ub, p.new_H_relaxed, p.new_C_relaxed
+            p.Hr, p.gr, None, None, p.C, p.l, p.ub, True, p.new_C_relaxed
         )
-        p.new_H_relaxed = p.new_C_relaxed = False
+        p.new_C_relaxed = False
         if xr is not None:
-            u = xr[: p.m].copy()
+            u = xr
             res = Bt.T @ u - u_hat
             return finish(
                 self.legs,

@@ -38,10 +38,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-import proxsuite
 
+from vffasa._proxsuite import proxsuite
 from vffasa.controllers._common import PaperFrameController, torso_repeat, validate_gains
 from vffasa.controllers.base import Reference, VirtualForce
 from vffasa.errors import ControllerError
@@ -189,7 +190,7 @@ class VFMPC(PaperFrameController):
             "max_force_change", max_force_change, m, names, "N m, N", allow_inf=True
         )
         self._build_condensed()
-        self._qp: proxsuite.proxqp.dense.QP | None = None
+        self._qp: Any = None
         self._u_prev_w: np.ndarray | None = None
         self.last_status = "not run"
 
@@ -238,7 +239,7 @@ class VFMPC(PaperFrameController):
         self._lb = np.empty(n)
         self._ub = np.empty(n)
 
-    def _new_qp(self) -> proxsuite.proxqp.dense.QP:
+    def _new_qp(self) -> Any:
         qp = proxsuite.proxqp.dense.QP(self._n, 0, 0, True)
         qp.settings.eps_abs = self.eps_abs
         qp.settings.eps_rel = 0.0
