@@ -133,6 +133,134 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_metrics(metrics: dict, stream=None) -> None:
+    """Human-readable summary of one run's metrics."""
+    out = stream or sys.stdout
+    status = metrics.get("status")
+    line = f"status           {status}"
+    if metrics.get("message"):
+        line += f" ({metrics['message']})"
+    print(line, file=out)
+    st = metrics.get("standing")
+    if st:
+        rise = st.get("rise_time_s")
+        rise_txt = f"{rise:.3f} s" if rise is not None else "never within 1 mm"
+        print(
+            f"standing         rise time {rise_txt}, final p_z {st['final_pz_mm']:.1f} mm",
+            file=out,
+        )
+    pu = metrics.get("push")
+    if pu:
+
+        def f(x: object, unit: str) -> str:
+            return f"{x:.3f} {unit}" if isinstance(x, float) else "not recovered"
+
+        print(
+            f"push             peak p_y {pu['peak_py_mm']:.1f} mm, back within 2 mm in "
+            f"{f(pu['recovery_s'], 's')}; roll overshoot {pu['roll_overshoot_deg']:.2f}°, "
+            f"back within 0.5° in {f(pu['roll_recovery_s'], 's')}",
+            file=out,
+        )
+    tr = metrics.get("tracking")
+    if tr:
+        rm = tr["rmse"]
+        print("tracking RMSE    " + ", ".join(f"{k} {v:.3g}" for k, v in rm.items()), file=out)
+    fa = metrics.get("fault")
+    if fa:
+        print("fault            " + ", ".join(f"{k} {v:.3g}" for k, v in fa.items()), file=out)
+    ts = metrics.get("step_time")
+    if ts:
+        print(
+            f"step time        median {ts['median_us']:.0f} µs, p99 {ts['p99_us']:.0f} µs, "
+            f"max {ts['max_us']:.0f} µs; {ts['within_1ms_pct']:.1f} % within 1 ms",
+            file=out,
+        )
+
+
+def _load_poles(path: str | None) -> list[float] | None:
+    if path is None:
+        return None
+    import json
+    from pathlib import Path
+
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise VFFASAError(f"cannot read poles file {path}: {exc}") from None
+    poles = data.get("poles") if isinstance(data, dict) else data
+    if not isinstance(poles, list) or not all(isinstance(p, (int, float)) for p in poles):
+        raise VFFASAError(
+            f"poles file {path}: expected a JSON list of numbers or {{'poles': [...]}}"
+        )
+    return [float(p) for p in poles]
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import json
+
+    from vffasa.experiment import RunSpec, execute
+    from vffasa.reproduce import PAPER_CONTROLLER_PARAMS
+
+    robot_name = getattr(args, "urdf", None) or args.robot or "crocodile"
+    params: dict[str, object] = {}
+    if args.controller_model == "diagonal":
+        params.update(PAPER_CONTROLLER_PARAMS.get(args.controller, {}))
+    poles = _load_poles(args.poles)
+    if poles is not None:
+        if args.controller != "vf-fasa":
+            raise VFFASAError("--poles applies to --controller vf-fasa")
+        params["poles"] = poles
+    spec = RunSpec(
+        controller=args.controller,
+        allocator=args.allocator,
+        scenario=args.scenario,
+        noise=args.noise,
+        seed=args.seed,
+        robot=robot_name,
+        torso_joints=tuple(args.torso_joints) if args.torso_joints else None,
+        feet=args.feet,
+        controller_params=params,
+        duration=args.duration,
+        push_force=(0.0, args.push, 0.0) if args.push is not None else None,
+        mu=args.mu,
+        velocity=args.velocity,
+    )
+    run, metrics = execute(spec, args.out)
+    if args.csv:
+        run.to_csv(args.csv)
+    if args.json:
+        print(json.dumps(metrics, indent=2, default=float))
+    else:
+        print(f"run              {spec.key} on {robot_name}, seed {spec.seed}")
+        _print_metrics(metrics)
+        if args.out:
+            print(f"log              {args.out}")
+    return 0 if run.status == "ok" else 1
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from vffasa.reproduce import reproduce
+
+    result = reproduce(
+        args.out,
+        quick=args.quick,
+        workers=args.workers,
+        seed=args.seed,
+        poles=_load_poles(args.poles),
+        progress=not args.no_progress,
+    )
+    m = result.metrics
+    print(f"wrote {len(result.files)} files to {result.out} in {result.wall_time_s:.1f} s")
+    print(f"report           {result.out / 'report.md'}")
+    for label, claims in (("claims (pinv)", m["claims"]), ("claims (qp)  ", m["claims_qp"])):
+        held = sum(1 for v in claims.values() if v)
+        print(
+            f"{label}    {held}/{len(claims)} of the paper's claims hold: "
+            + ", ".join(f"{k}={'yes' if v else 'no'}" for k, v in claims.items())
+        )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``vffasa`` argument parser."""
     from vffasa import __version__
@@ -144,6 +272,50 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="summarize a robot: DoF, feet, mass, mapping rank, inertias")
     add_robot_arguments(p, positional=True)
     p.set_defaults(func=_cmd_info)
+
+    from vffasa.allocation import ALLOCATORS
+    from vffasa.controllers import CONTROLLERS
+    from vffasa.sim.noise import NOISE_LEVELS
+    from vffasa.sim.scenarios import SCENARIOS
+
+    p = sub.add_parser("simulate", help="simulate one run and print its metrics")
+    p.add_argument("--controller", choices=sorted(CONTROLLERS), default="vf-fasa")
+    p.add_argument("--allocator", choices=sorted(ALLOCATORS), default="qp")
+    p.add_argument("--scenario", choices=SCENARIOS, default="paper")
+    p.add_argument("--noise", choices=list(NOISE_LEVELS), default="low")
+    p.add_argument("--seed", type=int, default=0)
+    add_robot_arguments(p)
+    p.add_argument(
+        "--controller-model",
+        choices=["full", "diagonal"],
+        default="full",
+        help="the controller's inertia: full M, or its diagonal as in the paper's simulation",
+    )
+    p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
+    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
+    p.add_argument("--push", type=float, default=None, help="lateral push force [N] (default 100)")
+    p.add_argument("--mu", type=float, default=0.5, help="ground friction coefficient")
+    p.add_argument("--velocity", choices=["true", "filtered"], default="true")
+    p.add_argument("--out", default=None, help="write the run log (.npz)")
+    p.add_argument("--csv", default=None, help="also export the log as CSV")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("reproduce", help="reproduce the paper's experiments and write a report")
+    p.add_argument("--out", default="vffasa-reproduction", help="output directory")
+    p.add_argument("--quick", action="store_true", help="a short version for smoke tests")
+    p.add_argument("--workers", type=int, default=None, help="worker processes")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_reproduce)
+
+    try:
+        from vffasa.viz.commands import register
+    except ImportError:
+        pass
+    else:
+        register(sub)
     return parser
 
 

@@ -1,0 +1,133 @@
+"""One simulated run described as data.
+
+A run described as data can be executed anywhere (a process pool, a cluster) and reproduced from
+its description.
+
+A :class:`RunSpec` names the robot, controller, allocator and scenario with their parameters, the
+noise level and seed; :func:`execute` builds everything from it, simulates and returns the run and
+its metrics. Everything in a spec is JSON-serializable.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vffasa.errors import PhysicalInertiaWarning, UnknownNameError
+from vffasa.robot import Robot
+
+__all__ = ["RunSpec", "build_robot", "execute"]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that defines one run.
+
+    Attributes:
+        controller: Controller name ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc").
+        allocator: Allocator name ("pinv", "qp").
+        scenario: Scenario name (:data:`vffasa.sim.scenarios.SCENARIOS`).
+        noise: Noise level ("none", "low", "high").
+        seed: Noise seed.
+        robot: Built-in robot name or URDF path.
+        torso_joints: Torso joints (URDF path only).
+        feet: Foot name → frame (URDF path only).
+        controller_params: Keyword arguments of the controller.
+        allocator_params: Keyword arguments of the allocator.
+        duration: Override of the scenario duration [s].
+        push_force: Override of the push force [N] (world, before scaling to the robot).
+        mu: Ground friction coefficient of the plant.
+        velocity: Controller velocity source ("true" or "filtered").
+        label: Free text identifying the run in reports.
+    """
+
+    controller: str = "vf-fasa"
+    allocator: str = "qp"
+    scenario: str = "paper"
+    noise: str = "low"
+    seed: int = 0
+    robot: str = "crocodile"
+    torso_joints: tuple[str, ...] | None = None
+    feet: dict[str, str] | None = None
+    controller_params: dict[str, Any] = field(default_factory=dict)
+    allocator_params: dict[str, Any] = field(default_factory=dict)
+    duration: float | None = None
+    push_force: tuple[float, float, float] | None = None
+    mu: float = 0.5
+    velocity: str = "true"
+    label: str = ""
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-serializable form."""
+        return asdict(self)
+
+    @property
+    def key(self) -> str:
+        """Short identifier "controller/allocator/noise" (plus the scenario if not "paper").
+
+        The label, when given, stands for the controller (variants of one controller).
+        """
+        base = f"{self.label or self.controller}/{self.allocator}/{self.noise}"
+        return base if self.scenario == "paper" else f"{self.scenario}/{base}"
+
+
+_ROBOTS: dict[tuple[str, tuple[str, ...] | None, tuple[tuple[str, str], ...] | None], Robot] = {}
+
+
+def build_robot(
+    name: str, torso_joints: tuple[str, ...] | None = None, feet: dict[str, str] | None = None
+) -> Robot:
+    """A built-in robot by name, or a URDF path with its torso joints and feet (cached)."""
+    from vffasa import robots
+
+    key = (name, torso_joints, tuple(sorted(feet.items())) if feet else None)
+    if key not in _ROBOTS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PhysicalInertiaWarning)
+            if name in robots.BUILTIN_ROBOTS:
+                _ROBOTS[key] = robots.load(name)
+            elif name.lower().endswith((".urdf", ".xml")):
+                _ROBOTS[key] = Robot.from_urdf(name, torso_joints=torso_joints or (), feet=feet)
+            else:
+                raise UnknownNameError(
+                    "robot", name, [*robots.BUILTIN_ROBOTS, "or a path to a .urdf file"]
+                )
+    return _ROBOTS[key]
+
+
+def execute(spec: RunSpec, log_path: str | Path | None = None) -> tuple[Any, dict[str, Any]]:
+    """Build and simulate ``spec``.
+
+    Args:
+        spec: The run.
+        log_path: Where to save the run log (atomically), if given.
+
+    Returns:
+        The :class:`vffasa.sim.log.Run` and its metrics (:func:`vffasa.metrics.run_metrics`).
+    """
+    from vffasa.allocation import make_allocator
+    from vffasa.controllers import make_controller
+    from vffasa.metrics import run_metrics
+    from vffasa.sim import make_scenario, simulate
+
+    robot = build_robot(spec.robot, spec.torso_joints, spec.feet)
+    controller = make_controller(spec.controller, robot, **spec.controller_params)
+    allocator = make_allocator(spec.allocator, robot, **spec.allocator_params)
+    scenario = make_scenario(spec.scenario, robot, spec.duration, spec.push_force)
+    run = simulate(
+        robot,
+        controller,
+        allocator,
+        scenario,
+        noise=spec.noise,
+        seed=spec.seed,
+        mu=spec.mu,
+        velocity=spec.velocity,
+    )
+    run.metadata["spec"] = spec.as_dict()
+    metrics = run_metrics(run)
+    if log_path is not None:
+        run.save(log_path)
+    return run, metrics

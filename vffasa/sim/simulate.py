@@ -1,0 +1,263 @@
+"""The closed loop: measure, control, allocate, apply — one run of a scenario.
+
+Each plant step (``dt``, 0.002 s by default) the plant advances under the last command
+(zero-order hold). At each control tick (``control_rate``, 500 Hz by default) the controller sees a
+measurement of the state (with the noise of :mod:`vffasa.sim.noise`), the reference of the
+scenario, the current weights; it returns û, the allocator maps û to foot forces and torso
+torques, and the actuation noise is added. Metrics use the true state.
+
+The run stops cleanly, with the log kept up to that point, when the robot falls (tilt beyond 45°,
+or the base below a quarter of its standing height — 50 mm for the crocodile — once it has stood
+up), when the state diverges (non-finite), or when allocation fails; the status says which.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from vffasa.allocation.base import AllocationStatus, Allocator
+from vffasa.controllers.base import Controller
+from vffasa.errors import ScenarioError, VFFASAError
+from vffasa.robot import Robot
+from vffasa.sim.log import Run, package_versions
+from vffasa.sim.noise import NoiseModel, VelocityFilter
+from vffasa.sim.plant import ExternalForce, Plant
+from vffasa.sim.scenarios import Scenario
+from vffasa.state import paper_configuration, paper_from_pinocchio, state_names
+
+__all__ = ["STATUS_CODES", "simulate"]
+
+#: Allocation status ↔ the integer code stored in logs (-1: no control tick at that sample).
+STATUS_CODES: tuple[str, ...] = tuple(s.value for s in AllocationStatus)
+
+#: Tilt of the base [rad] beyond which the robot has fallen.
+FALL_TILT = math.radians(45.0)
+
+
+def simulate(
+    robot: Robot,
+    controller: Controller,
+    allocator: Allocator,
+    scenario: Scenario,
+    noise: str | float = "none",
+    seed: int = 0,
+    plant_robot: Robot | None = None,
+    dt: float = 0.002,
+    control_rate: float = 500.0,
+    velocity: str = "true",
+    velocity_cutoff: float = 20.0,
+    mu: float = 0.5,
+    progress: Callable[[float], None] | None = None,
+    observers: Sequence[Callable[[int, Run], None]] = (),
+) -> Run:
+    """Simulate one run of ``scenario``.
+
+    Args:
+        robot: The controller's model.
+        controller: Produces û (eq. 6).
+        allocator: Maps û to foot forces and torso torques.
+        scenario: References, pushes and weight changes over time.
+        noise: Noise level "none", "low", "high" (section IV) or a multiplier.
+        seed: Seed of the noise.
+        plant_robot: The plant's model (default: ``robot``, a perfect model).
+        dt: Plant step [s].
+        control_rate: Controller rate [Hz]; must divide 1/dt into whole steps.
+        velocity: Where the controller's velocity comes from: "true" (the plant's velocity) or
+            "filtered" (backward difference of noisy positions, first-order low-pass).
+        velocity_cutoff: Cut-off of the "filtered" velocity [Hz].
+        mu: Ground friction coefficient of the plant (true circular cone).
+        progress: Called with the completed fraction in [0, 1].
+        observers: Called as ``observer(k, partial_run)`` every control tick (live viewers).
+
+    Returns:
+        The run log (status "ok", "fell", "diverged" or "failed").
+    """
+    if velocity not in ("true", "filtered"):
+        raise ScenarioError(f"velocity source {velocity!r}: expected 'true' or 'filtered'")
+    ratio = 1.0 / (control_rate * dt)
+    period = round(ratio)
+    if period < 1 or abs(ratio - period) > 1e-9:
+        raise ScenarioError(
+            f"control rate {control_rate} Hz is not a whole divisor of the plant rate {1 / dt} Hz"
+        )
+    plant_robot = plant_robot or robot
+    plant = Plant(plant_robot, mu=mu, dt=dt)
+    noise_model = NoiseModel(noise, seed)
+    vfilter = VelocityFilter(robot.model, dt * period, velocity_cutoff)
+    controller.reset()
+    allocator.reset()
+    base_weights = allocator.weights.copy()
+
+    n_steps = round(scenario.duration / dt)
+    n_feet, nj, nv = len(robot.feet), robot.n_torso, robot.nv
+    n = 6 + nj
+    feet = robot.foot_names
+
+    q0 = robot.standing_configuration(scenario.start_height)
+    anchors0 = robot.nominal_foot_positions()  # on the ground plane z = 0
+    plant.reset(q0, np.zeros(nv), anchors0)
+    vfilter.reset(q0, np.zeros(nv))
+
+    push_targets: dict[str | None, tuple[int, np.ndarray]] = {}
+
+    def push_forces(t: float) -> list[ExternalForce]:
+        out = []
+        for p in scenario.pushes_at(t):
+            key = p.link
+            if key not in push_targets:
+                link = p.link or plant_robot.model.frames[2].name
+                joint, com = plant_robot.link_com(link)
+                push_targets[key] = (joint, com)
+            joint, com = push_targets[key]
+            point = com if p.point is None else np.asarray(p.point, dtype=float)
+            out.append(ExternalForce(joint, point, np.asarray(p.force, dtype=float)))
+        return out
+
+    logs: dict[str, np.ndarray] = {
+        "t": np.zeros(n_steps),
+        "q": np.zeros((n_steps, robot.nq)),
+        "v": np.zeros((n_steps, nv)),
+        "x": np.zeros((n_steps, n)),
+        "xd": np.zeros((n_steps, n)),
+        "x_ref": np.zeros((n_steps, n)),
+        "xd_ref": np.zeros((n_steps, n)),
+        "u_hat": np.zeros((n_steps, nv)),
+        "u_hat_paper": np.zeros((n_steps, n)),
+        "forces_cmd": np.zeros((n_steps, n_feet, 3)),
+        "torques_cmd": np.zeros((n_steps, nj)),
+        "forces": np.zeros((n_steps, n_feet, 3)),
+        "torques": np.zeros((n_steps, nj)),
+        "status": np.full(n_steps, -1, dtype=np.int8),
+        "slip": np.zeros((n_steps, n_feet), dtype=bool),
+        "stance": np.ones((n_steps, n_feet), dtype=bool),
+        "anchors": np.zeros((n_steps, n_feet, 3)),
+        "weights": np.ones((n_steps, n_feet + nj)),
+        "step_time": np.full(n_steps, np.nan),
+    }
+    forces_cmd = np.zeros((n_feet, 3))
+    torques_cmd = np.zeros(nj)
+    forces_act, torques_act = forces_cmd, torques_cmd
+    u_hat = np.zeros(nv)
+    u_paper = np.zeros(n)
+    status_code = -1
+    end_status, message = "ok", ""
+    stood = False
+    h_nominal = robot.standing_height
+    steps_done = 0
+    report_every = max(1, n_steps // 100)
+    run = Run(logs, {})
+
+    for k in range(n_steps):
+        t = k * dt
+        q, v = plant.q, plant.v
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
+            break
+        ref = scenario.reference(t, robot)
+        if k % period == 0:
+            weights = scenario.weights_at(t)
+            for target, w in weights.items():
+                if target == "torso":
+                    allocator.weights.set_torso((base_weights.torso * w).tolist())
+                else:
+                    allocator.weights.set_foot(target, (base_weights.feet[target] * w).tolist())
+            q_meas = noise_model.measure_configuration(q)
+            v_meas = v if velocity == "true" else vfilter.update(q_meas)
+            stance = [f for f, s in zip(feet, plant.stance, strict=True) if s]
+            foot_meas = noise_model.measure_feet(plant.anchors[plant.stance])
+            t0 = time.perf_counter()
+            try:
+                dyn = robot.dynamics(q_meas, v_meas, stance=stance, foot_positions=foot_meas)
+                vf = controller.virtual_force(dyn, ref)
+                alloc = allocator.allocate(dyn, vf.u_hat)
+            except VFFASAError as exc:
+                end_status, message = "failed", f"t = {t:.3f} s: {exc}"
+                break
+            elapsed = time.perf_counter() - t0
+            u_hat, u_paper = vf.u_hat, vf.paper
+            forces_cmd = alloc.force_map(feet)
+            torques_cmd = alloc.torques
+            status_code = STATUS_CODES.index(alloc.status.value)
+            forces_act, torques_act = noise_model.actuate(forces_cmd, torques_cmd)
+            logs["step_time"][k] = elapsed
+        step = plant.step(forces_act, torques_act, push_forces(t))
+
+        x = paper_configuration(q)
+        logs["t"][k] = t
+        logs["q"][k] = q
+        logs["v"][k] = v
+        logs["x"][k] = x
+        logs["xd"][k] = paper_from_pinocchio(_rotation(q), v)
+        logs["x_ref"][k] = ref.q
+        logs["xd_ref"][k] = ref.v
+        logs["u_hat"][k] = u_hat
+        logs["u_hat_paper"][k] = u_paper
+        logs["forces_cmd"][k] = forces_cmd
+        logs["torques_cmd"][k] = torques_cmd
+        logs["forces"][k] = step.forces
+        logs["torques"][k] = step.torques
+        logs["status"][k] = status_code
+        logs["slip"][k] = step.slipping
+        logs["stance"][k] = plant.stance
+        logs["anchors"][k] = plant.anchors
+        w_all = allocator.weights
+        logs["weights"][k, :n_feet] = [w_all.feet[f][2] for f in feet]
+        logs["weights"][k, n_feet:] = w_all.torso
+        steps_done = k + 1
+
+        R = _rotation(q)
+        if R[2, 2] < math.cos(FALL_TILT):
+            end_status, message = "fell", f"base tilted beyond 45° at t = {t:.3f} s"
+            break
+        if q[2] > 0.5 * h_nominal:
+            stood = True
+        elif stood and q[2] < 0.25 * h_nominal:
+            end_status = "fell"
+            message = f"base dropped below {0.25 * h_nominal * 1e3:.0f} mm at t = {t:.3f} s"
+            break
+        if progress is not None and k % report_every == 0:
+            progress(k / n_steps)
+        if observers and k % period == 0:
+            run.arrays = {name: arr[: k + 1] for name, arr in logs.items()}
+            for obs in observers:
+                obs(k, run)
+
+    if progress is not None:
+        progress(1.0)
+    arrays = {name: arr[:steps_done] for name, arr in logs.items()}
+    metadata: dict[str, object] = {
+        "robot": robot.name,
+        "urdf": str(robot.urdf_path),
+        "plant_robot": plant_robot.name,
+        "torso_joints": list(robot.torso_joints),
+        "foot_names": list(feet),
+        "state_names": list(state_names(robot.torso_joints)),
+        "standing_height": h_nominal,
+        "mass": robot.mass,
+        "controller": controller.parameters(),
+        "allocator": allocator.parameters(),
+        "scenario": scenario.describe(),
+        "noise": noise,
+        "seed": seed,
+        "dt": dt,
+        "control_rate": control_rate,
+        "velocity": velocity,
+        "velocity_cutoff": velocity_cutoff if velocity == "filtered" else None,
+        "mu": mu,
+        "status": end_status,
+        "message": message,
+        "status_codes": list(STATUS_CODES),
+        "versions": package_versions(),
+    }
+    allocator.weights = base_weights
+    return Run(arrays, metadata)
+
+
+def _rotation(q: np.ndarray) -> np.ndarray:
+    from vffasa.state import base_rotation
+
+    return base_rotation(q)
