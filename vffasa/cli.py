@@ -225,7 +225,21 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         mu=args.mu,
         velocity=args.velocity,
     )
-    run, metrics = execute(spec, args.out)
+    observers = []
+    view = None
+    if args.view:
+        from vffasa.experiment import build_robot
+        from vffasa.viz.commands import live_observer
+
+        view = live_observer(
+            build_robot(spec.robot, spec.torso_joints, spec.feet), realtime=not args.fast
+        )
+        observers.append(view.observer)
+    try:
+        run, metrics = execute(spec, args.out, observers=observers)
+    finally:
+        if view is not None:
+            view.close()
     if args.csv:
         run.to_csv(args.csv)
     if args.json:
@@ -299,6 +313,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="write the run log (.npz)")
     p.add_argument("--csv", default=None, help="also export the log as CSV")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--view", action="store_true", help="stream the run to meshcat as it runs")
+    p.add_argument(
+        "--fast", action="store_true", help="with --view: as fast as possible, not real time"
+    )
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's experiments and write a report")

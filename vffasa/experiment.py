@@ -11,6 +11,7 @@ its metrics. Everything in a spec is JSON-serializable.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -97,12 +98,17 @@ def build_robot(
     return _ROBOTS[key]
 
 
-def execute(spec: RunSpec, log_path: str | Path | None = None) -> tuple[Any, dict[str, Any]]:
+def execute(
+    spec: RunSpec,
+    log_path: str | Path | None = None,
+    observers: Sequence[Callable[[int, Any], None]] = (),
+) -> tuple[Any, dict[str, Any]]:
     """Build and simulate ``spec``.
 
     Args:
         spec: The run.
         log_path: Where to save the run log (atomically), if given.
+        observers: Called every control tick with the partial run (e.g. a live viewer).
 
     Returns:
         The :class:`vffasa.sim.log.Run` and its metrics (:func:`vffasa.metrics.run_metrics`).
@@ -125,6 +131,7 @@ def execute(spec: RunSpec, log_path: str | Path | None = None) -> tuple[Any, dic
         seed=spec.seed,
         mu=spec.mu,
         velocity=spec.velocity,
+        observers=observers,
     )
     run.metadata["spec"] = spec.as_dict()
     metrics = run_metrics(run)
