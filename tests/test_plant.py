@@ -194,11 +194,19 @@ def test_fault_scenarios_ramp_weights_and_shift(croc):
     assert make_scenario("fault-nominal", croc).weights_at(3.0) == {}
 
 
-def test_scenarios_scale_to_other_robots(solo):
+def test_scenarios_scale_to_other_robots(solo, croc):
     sc = make_scenario("push", solo)
     assert sc.reference(0.5, solo).q[5] == pytest.approx(solo.standing_height)
     (push,) = sc.pushes_at(1.2)
-    assert push.force[1] == pytest.approx(100.0 * solo.mass / 20.6)
+
+    # Same tipping ratio push * height / (weight * half spread) as the crocodile's.
+    def tipping(robot, force):
+        half = np.mean(np.abs(robot.nominal_foot_positions()[:, 1]))
+        return force * robot.standing_height / (robot.mass * 9.81 * half)
+
+    assert tipping(solo, push.force[1]) == pytest.approx(tipping(croc, 100.0))
+    assert tipping(croc, 100.0) == pytest.approx(0.45, abs=0.01)
+    assert push.force[1] < 100.0 * solo.mass / 20.6  # solo12 is taller for its width
 
 
 def test_unknown_scenario():

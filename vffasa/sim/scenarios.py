@@ -20,7 +20,11 @@ Choices the paper leaves open, stated here and in the README:
   (``fault-torso``) weights go from 1 to 100, both with a smooth (C¹) ramp over 2.0–2.5 s;
   ``fault-nominal`` is the same run at W = I.
 * **Other robots.** Lengths scale with the robot's standing height (relative to 200 mm) and
-  pushes with its weight (100 N is 49.5 % of the crocodile's 20.6 kg × g).
+  pushes with its weight (100 N is 49.5 % of the crocodile's 20.6 kg × g) — reduced, for a robot
+  taller relative to its stance than the crocodile, so that the push's tipping moment relative to
+  the gravity moment that resists it (push × height vs weight × half the lateral foot spread) is
+  the crocodile's (0.45). Without that reduction a 49.5 %-of-weight push at base height tips go2
+  (ratio 0.95) and anymal (1.19) over on its own.
 """
 
 from __future__ import annotations
@@ -49,6 +53,8 @@ __all__ = [
 #: The paper's crocodile: standing height [m] and mass [kg] the scenarios are written for.
 NOMINAL_HEIGHT = 0.2
 NOMINAL_MASS = 20.6
+#: The crocodile's standing height over half its lateral foot spread (0.2 m / 0.2204 m).
+NOMINAL_ASPECT = 0.2 / ((0.219 + 0.2218) / 2)
 GRAVITY = 9.81
 
 
@@ -302,7 +308,9 @@ def make_scenario(
     scale_force = 1.0
     if robot is not None:
         scale_length = robot.standing_height / NOMINAL_HEIGHT
-        scale_force = robot.mass / NOMINAL_MASS
+        half_width = float(np.mean(np.abs(robot.nominal_foot_positions()[:, 1])))
+        aspect = robot.standing_height / max(half_width, 1e-6)
+        scale_force = robot.mass / NOMINAL_MASS * min(1.0, NOMINAL_ASPECT / aspect)
     return Scenario(
         name=name,
         duration=dur if duration is None else float(duration),
