@@ -1,0 +1,31 @@
+"""Every example runs to completion on a short horizon."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+SCRIPTS = sorted(p.name for p in EXAMPLES.glob("*.py"))
+
+
+def test_examples_are_listed_in_their_readme():
+    readme = (EXAMPLES / "README.md").read_text()
+    for name in SCRIPTS:
+        assert f"`{name}`" in readme, name
+
+
+@pytest.mark.parametrize("name", SCRIPTS)
+def test_example_runs(name):
+    text = (EXAMPLES / name).read_text()
+    assert text.startswith('"""') and 'if __name__ == "__main__":' in text
+    res = subprocess.run(
+        [sys.executable, str(EXAMPLES / name), "--duration", "0.3"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr
+    assert res.stdout.strip()
