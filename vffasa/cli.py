@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-import warnings
 from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 import numpy as np
 
-from vffasa.errors import PhysicalInertiaWarning, UnknownNameError, VFFASAError
+from vffasa.errors import VFFASAError
 
 __all__ = ["main"]
 
@@ -67,29 +66,18 @@ def add_robot_arguments(p: argparse.ArgumentParser, positional: bool = False) ->
         default=None,
         help="feet as NAME=FRAME,... (URDF only; default rf_foot,lf_foot,rh_foot,lh_foot)",
     )
+    p.add_argument(
+        "--srdf", default=None, help="SRDF whose group state is the reference pose (URDF only)"
+    )
+    p.add_argument("--srdf-state", default="standing", help="SRDF group state (default standing)")
 
 
 def robot_from_args(args: argparse.Namespace):  # -> Robot
-    """Build the robot the arguments name, collecting inertia warnings instead of printing them."""
-    from vffasa import robots
-    from vffasa.robot import Robot
+    """Build the robot the arguments name (inertia warnings are reported by ``info``)."""
+    from vffasa.experiment import build_robot
 
     target = getattr(args, "urdf", None) or args.robot or "crocodile"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PhysicalInertiaWarning)
-        if target not in robots.BUILTIN_ROBOTS and not target.lower().endswith((".urdf", ".xml")):
-            raise UnknownNameError(
-                "robot", target, [*robots.BUILTIN_ROBOTS, "or a path to a .urdf file"]
-            )
-        if target in robots.BUILTIN_ROBOTS:
-            if args.torso_joints is not None or args.feet is not None:
-                raise VFFASAError(
-                    f"--torso-joints and --feet apply to a URDF path, not the built-in {target!r}"
-                )
-            return robots.load(target)
-        return Robot.from_urdf(
-            target, torso_joints=args.torso_joints or (), feet=args.feet, name=None
-        )
+    return build_robot(target, args.torso_joints, args.feet, args.srdf, args.srdf_state)
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
@@ -217,8 +205,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         noise=args.noise,
         seed=args.seed,
         robot=robot_name,
-        torso_joints=tuple(args.torso_joints) if args.torso_joints else None,
+        torso_joints=tuple(args.torso_joints) if args.torso_joints is not None else None,
         feet=args.feet,
+        srdf=args.srdf,
+        srdf_state=args.srdf_state,
         controller_params=params,
         duration=args.duration,
         push_force=(0.0, args.push, 0.0) if args.push is not None else None,
@@ -231,9 +221,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         from vffasa.experiment import build_robot
         from vffasa.viz.commands import live_observer
 
-        view = live_observer(
-            build_robot(spec.robot, spec.torso_joints, spec.feet), realtime=not args.fast
-        )
+        robot = build_robot(spec.robot, spec.torso_joints, spec.feet, spec.srdf, spec.srdf_state)
+        view = live_observer(robot, realtime=not args.fast)
         observers.append(view.observer)
     try:
         run, metrics = execute(spec, args.out, observers=observers)

@@ -35,6 +35,8 @@ class RunSpec:
         robot: Built-in robot name or URDF path.
         torso_joints: Torso joints (URDF path only).
         feet: Foot name → frame (URDF path only).
+        srdf: SRDF whose group state gives the reference pose (URDF path only).
+        srdf_state: Name of that group state.
         controller_params: Keyword arguments of the controller.
         allocator_params: Keyword arguments of the allocator.
         duration: Override of the scenario duration [s].
@@ -52,6 +54,8 @@ class RunSpec:
     robot: str = "crocodile"
     torso_joints: tuple[str, ...] | None = None
     feet: dict[str, str] | None = None
+    srdf: str | None = None
+    srdf_state: str = "standing"
     controller_params: dict[str, Any] = field(default_factory=dict)
     allocator_params: dict[str, Any] = field(default_factory=dict)
     duration: float | None = None
@@ -74,23 +78,45 @@ class RunSpec:
         return base if self.scenario == "paper" else f"{self.scenario}/{base}"
 
 
-_ROBOTS: dict[tuple[str, tuple[str, ...] | None, tuple[tuple[str, str], ...] | None], Robot] = {}
+_ROBOTS: dict[tuple[object, ...], Robot] = {}
 
 
 def build_robot(
-    name: str, torso_joints: tuple[str, ...] | None = None, feet: dict[str, str] | None = None
+    name: str,
+    torso_joints: Sequence[str] | None = None,
+    feet: dict[str, str] | None = None,
+    srdf: str | None = None,
+    srdf_state: str = "standing",
 ) -> Robot:
-    """A built-in robot by name, or a URDF path with its torso joints and feet (cached)."""
-    from vffasa import robots
+    """A built-in robot by name, or a URDF path with its torso joints, feet and SRDF (cached).
 
-    key = (name, torso_joints, tuple(sorted(feet.items())) if feet else None)
+    Raises:
+        UnknownNameError: Neither a built-in robot nor a ``.urdf`` path.
+        VFFASAError: Options that apply to a URDF path given with a built-in name.
+    """
+    from vffasa import robots
+    from vffasa.errors import VFFASAError
+    from vffasa.srdf import reference_configuration
+
+    torso = tuple(torso_joints) if torso_joints is not None else None
+    key = (name, torso, tuple(sorted(feet.items())) if feet else None, srdf, srdf_state)
     if key not in _ROBOTS:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", PhysicalInertiaWarning)
             if name in robots.BUILTIN_ROBOTS:
+                if torso is not None or feet is not None or srdf is not None:
+                    raise VFFASAError(
+                        "--torso-joints, --feet and --srdf apply to a URDF path, not the "
+                        f"built-in {name!r}"
+                    )
                 _ROBOTS[key] = robots.load(name)
             elif name.lower().endswith((".urdf", ".xml")):
-                _ROBOTS[key] = Robot.from_urdf(name, torso_joints=torso_joints or (), feet=feet)
+                reference = (
+                    None if srdf is None else reference_configuration(name, srdf, srdf_state)
+                )
+                _ROBOTS[key] = Robot.from_urdf(
+                    name, torso_joints=torso or (), feet=feet, reference_q=reference
+                )
             else:
                 raise UnknownNameError(
                     "robot", name, [*robots.BUILTIN_ROBOTS, "or a path to a .urdf file"]
@@ -118,7 +144,7 @@ def execute(
     from vffasa.metrics import run_metrics
     from vffasa.sim import make_scenario, simulate
 
-    robot = build_robot(spec.robot, spec.torso_joints, spec.feet)
+    robot = build_robot(spec.robot, spec.torso_joints, spec.feet, spec.srdf, spec.srdf_state)
     controller = make_controller(spec.controller, robot, **spec.controller_params)
     allocator = make_allocator(spec.allocator, robot, **spec.allocator_params)
     scenario = make_scenario(spec.scenario, robot, spec.duration, spec.push_force)

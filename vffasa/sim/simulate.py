@@ -235,6 +235,8 @@ def simulate(
         "plant_robot": plant_robot.name,
         "torso_joints": list(robot.torso_joints),
         "foot_names": list(feet),
+        "feet": {f.name: f.frame for f in robot.feet},
+        "reference_q": robot.reference_configuration[7:].tolist(),
         "state_names": list(state_names(robot.torso_joints)),
         "standing_height": h_nominal,
         "mass": robot.mass,

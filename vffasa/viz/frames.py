@@ -75,10 +75,12 @@ def robot_for_run(run: Run, robot: Robot | str | None = None) -> Robot:
                     else {f: f"{f}_foot" for f in run.foot_names} or None
                 )
                 torso = run.metadata.get("torso_joints", [])
+                ref = run.metadata.get("reference_q")
                 out = Robot.from_urdf(
                     urdf,
                     torso_joints=[str(j) for j in torso] if isinstance(torso, list) else (),
                     feet=feet,
+                    reference_q=np.asarray(ref, dtype=float) if isinstance(ref, list) else None,
                 )
         except VFFASAError as exc:
             raise LogError(
