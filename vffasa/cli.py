@@ -255,7 +255,14 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     m = result.metrics
     print(f"wrote {len(result.files)} files to {result.out} in {result.wall_time_s:.1f} s")
     print(f"report           {result.out / 'report.md'}")
-    for label, claims in (("claims (pinv)", m["claims"]), ("claims (qp)  ", m["claims_qp"])):
+    for label, claims in (
+        ("claims (pinv, the paper's setting)", m["claims"]),
+        ("claims (qp)", m["claims_qp"]),
+        ("claims (pinv, full M)", m.get("claims_full_m") or {}),
+        ("claims (qp, full M)", m.get("claims_full_m_qp") or {}),
+    ):
+        if not claims:
+            continue
         held = sum(1 for v in claims.values() if v)
         print(
             f"{label}    {held}/{len(claims)} of the paper's claims hold: "

@@ -147,9 +147,15 @@ def _specs(quick: bool, seed: int, poles: list[float] | None) -> list[RunSpec]:
     fault_params = _controller_params("vf-fasa")
     if poles is not None:
         fault_params["poles"] = poles
-    for a in ("pinv",) if quick else ALLOCATORS:
-        for sc in ("fault-nominal", "fault-leg", "fault-torso"):
-            specs.append(RunSpec("vf-fasa", a, sc, "low", seed, controller_params=fault_params))
+    variants = [("", fault_params)]
+    if not quick:
+        variants.append((FULL_M, {} if poles is None else {"poles": poles}))
+    for label, params in variants:
+        for a in ("pinv",) if quick else ALLOCATORS:
+            for sc in ("fault-nominal", "fault-leg", "fault-torso"):
+                specs.append(
+                    RunSpec("vf-fasa", a, sc, "low", seed, controller_params=params, label=label)
+                )
     return specs
 
 
@@ -178,11 +184,24 @@ def _better(a: float | None, b: float | None) -> bool:
     return b is None or a < b
 
 
-def judge_claims(runs: Mapping[str, Mapping[str, Any]], fault: Mapping[str, Any], allocator: str):
-    """True/False for each of the paper's claims on one allocator at low noise (see CLAIMS)."""
+def judge_claims(
+    runs: Mapping[str, Mapping[str, Any]],
+    fault: Mapping[str, Any],
+    allocator: str,
+    vf_fasa: str = "vf-fasa",
+) -> dict[str, bool | None]:
+    """True/False for each of the paper's claims on one allocator at low noise (see CLAIMS).
+
+    Args:
+        runs: Metrics by "controller/allocator/noise".
+        fault: Fault reductions by "scenario/allocator" (or "scenario/variant/allocator").
+        allocator: "pinv" or "qp".
+        vf_fasa: Key of the VF-FASA runs to judge (the paper's diagonal model, or FULL_M).
+    """
 
     def m(ctrl: str) -> Mapping[str, Any]:
-        return runs.get(f"{ctrl}/{allocator}/low", {})
+        key = vf_fasa if ctrl == "vf-fasa" else ctrl
+        return runs.get(f"{key}/{allocator}/low", {})
 
     def ok(ctrl: str) -> bool:
         return m(ctrl).get("status") == "ok"
@@ -208,8 +227,9 @@ def judge_claims(runs: Mapping[str, Mapping[str, Any]], fault: Mapping[str, Any]
             for c in ("mf-pd", "dc-pd")
             for k in ("roll_deg", "pitch_deg", "yaw_deg")
         )
-    leg = fault.get(f"fault-leg/{allocator}", {})
-    torso = fault.get(f"fault-torso/{allocator}", {})
+    prefix = "" if vf_fasa == "vf-fasa" else f"{vf_fasa}/"
+    leg = fault.get(f"fault-leg/{prefix}{allocator}", {})
+    torso = fault.get(f"fault-torso/{prefix}{allocator}", {})
     if leg:
         red = leg.get("rf_fz_reduction_pct")
         out["rf_unloading_ge_95pct"] = red is not None and red >= 95.0
@@ -281,18 +301,20 @@ def reproduce(
 
     runs = {k: v for k, v in results.items() if not k.startswith("fault")}
     fault: dict[str, Any] = {}
-    for a in ALLOCATORS:
-        nominal = results.get(f"fault-nominal/vf-fasa/{a}/low")
-        if nominal is None:
-            continue
-        for sc in ("fault-leg", "fault-torso"):
-            weighted = results.get(f"{sc}/vf-fasa/{a}/low")
-            if weighted is None:
+    for variant in ("vf-fasa", FULL_M):
+        prefix = "" if variant == "vf-fasa" else f"{variant}/"
+        for a in ALLOCATORS:
+            nominal = results.get(f"fault-nominal/{variant}/{a}/low")
+            if nominal is None:
                 continue
-            red = fault_reduction(weighted, nominal)
-            red["status"] = weighted.get("status")
-            red["nominal_status"] = nominal.get("status")
-            fault[f"{sc}/{a}"] = red
+            for sc in ("fault-leg", "fault-torso"):
+                weighted = results.get(f"{sc}/{variant}/{a}/low")
+                if weighted is None:
+                    continue
+                red = fault_reduction(weighted, nominal)
+                red["status"] = weighted.get("status")
+                red["nominal_status"] = nominal.get("status")
+                fault[f"{sc}/{prefix}{a}"] = red
     summary_fault = {
         "rf_fz_reduction_pct": fault.get("fault-leg/pinv", {}).get("rf_fz_reduction_pct"),
         "tau_f1_peak_reduction_pct": fault.get("fault-torso/pinv", {}).get(
@@ -323,6 +345,8 @@ def reproduce(
         "timing": timing,
         "claims": judge_claims(runs, fault, "pinv"),
         "claims_qp": judge_claims(runs, fault, "qp"),
+        "claims_full_m": judge_claims(runs, fault, "pinv", FULL_M) if not quick else {},
+        "claims_full_m_qp": judge_claims(runs, fault, "qp", FULL_M) if not quick else {},
         "paper": {"values": PAPER, "fault": PAPER_FAULT},
         "claim_criteria": CLAIMS,
         "machine": {
@@ -522,8 +546,10 @@ def render_report(metrics: Mapping[str, Any]) -> str:
     lines += [
         "## Fault tolerance (section V.C, VF-FASA, low noise)",
         "",
-        row(["quantity", "paper", "ours, pinv", "ours, qp"]),
-        row(["---"] * 4),
+        "The paper's controller model (diagonal M) and, in the last two columns, the full M.",
+        "",
+        row(["quantity", "paper", "pinv", "qp", "pinv, full M", "qp, full M"]),
+        row(["---"] * 6),
     ]
     fr = fault.get("runs", {})
     for key, label, src in (
@@ -541,6 +567,8 @@ def render_report(metrics: Mapping[str, Any]) -> str:
                     _fmt(PAPER_FAULT[key]),
                     _fmt(fr.get(f"{src}/pinv", {}).get(key)),
                     _fmt(fr.get(f"{src}/qp", {}).get(key)),
+                    _fmt(fr.get(f"{src}/{FULL_M}/pinv", {}).get(key)),
+                    _fmt(fr.get(f"{src}/{FULL_M}/qp", {}).get(key)),
                 ]
             )
         )
@@ -592,8 +620,11 @@ def render_report(metrics: Mapping[str, Any]) -> str:
     lines += [
         "## The paper's claims",
         "",
-        row(["claim", "criterion", "holds (pinv, the paper's setting)", "holds (qp)"]),
-        row(["---"] * 4),
+        "Judged at low noise. The paper's setting is the pseudoinverse with the diagonal"
+        " controller model; the last two columns judge VF-FASA with the full M instead.",
+        "",
+        row(["claim", "criterion", "pinv (paper)", "qp", "pinv, full M", "qp, full M"]),
+        row(["---"] * 6),
     ]
     for key, text in CLAIMS.items():
         lines.append(
@@ -603,6 +634,8 @@ def render_report(metrics: Mapping[str, Any]) -> str:
                     text,
                     _fmt(metrics["claims"].get(key)),
                     _fmt(metrics["claims_qp"].get(key)),
+                    _fmt(metrics.get("claims_full_m", {}).get(key)),
+                    _fmt(metrics.get("claims_full_m_qp", {}).get(key)),
                 ]
             )
         )
