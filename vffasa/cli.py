@@ -265,7 +265,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             continue
         held = sum(1 for v in claims.values() if v)
         print(
-            f"{label}    {held}/{len(claims)} of the paper's claims hold: "
+            f"{label:<35} {held}/{len(claims)} of the paper's claims hold: "
             + ", ".join(f"{k}={'yes' if v else 'no'}" for k, v in claims.items())
         )
     return 0
