@@ -36,3 +36,18 @@ def test_guide_python_runs():
     status, height = res.stdout.split()
     assert status == "ok"
     assert abs(float(height) - 0.2159) < 0.005
+
+
+def test_readme_python_example_runs():
+    (code,) = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["solved", "202.1"]
+
+
+def test_readme_opens_with_the_two_commands():
+    lines = (ROOT / "README.md").read_text().splitlines()
+    block = lines[lines.index("```bash") + 1 : lines.index("```bash") + 3]
+    assert block[0].startswith("pip install . && vffasa reproduce")
+    assert block[1].startswith('pip install ".[dev]" && python -m pytest')
+    assert block[1] in (ROOT / ".ci" / "run").read_text()
