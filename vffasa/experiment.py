@@ -44,6 +44,11 @@ class RunSpec:
         mu: Ground friction coefficient of the plant.
         velocity: Controller velocity source ("true" or "filtered").
         label: Free text identifying the run in reports.
+        terrain: ``crawl`` only: "flat", "rugged" or "slope" (its μ is ``mu``; with the QP
+            allocator and no ``mu`` in ``allocator_params``, the allocator's cones use it too).
+        slope_deg: ``crawl`` on a slope: angle [deg].
+        slope_direction: ``crawl`` on a slope: "up", "down" or "across".
+        cycles: ``crawl``: number of gait cycles.
     """
 
     controller: str = "vf-fasa"
@@ -63,6 +68,10 @@ class RunSpec:
     mu: float = 0.5
     velocity: str = "true"
     label: str = ""
+    terrain: str = "flat"
+    slope_deg: float = 20.0
+    slope_direction: str = "up"
+    cycles: int = 3
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-serializable form."""
@@ -146,8 +155,25 @@ def execute(
 
     robot = build_robot(spec.robot, spec.torso_joints, spec.feet, spec.srdf, spec.srdf_state)
     controller = make_controller(spec.controller, robot, **spec.controller_params)
-    allocator = make_allocator(spec.allocator, robot, **spec.allocator_params)
-    scenario = make_scenario(spec.scenario, robot, spec.duration, spec.push_force)
+    if spec.scenario == "crawl":
+        params = dict(spec.allocator_params)
+        if spec.allocator == "qp":
+            params.setdefault("mu", spec.mu)
+        allocator = make_allocator(spec.allocator, robot, **params)
+        scenario = make_scenario(
+            "crawl",
+            robot,
+            spec.duration,
+            terrain=spec.terrain,
+            slope_deg=spec.slope_deg,
+            slope_direction=spec.slope_direction,
+            mu=spec.mu,
+            cycles=spec.cycles,
+            terrain_seed=spec.seed,
+        )
+    else:
+        allocator = make_allocator(spec.allocator, robot, **spec.allocator_params)
+        scenario = make_scenario(spec.scenario, robot, spec.duration, spec.push_force)
     run = simulate(
         robot,
         controller,

@@ -14,6 +14,9 @@ paper's definitions:
 * **Tracking** (window "tracking"): RMSE of each of the states, in degrees and millimetres.
 * **Fault** (window "fault"): mean right-front f_z over the last 0.5 s and the peak |τ_f1|; the
   reductions against the W = I run are :func:`fault_reduction`.
+* **Crawl** (scenarios with a gait, :func:`crawl_metrics`): distance walked vs commanded, base
+  tracking RMSE, minimum stability margin, largest foot-force step at stance changes, slips,
+  falls, and the share of control ticks whose allocation was not SOLVED (infeasible demands).
 * **Step time**: statistics of the control step's wall time after 10 warm-up steps.
 """
 
@@ -25,6 +28,7 @@ from collections.abc import Sequence
 import numpy as np
 
 __all__ = [
+    "crawl_metrics",
     "fault_reduction",
     "peak_deviation",
     "recovery_time",
@@ -203,7 +207,90 @@ def run_metrics(run) -> dict[str, object]:
             entry["tau_f1_peak_nm"] = float(np.max(np.abs(run["torques"][sel, 0])))
         out["fault"] = entry
 
+    if "gait" in run.metadata.get("scenario", {}):
+        out["crawl"] = crawl_metrics(run)
     out["step_time"] = step_time_stats(run["step_time"])
+    return out
+
+
+def crawl_metrics(run) -> dict[str, object]:
+    """Walking metrics of a crawl run (section V.C), over the gait phase (lift-off onward).
+
+    * ``distance_mm`` / ``distance_commanded_mm``: base x at the end minus at the gait's start,
+      of the true state and of the plan (N cycles × stride); ``distance_ratio`` their ratio.
+    * ``rmse_position_mm``: RMSE of the base position error |p − p_d| over the gait phase;
+      ``rmse_attitude_deg``: of the roll, pitch and yaw errors (norm).
+    * ``min_margin_mm``: smallest distance of the true CoM's ground projection to the edge of the
+      support polygon of the stance feet (negative: outside), while a foot swings.
+    * ``max_transition_jump_n``: largest |Δf| [N] of a foot between the samples before and at its
+      stance change (the load that disappears at lift-off or appears at touchdown);
+      ``max_transition_jump_all_n``: the largest |Δf| of any foot at those samples (includes
+      the noise of the other feet); ``transition_bound_n``: the stated bound, 5 % of m g.
+    * ``slips``: slip events (a foot starting to slip), ``fell``: whether the run fell.
+    * ``relaxed_pct``: control ticks whose allocation was RELAXED or FALLBACK [%], and
+      ``infeasible``: more than 1 % of them — the demand could not be met inside the cones.
+    """
+    from vffasa.sim.gait import FORCE_STEP_BOUND, support_margin
+
+    meta = run.metadata
+    gait = meta["scenario"]["gait"]
+    t = run["t"]
+    out: dict[str, object] = {"status": run.status}
+    if t.size == 0:
+        return out
+    t_start = float(gait["start"])
+    sel = t >= t_start - 1e-12
+    names = list(meta.get("state_names", []))
+    ix = names.index("px")
+    x, xr = run["x"], run["x_ref"]
+    i0 = int(np.argmax(sel)) if np.any(sel) else 0
+    commanded = float(gait["distance_commanded"]) * 1e3
+    walked = float(x[-1, ix] - x[i0, ix]) * 1e3
+    out["distance_commanded_mm"] = commanded
+    out["distance_mm"] = walked
+    out["distance_ratio"] = walked / max(commanded, 1e-9)
+    if np.any(sel):
+        e = x[sel, 3:6] - xr[sel, 3:6]
+        out["rmse_position_mm"] = float(np.sqrt(np.mean(np.sum(e**2, axis=1)))) * 1e3
+        ea = np.degrees(x[sel, 0:3] - xr[sel, 0:3])
+        out["rmse_attitude_deg"] = float(np.sqrt(np.mean(np.sum(ea**2, axis=1))))
+    stance, anchors = run["stance"], run["anchors"]
+    margin = math.inf
+    if "com" in run.arrays:
+        com = run["com"]
+        swing = np.nonzero(sel & ~np.all(stance, axis=1))[0]
+        for k in swing[::5]:
+            margin = min(margin, support_margin(com[k, :2], anchors[k][stance[k]]))
+    out["min_margin_mm"] = margin * 1e3 if math.isfinite(margin) else None
+    forces = run["forces"]
+    change = np.nonzero(np.any(stance[1:] != stance[:-1], axis=1))[0] + 1
+    jump, jump_all = 0.0, 0.0
+    for k in change:
+        d = np.linalg.norm(forces[k] - forces[k - 1], axis=1)
+        feet = stance[k] != stance[k - 1]
+        jump = max(jump, float(np.max(d[feet])))
+        jump_all = max(jump_all, float(np.max(d)))
+    out["max_transition_jump_n"] = jump
+    out["max_transition_jump_all_n"] = jump_all
+    out["transition_bound_n"] = FORCE_STEP_BOUND * float(meta.get("mass", 0.0)) * 9.81
+    out["transitions"] = int(change.size)
+    slip = run["slip"]
+    out["slips"] = int(np.sum(slip[1:] & ~slip[:-1]) + np.sum(slip[0]))
+    out["fell"] = run.status == "fell"
+    codes = list(meta.get("status_codes", []))
+    st = run["status"]
+    ticks = st >= 0
+    bad = np.zeros_like(ticks)
+    for name in ("relaxed", "fallback"):
+        if name in codes:
+            bad |= st == codes.index(name)
+    share = 100.0 * float(np.sum(bad & ticks)) / max(int(np.sum(ticks)), 1)
+    out["relaxed_pct"] = share
+    out["infeasible"] = share > 1.0
+    terrain = gait.get("terrain", {})
+    out["terrain"] = terrain.get("kind")
+    out["mu"] = terrain.get("mu")
+    out["friction_feasible"] = terrain.get("friction_feasible")
     return out
 
 

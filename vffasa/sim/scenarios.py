@@ -19,6 +19,11 @@ Choices the paper leaves open, stated here and in the README:
   reference moves by (−40, +40) mm in x, y and the right-front (``fault-leg``) or torso
   (``fault-torso``) weights go from 1 to 100, both with a smooth (C¹) ramp over 2.0–2.5 s;
   ``fault-nominal`` is the same run at W = I.
+* **Crawl** (section V.C, Fig. 7(e)): ``crawl`` carries a :class:`vffasa.sim.gait.CrawlPlan`
+  (references, stance schedule, swing feet, weight schedule) and a
+  :class:`vffasa.sim.terrain.Terrain` (heights, normals, μ); see :mod:`vffasa.sim.gait` for its
+  choices. Its options (terrain, slope angle and direction, μ, cycles) are keyword arguments of
+  :func:`make_scenario`.
 * **Other robots.** Lengths scale with the robot's standing height (relative to 200 mm) and
   pushes with its weight (100 N is 49.5 % of the crocodile's 20.6 kg × g) — reduced, for a robot
   taller relative to its stance than the crocodile, so that the push's tipping moment relative to
@@ -38,6 +43,8 @@ import numpy as np
 from vffasa.controllers.base import Reference
 from vffasa.errors import ScenarioError, UnknownNameError
 from vffasa.robot import Robot
+from vffasa.sim.gait import CrawlParams, CrawlPlan
+from vffasa.sim.terrain import Terrain, make_terrain
 
 __all__ = [
     "SCENARIOS",
@@ -157,6 +164,9 @@ class Scenario:
         phases: Named time windows [s] used by the metrics and plots.
         scale_length: Multiplier applied to lengths (robot standing height / 0.2 m).
         scale_force: Multiplier applied to forces (robot weight / crocodile weight).
+        gait: A planned crawl: when given, it supplies the reference, the stance schedule, the
+            swing feet and the foot weights (other reference components are then ignored).
+        terrain: The ground (heights, normals, μ); None: flat ground z = 0 with normal +z.
     """
 
     name: str
@@ -166,6 +176,8 @@ class Scenario:
     phases: dict[str, tuple[float, float]] = field(default_factory=dict)
     scale_length: float = 1.0
     scale_force: float = 1.0
+    gait: CrawlPlan | None = None
+    terrain: Terrain | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration) and self.duration > 0):
@@ -188,6 +200,8 @@ class Scenario:
 
     def reference(self, t: float, robot: Robot) -> Reference:
         """The reference (paper order) at time ``t`` [s] for ``robot``."""
+        if self.gait is not None:
+            return self.gait.reference(t)
         n = 6 + robot.n_torso
         q = np.zeros(n)
         v = np.zeros(n)
@@ -231,7 +245,7 @@ class Scenario:
 
     def weights_at(self, t: float) -> dict[str, float]:
         """The allocation weight of each ramped target at ``t`` (targets not ramped: absent)."""
-        out: dict[str, float] = {}
+        out: dict[str, float] = {} if self.gait is None else self.gait.weights_at(t)
         for w in self.of(WeightRamp):
             s, _, _ = _smoothstep((t - w.start) / w.ramp if w.ramp > 0 else 1.0)
             out[w.target] = 1.0 + s * (w.value - 1.0)
@@ -245,7 +259,7 @@ class Scenario:
             d.update({k: getattr(c, k) for k in c.__dataclass_fields__})
             return d
 
-        return {
+        out: dict[str, object] = {
             "name": self.name,
             "duration": self.duration,
             "start_height": self.start_height,
@@ -254,6 +268,11 @@ class Scenario:
             "phases": {k: list(v) for k, v in self.phases.items()},
             "components": [comp(c) for c in self.components],
         }
+        if self.gait is not None:
+            out["gait"] = self.gait.describe()
+        if self.terrain is not None:
+            out["terrain"] = self.terrain.info()
+        return out
 
 
 # ------------------------------------------------------------------ the paper's scenarios
@@ -276,7 +295,7 @@ _DEFS: dict[str, tuple[float, tuple[Component, ...], dict[str, tuple[float, floa
 }
 
 #: Names accepted by :func:`make_scenario`.
-SCENARIOS: tuple[str, ...] = tuple(_DEFS)
+SCENARIOS: tuple[str, ...] = (*_DEFS, "crawl")
 
 
 def make_scenario(
@@ -284,18 +303,40 @@ def make_scenario(
     robot: Robot | None = None,
     duration: float | None = None,
     push_force: Sequence[float] | None = None,
+    *,
+    terrain: str | Terrain = "flat",
+    slope_deg: float = 20.0,
+    slope_direction: str = "up",
+    mu: float = 0.5,
+    cycles: int = 3,
+    terrain_seed: int = 0,
+    gait: CrawlParams | None = None,
 ) -> Scenario:
     """One of the paper's scenarios, scaled to ``robot``.
 
     Args:
         name: One of :data:`SCENARIOS`.
-        robot: The robot (default: the crocodile's dimensions).
+        robot: The robot (default: the crocodile's dimensions; ``crawl``: the crocodile).
         duration: Override the duration [s] (e.g. a short test run).
         push_force: Override the push force [N] (world, before scaling to the robot).
+        terrain: ``crawl`` only: "flat", "rugged", "slope" or a :class:`Terrain`.
+        slope_deg: ``crawl`` on a slope: its angle [deg].
+        slope_direction: ``crawl`` on a slope: "up", "down" or "across" (walking direction
+            relative to the slope).
+        mu: ``crawl``: friction coefficient of the terrain.
+        cycles: ``crawl``: number of gait cycles.
+        terrain_seed: ``crawl`` on rugged ground: seed of the height field.
+        gait: ``crawl``: gait parameters (default :class:`CrawlParams`, lengths scaled to the
+            robot).
 
     Raises:
         UnknownNameError: An unknown scenario name.
+        ScenarioError: Bad crawl or terrain options.
     """
+    if name == "crawl":
+        return _crawl(
+            robot, duration, terrain, slope_deg, slope_direction, mu, cycles, terrain_seed, gait
+        )
     if name not in _DEFS:
         raise UnknownNameError("scenario", name, SCENARIOS)
     dur, comps, phases = _DEFS[name]
@@ -319,4 +360,49 @@ def make_scenario(
         phases=dict(phases),
         scale_length=scale_length,
         scale_force=scale_force,
+    )
+
+
+def _crawl(
+    robot: Robot | None,
+    duration: float | None,
+    terrain: str | Terrain,
+    slope_deg: float,
+    slope_direction: str,
+    mu: float,
+    cycles: int,
+    terrain_seed: int,
+    params: CrawlParams | None,
+) -> Scenario:
+    """The crawl scenario of section V.C (see :mod:`vffasa.sim.gait`)."""
+    if robot is None:
+        from vffasa import robots
+
+        robot = robots.load("crocodile")
+    scale = robot.standing_height / NOMINAL_HEIGHT
+    if params is None:
+        base = CrawlParams()
+        params = replace(
+            base,
+            stride=base.stride * scale,
+            margin=base.margin * scale,
+            clearance=base.clearance * scale,
+        )
+    if isinstance(terrain, str):
+        reach = params.stride * (int(cycles) + 2) + 2.0
+        terrain = make_terrain(
+            terrain, mu, slope_deg, slope_direction, terrain_seed, x_range=(-1.0, reach)
+        )
+    plan = CrawlPlan(robot, terrain, cycles, params)
+    start = float(plan.initial_configuration()[2])
+    return Scenario(
+        name="crawl",
+        duration=plan.duration if duration is None else float(duration),
+        components=(),
+        start_height=start,
+        phases=dict(plan.phases),
+        scale_length=scale,
+        scale_force=robot.mass / NOMINAL_MASS,
+        gait=plan,
+        terrain=terrain,
     )

@@ -9,6 +9,14 @@ torques, and the actuation noise is added. Metrics use the true state.
 The run stops cleanly, with the log kept up to that point, when the robot falls (tilt beyond 45°,
 or the base below a quarter of its standing height — 50 mm for the crocodile — once it has stood
 up), when the state diverges (non-finite), or when allocation fails; the status says which.
+
+A scenario with a terrain (:mod:`vffasa.sim.terrain`) sets the plant's μ, puts the feet on its
+surface, gives the plant and the allocator each stance foot's terrain normal, measures the fall
+height from the ground under the base and writes ``metadata["terrain"]`` in the viewer's format.
+A scenario with a gait (:mod:`vffasa.sim.gait`) also sets the start pose, the stance set at each
+step (a swing foot leaves it, its anchor follows the swing trajectory from where it lifted off,
+and it touches down on its planned foothold) and the foot weights; its logs add ``com`` (N, 3),
+the plant's true centre of mass [m].
 """
 
 from __future__ import annotations
@@ -23,10 +31,12 @@ from vffasa.allocation.base import AllocationStatus, Allocator
 from vffasa.controllers.base import Controller
 from vffasa.errors import ScenarioError, VFFASAError
 from vffasa.robot import Robot
+from vffasa.sim.gait import CrawlPlan
 from vffasa.sim.log import Run, package_versions
 from vffasa.sim.noise import NoiseModel, VelocityFilter
 from vffasa.sim.plant import ExternalForce, Plant
 from vffasa.sim.scenarios import Scenario
+from vffasa.sim.terrain import Terrain
 from vffasa.state import paper_configuration, paper_from_pinocchio, state_names
 
 __all__ = ["STATUS_CODES", "simulate"]
@@ -85,6 +95,9 @@ def simulate(
             f"control rate {control_rate} Hz is not a whole divisor of the plant rate {1 / dt} Hz"
         )
     plant_robot = plant_robot or robot
+    terrain, gait = scenario.terrain, scenario.gait
+    if terrain is not None:
+        mu = terrain.mu
     plant = Plant(plant_robot, mu=mu, dt=dt)
     noise_model = NoiseModel(noise, seed)
     vfilter = VelocityFilter(robot.model, dt * period, velocity_cutoff)
@@ -99,7 +112,15 @@ def simulate(
 
     q0 = robot.standing_configuration(scenario.start_height)
     anchors0 = robot.nominal_foot_positions()  # on the ground plane z = 0
-    plant.reset(q0, np.zeros(nv), anchors0)
+    normals0 = None
+    if gait is not None:
+        q0 = gait.initial_configuration()
+        anchors0 = gait.initial_anchors.copy()
+    if terrain is not None:
+        anchors0 = np.array([terrain.on_surface(a[:2]) for a in anchors0])
+        normals0 = terrain.normals(anchors0)
+    plant.reset(q0, np.zeros(nv), anchors0, normals=normals0)
+    liftoff_anchor = anchors0.copy()
     vfilter.reset(q0, np.zeros(nv))
 
     push_targets: dict[str | None, tuple[int, np.ndarray]] = {}
@@ -138,6 +159,8 @@ def simulate(
         "weights": np.ones((n_steps, n_feet + nj)),
         "step_time": np.full(n_steps, np.nan),
     }
+    if gait is not None:
+        logs["com"] = np.zeros((n_steps, 3))
     forces_cmd = np.zeros((n_feet, 3))
     torques_cmd = np.zeros(nj)
     forces_act, torques_act = forces_cmd, torques_cmd
@@ -158,6 +181,8 @@ def simulate(
             end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
             break
         ref = scenario.reference(t, robot)
+        if gait is not None:
+            _gait_contacts(plant, gait, terrain, t, liftoff_anchor)
         if k % period == 0:
             weights = scenario.weights_at(t)
             for target, w in weights.items():
@@ -173,7 +198,10 @@ def simulate(
             try:
                 dyn = robot.dynamics(q_meas, v_meas, stance=stance, foot_positions=foot_meas)
                 vf = controller.virtual_force(dyn, ref)
-                alloc = allocator.allocate(dyn, vf.u_hat)
+                if terrain is None:
+                    alloc = allocator.allocate(dyn, vf.u_hat)
+                else:
+                    alloc = allocator.allocate(dyn, vf.u_hat, normals=plant.normals[plant.stance])
             except VFFASAError as exc:
                 end_status, message = "failed", f"t = {t:.3f} s: {exc}"
                 break
@@ -185,6 +213,11 @@ def simulate(
             forces_act, torques_act = noise_model.actuate(forces_cmd, torques_cmd)
             logs["step_time"][k] = elapsed
         step = plant.step(forces_act, torques_act, push_forces(t))
+        if terrain is not None and np.any(step.slipping):
+            # A sliding foot stays on the ground and takes the normal of where it is.
+            for i in np.nonzero(step.slipping)[0]:
+                plant.anchors[i] = terrain.on_surface(plant.anchors[i][:2])
+                plant.normals[i] = terrain.normal(*plant.anchors[i][:2])
 
         x = paper_configuration(q)
         logs["t"][k] = t
@@ -204,6 +237,8 @@ def simulate(
         logs["slip"][k] = step.slipping
         logs["stance"][k] = plant.stance
         logs["anchors"][k] = plant.anchors
+        if gait is not None:
+            logs["com"][k] = plant_robot.center_of_mass(q)
         w_all = allocator.weights
         logs["weights"][k, :n_feet] = [w_all.feet[f][2] for f in feet]
         logs["weights"][k, n_feet:] = w_all.torso
@@ -213,9 +248,10 @@ def simulate(
         if R[2, 2] < math.cos(FALL_TILT):
             end_status, message = "fell", f"base tilted beyond 45° at t = {t:.3f} s"
             break
-        if q[2] > 0.5 * h_nominal:
+        height = q[2] if terrain is None else q[2] - terrain.height(q[0], q[1])
+        if height > 0.5 * h_nominal:
             stood = True
-        elif stood and q[2] < 0.25 * h_nominal:
+        elif stood and height < 0.25 * h_nominal:
             end_status = "fell"
             message = f"base dropped below {0.25 * h_nominal * 1e3:.0f} mm at t = {t:.3f} s"
             break
@@ -255,8 +291,28 @@ def simulate(
         "status_codes": list(STATUS_CODES),
         "versions": package_versions(),
     }
+    if terrain is not None:
+        metadata["terrain"] = terrain.describe()
     allocator.weights = base_weights
     return Run(arrays, metadata)
+
+
+def _gait_contacts(
+    plant: Plant, gait: CrawlPlan, terrain: Terrain | None, t: float, liftoff: np.ndarray
+) -> None:
+    """Set the plant's stance set, swing anchors and touchdown points from the gait at ``t``."""
+    stance = gait.stance_at(t)
+    for i in range(plant.n_feet):
+        was = bool(plant.stance[i])
+        if was and not stance[i]:
+            liftoff[i] = plant.anchors[i]
+        if not stance[i]:
+            plant.anchors[i] = gait.swing_position(i, t, start=liftoff[i])
+        elif not was:
+            plant.anchors[i] = gait.ground_point(i, t)
+            if terrain is not None:
+                plant.normals[i] = terrain.normal(*plant.anchors[i][:2])
+    plant.stance = stance
 
 
 def _rotation(q: np.ndarray) -> np.ndarray:
