@@ -86,7 +86,9 @@ __all__ = [
     "register",
     "run_id",
     "run_sweep",
+    "specs_from_file",
     "summarize",
+    "validate_spec",
 ]
 
 #: Backend names accepted by :func:`make_backend`.
@@ -305,7 +307,13 @@ def _coerce(name: str, value: Any) -> Any:
     return str(value)
 
 
-def _validate_spec(spec: RunSpec) -> None:
+def validate_spec(spec: RunSpec) -> None:
+    """Check a spec's names (controller, allocator, scenario, noise) and parameters.
+
+    Raises:
+        UnknownNameError: An unknown name.
+        SweepError: A controller or allocator parameter its class does not accept.
+    """
     from vffasa.allocation import ALLOCATORS
     from vffasa.controllers import CONTROLLERS
     from vffasa.sim.noise import NOISE_LEVELS
@@ -428,7 +436,7 @@ def grid(
         cparams.update(c_over)
         aparams = {**changes.pop("allocator_params", base.allocator_params), **a_over}
         spec = replace(base, **changes, controller_params=cparams, allocator_params=aparams)
-        _validate_spec(spec)
+        validate_spec(spec)
         specs.setdefault(run_id(spec), spec)
     return list(specs.values())
 
@@ -459,7 +467,7 @@ def specs_from_file(path: str | Path) -> list[RunSpec]:
                 f"expected: {', '.join(_PARAM_COLUMNS)}"
             )
         spec = RunSpec(**{k: _coerce(k, v) for k, v in item.items()})
-        _validate_spec(spec)
+        validate_spec(spec)
         out.setdefault(run_id(spec), spec)
     return list(out.values())
 
