@@ -108,6 +108,16 @@ _SKEW = np.zeros((3, 9))
 _SKEW[2, 1], _SKEW[1, 2], _SKEW[2, 3] = -1.0, 1.0, 1.0
 _SKEW[0, 5], _SKEW[1, 6], _SKEW[0, 7] = -1.0, -1.0, 1.0
 
+# The point Jacobian J_lin − [p]× J_ang is linear in [1, p]: stacking Y = _POINT_MAP @ J (12, nv),
+# rows (r, a) = (1, p_x, p_y, p_z) × (x, y, z), gives all k Jacobians as one product
+# [1, p_i] (k, 4) @ Y (4, 3 nv), so one step costs two small matrix products for every foot.
+_POINT_MAP_3D = np.zeros((4, 3, 6))
+_POINT_MAP_3D[0, :, :3] = np.eye(3)
+for _c in range(3):
+    _POINT_MAP_3D[1 + _c, :, 3:] = -_SKEW[_c].reshape(3, 3)
+_POINT_MAP = _POINT_MAP_3D.reshape(12, 6)
+_F64 = np.dtype(float)
+
 
 def point_jacobians(J: np.ndarray, points: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """World-aligned linear Jacobians (k, 3, nv) of body points at world positions ``points``.
@@ -116,9 +126,11 @@ def point_jacobians(J: np.ndarray, points: np.ndarray, mask: np.ndarray) -> np.n
     convention (``data.J`` after ``computeJointJacobians``), masked to the joints that move it.
     """
     k = points.shape[0]
-    jac = np.empty((k, 3, J.shape[1]))
-    jac[:] = J[:3]
-    jac -= ((points @ _SKEW).reshape(3 * k, 3) @ J[3:]).reshape(k, 3, -1)
+    nv = J.shape[1]
+    x = np.empty((k, 4))
+    x[:, 0] = 1.0
+    x[:, 1:] = points
+    jac = (x @ (_POINT_MAP @ J[:6]).reshape(4, 3 * nv)).reshape(k, 3, nv)
     jac *= mask
     return jac
 
@@ -160,8 +172,15 @@ class Robot:
         # Columns of v that move each foot's link (its joint's support), as a 0/1 mask.
         self._support_mask = self.support_mask(tuple(f.joint_id for f in self.feet))
         self._stance_cache: dict[
-            tuple[str, ...] | None, tuple[list[int], tuple[str, ...], np.ndarray]
+            tuple[str, ...] | None,
+            tuple[tuple[str, ...], tuple[int, ...], np.ndarray, np.ndarray],
         ] = {}
+        self._neg_damping = -self._damping
+        self._nv = int(self.model.nv)
+        self._n_torso = len(self.torso_joints)
+        self._q_shape = (int(self.model.nq),)
+        self._v_shape = (self._nv,)
+        self._bind_views()
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -378,11 +397,14 @@ class Robot:
     # ------------------------------------------------------------------ configurations
     def torso_reference(self) -> np.ndarray:
         """Torso joint positions at the reference configuration (n_torso,) [rad]."""
-        out = np.zeros(self.n_torso)
-        for i, jn in enumerate(self.torso_joints):
-            j = self.full_model.joints[self.full_model.getJointId(jn)]
-            out[i] = self.reference_configuration[j.idx_q]
-        return out
+        ref = self.__dict__.get("_torso_reference")
+        if ref is None:  # computed once: scenarios ask for it every step
+            ref = np.zeros(self.n_torso)
+            for i, jn in enumerate(self.torso_joints):
+                j = self.full_model.joints[self.full_model.getJointId(jn)]
+                ref[i] = self.reference_configuration[j.idx_q]
+            self._torso_reference = ref
+        return ref.copy()
 
     def standing_configuration(self, height: float | None = None) -> np.ndarray:
         """Configuration with the base level at ``height`` [m] (default: the standing height)."""
@@ -558,50 +580,91 @@ class Robot:
             ConfigurationError: Bad q, v or foot positions.
             UnknownNameError: A stance name that is not a foot.
         """
-        q = self.check_configuration(q)
-        v = self.check_velocity(v)
+        q, v = self._checked_state(q, v)
         key = None if stance is None else tuple(stance)
         cached = self._stance_cache.get(key)
         if cached is None:
-            idx = self.stance_indices(stance)
-            names = tuple(self.feet[i].name for i in idx)
-            mask = self._support_mask[idx]  # (k, 1, nv)
-            cached = self._stance_cache[key] = (idx, names, mask)
-        idx, names, mask = cached
-        k = len(idx)
+            cached = self._stance_cache[key] = self._stance_entry(stance)
+        names, frame_ids, x, mask = cached
+        k = len(names)
         model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)  # forward kinematics + data.J (WORLD)
-        pin.crba(model, data, q)
-        M = data.M.copy()
-        nle = pin.nonLinearEffects(model, data, q, v).copy()
-        gravity = pin.computeGeneralizedGravity(model, data, q).copy()
-        J = data.J
-        rotation = J[:3, :3].copy()  # the free flyer's linear block is ^wR_b
+        if data is not self._views_of:
+            self._bind_views()
+        # One pass: forward kinematics, data.J (WORLD), M (CRBA), nle (RNEA) and G.
+        pin.computeAllTerms(model, data, q, v)
+        M, nle, g, J = self._views
         if foot_positions is None:
             pos = np.empty((k, 3))
-            for row, i in enumerate(idx):
-                pos[row] = pin.updateFramePlacement(model, data, self.feet[i].frame_id).translation
+            for row, fid in enumerate(frame_ids):
+                pos[row] = pin.updateFramePlacement(model, data, fid).translation
         else:
-            pos = np.asarray(foot_positions, dtype=float)
+            pos = np.array(foot_positions, dtype=float)
             if pos.shape != (k, 3):
                 raise ConfigurationError(
                     f"foot_positions has shape {pos.shape}; expected ({k}, 3), one world "
                     "point per stance foot"
                 )
-            if not math.isfinite(float(pos.ravel() @ pos.ravel())):
+            if not math.isfinite(sum(pos.ravel().tolist())):
                 raise ConfigurationError("foot_positions has non-finite entries")
-            pos = pos.copy()
-        jac = point_jacobians(J, pos, mask)
-        return Dynamics(
+        # Point Jacobians of eq. (23) for every stance foot at once (see point_jacobians).
+        x[:, 1:] = pos
+        jac = x @ (_POINT_MAP @ J).reshape(4, -1)
+        jac *= mask
+        jac.shape = (k, 3, self._nv)
+        out = Dynamics.__new__(Dynamics)
+        # Frozen dataclass: fill its fields directly (its __init__ costs microseconds per step).
+        out.__dict__.update(
             q=q,
             v=v,
-            M=M,
-            nle=nle,
-            gravity=gravity,
-            damping_force=-self._damping * v,
-            rotation=rotation,
+            M=M.copy(),
+            nle=nle.copy(),
+            gravity=g.copy(),
+            damping_force=self._neg_damping * v,
+            rotation=J[:3, :3].copy(),  # the free flyer's linear block is ^wR_b
             stance=names,
             foot_positions=pos,
             foot_jacobians=jac,
-            n_torso=self.n_torso,
+            n_torso=self._n_torso,
         )
+        return out
+
+    def _bind_views(self) -> None:
+        """Keep numpy views of data.M, nle, g, J (live: Pinocchio writes them in place)."""
+        data = self.data
+        self._views = (data.M, data.nle, data.g, data.J)
+        self._views_of = data
+
+    def _checked_state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`check_configuration` and :meth:`check_velocity` with a fast path for arrays."""
+        if (
+            type(q) is not np.ndarray
+            or type(v) is not np.ndarray
+            or q.dtype != _F64
+            or v.dtype != _F64
+            or q.shape != self._q_shape
+            or v.shape != self._v_shape
+        ):
+            return self.check_configuration(q), self.check_velocity(v)
+        ql = q.tolist()
+        if not (math.isfinite(sum(ql)) and math.isfinite(sum(v.tolist()))):
+            return self.check_configuration(q), self.check_velocity(v)  # raises, names the cause
+        qx, qy, qz, qw = ql[3:7]
+        norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        if norm != 1.0:
+            if abs(norm - 1.0) > QUATERNION_TOLERANCE:
+                self.check_configuration(q)  # raises
+            ql[3:7] = [qx / norm, qy / norm, qz / norm, qw / norm]
+            q = np.array(ql)
+        return q, v
+
+    def _stance_entry(
+        self, stance: Sequence[str] | None
+    ) -> tuple[tuple[str, ...], tuple[int, ...], np.ndarray, np.ndarray]:
+        """Per-stance constants of :meth:`dynamics`: names, frames, [1, p] buffer, 0/1 mask."""
+        idx = self.stance_indices(stance)
+        names = tuple(self.feet[i].name for i in idx)
+        frame_ids = tuple(self.feet[i].frame_id for i in idx)
+        x = np.ones((len(idx), 4))
+        # Mask (k, 1, nv) of the joints moving each foot's link, repeated over x, y, z rows.
+        mask = np.repeat(self._support_mask[idx], 3, axis=1).reshape(len(idx), 3 * self.nv)
+        return names, frame_ids, x, mask
