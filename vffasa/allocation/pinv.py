@@ -33,6 +33,7 @@ __all__ = [
     "weights_unchanged",
 ]
 
+_F64 = np.dtype(float)
 _dposv = lapack.dposv
 _dpocon = lapack.dpocon
 #: The cheap pivot-ratio check hands over to LAPACK's estimator below sqrt(rcond) times this.
@@ -45,7 +46,7 @@ def check_demand(u_hat: np.ndarray, nv: int) -> np.ndarray:
     Raises:
         AllocationError: Wrong shape, or a NaN, infinite or overflowing entry.
     """
-    u = np.asarray(u_hat, dtype=float)
+    u = u_hat if type(u_hat) is np.ndarray and u_hat.dtype == _F64 else np.asarray(u_hat, float)
     if u.shape != (nv,):
         raise AllocationError(f"u_hat has shape {u.shape}; expected ({nv},), one entry per DoF")
     if not math.isfinite(float(u @ u)):  # a sum of squares: NaN or inf iff an entry is bad
@@ -55,7 +56,7 @@ def check_demand(u_hat: np.ndarray, nv: int) -> np.ndarray:
 
 def weighted_pinv(
     Bt: np.ndarray,
-    w_inv: np.ndarray,
+    w_inv: np.ndarray | None,
     u_hat: np.ndarray,
     rcond: float = 1e-12,
     damping: float | None = None,
@@ -70,7 +71,7 @@ def weighted_pinv(
 
     Args:
         Bt: B̂ᵀ (m, nv).
-        w_inv: Diagonal of W_n⁻¹ (m,) or (m, 1).
+        w_inv: Diagonal of W_n⁻¹ (m,) or (m, 1); None for W_n = I.
         u_hat: Demand û (nv,).
         rcond: Smallest accepted reciprocal condition number of B̂ W⁻¹ B̂ᵀ; below it the mapping
             counts as singular.
@@ -85,23 +86,27 @@ def weighted_pinv(
         SingularMappingError: The mapping is singular and no damping was given; carries the
             singular values of B̂ W^(-1/2).
     """
-    if BtW is None:
-        BtW = np.empty_like(Bt)
-    w_col = w_inv.reshape(-1, 1)
-    np.multiply(Bt, w_col, out=BtW)
+    if w_inv is None:  # W = I: no scaling
+        BtW = Bt
+    else:
+        if BtW is None:
+            BtW = np.empty_like(Bt)
+        w_col = w_inv.reshape(-1, 1)
+        np.multiply(Bt, w_col, out=BtW)
     A = Bt.T @ BtW  # B̂ W⁻¹ B̂ᵀ (nv, nv), symmetric positive semidefinite
     c, y, info = _dposv(A, u_hat, lower=1, overwrite_a=1)
     rc = 0.0
     if info == 0:
-        dg = np.sort(c.diagonal())
-        rc = (dg[0] / dg[-1]) ** 2
+        dg = c.diagonal().tolist()
+        rc = (min(dg) / max(dg)) ** 2
         if rc < _SQRT_GUARD * math.sqrt(rcond) and rc >= rcond:
             A = Bt.T @ BtW
             rc = float(_dpocon(c, float(np.abs(A).sum(axis=0).max()), "L")[0])
     if info == 0 and rc >= rcond:
         return BtW @ y, rc, False
     if damping is None:
-        sv = np.linalg.svd(Bt * np.sqrt(w_col), compute_uv=False)
+        scaled = Bt if w_inv is None else Bt * np.sqrt(w_inv.reshape(-1, 1))
+        sv = np.linalg.svd(scaled, compute_uv=False)
         raise SingularMappingError(
             f"mapping matrix B̂ is singular or near singular (reciprocal condition estimate "
             f"{rc:.3g} < rcond = {rcond:.3g}; singular values of B̂ W^(-1/2): "
@@ -168,11 +173,12 @@ class WeightedPseudoInverse(Allocator):
             ws = self._ws[stance] = (mw, np.empty_like(mw.Bt))
         return ws
 
-    def _w_inv(self, stance: tuple[str, ...]) -> np.ndarray:
+    def _w_inv(self, stance: tuple[str, ...]) -> np.ndarray | None:
         key, w_inv = self._w_cache.get(stance, ((), None))
-        if w_inv is None or not weights_unchanged(self.weights, stance, key):
+        if not key or not weights_unchanged(self.weights, stance, key):
             key = weights_key(self.weights, stance)
-            w_inv = (1.0 / self.weights.vector(stance)).reshape(-1, 1)
+            w = self.weights.vector(stance)
+            w_inv = None if bool(np.all(w == 1.0)) else (1.0 / w).reshape(-1, 1)
             self._w_cache[stance] = (key, w_inv)
         return w_inv
 
@@ -258,14 +264,17 @@ def finish(
     message: str = "",
 ) -> Allocation:
     """Build the :class:`Allocation` of ``u`` (and the leg torques when ``legs`` is set)."""
-    k = len(dynamics.stance)
+    stance = dynamics.stance
+    k = len(stance)
     gf = Bt.T @ u
     leg_result = None
     if legs is not None:
         leg_result = legs.evaluate(dynamics, u[: 3 * k].reshape(k, 3))
-    return Allocation(
+    out = Allocation.__new__(Allocation)
+    # Frozen dataclass: fill its fields directly (its __init__ costs microseconds per step).
+    out.__dict__.update(
         u=u,
-        stance=dynamics.stance,
+        stance=stance,
         forces=u[: 3 * k].reshape(k, 3),
         torques=u[3 * k :],
         generalized_force=gf,
@@ -277,3 +286,4 @@ def finish(
         message=message,
         legs=leg_result,
     )
+    return out

@@ -159,12 +159,13 @@ class _Problem:
             hi_names.append(f"{name}:tau_max")
         self.lo_names, self.hi_names = lo_names, hi_names
         self.normals = np.tile(_UP, (k, 1))
+        self.y_prev: np.ndarray | None = None
         self._normals_key = b""
         self.set_normals(None)
         self.H = np.zeros((m, m))
         self.w_key: tuple[object, ...] = ()
         self.w = np.ones(m)
-        self.w_inv = np.ones((m, 1))
+        self.w_inv: np.ndarray | None = None
         self.new_H = True
         # Relaxed problem: the slack s = B̂ u − û eliminated, cost ½ uᵀWu + ½ ρ |B̂ u − û|², i.e.
         # H_r = W + ρ B̂ᵀB̂, g_r = −ρ B̂ᵀû, inequalities only (always feasible).
@@ -203,11 +204,37 @@ class _Problem:
         self.D = np.vstack([-self.C, self.C[fin]])
         self.e = np.concatenate([-self.ub, self.l[fin]])
         self.new_C_hard = self.new_C_relaxed = True
+        # Vertices of each foot's admissible set are f_min r_j and f_max r_j for the pyramid's
+        # edge rays r_j scaled to n·r_j = 1 (block-diagonal rows, one block per foot).
+        cone = self.owner.cone
+        self.edges = np.zeros((self.k * nf, 3 * self.k))
+        for i in range(self.k):
+            e = cone.edges(n[i])
+            self.edges[i * nf : (i + 1) * nf, 3 * i : 3 * i + 3] = e / (e @ n[i])[:, None]
+
+    def certifies_infeasible(self, Bt: np.ndarray, u_hat: np.ndarray, y: np.ndarray) -> bool:
+        """Whether B̂ u = û provably has no solution inside the limits (a Farkas certificate).
+
+        For a direction y, every admissible u has yᵀB̂u ≤ h(B̂ᵀy), the support function of the
+        limits' polytope — separable: per foot max_j c·r_j times f_max (or f_min when negative),
+        per torso joint τ_max |c_j|. If h(B̂ᵀy) < yᵀû (with a rounding margin), no admissible u
+        reaches û. A good y is the unmet demand û − B̂u of a relaxed solution. A feasible problem
+        is never certified, whatever y.
+        """
+        c = Bt @ y
+        k3 = 3 * self.k
+        owner = self.owner
+        f_max, f_min = owner.f_max, owner.f_min
+        h = float(owner.tau_max @ np.abs(c[k3:]))
+        for s in (self.edges @ c[:k3]).reshape(self.k, -1).max(axis=1).tolist():
+            h += f_max * s if s > 0.0 else f_min * s
+        b = float(y @ u_hat)
+        return h < b - 1e-9 * (abs(b) + abs(h)) - 1e-9
 
     def set_weights(self, w: np.ndarray, key: tuple[object, ...]) -> None:
         self.H.flat[:: self.m + 1] = w
         self.w = w
-        self.w_inv = (1.0 / w).reshape(-1, 1)
+        self.w_inv = None if bool(np.all(w == 1.0)) else (1.0 / w).reshape(-1, 1)
         self.w_key = key
         self.new_H = True
 
@@ -358,8 +385,6 @@ class QPAllocator(Allocator):
         p = self._problem(stance, nv)
         p.set_normals(normals)
         Bt = p.mw.update(dynamics)
-        if not math.isfinite(float(Bt.sum())):
-            raise AllocationError("foot Jacobians of the dynamics have non-finite entries")
         if not weights_unchanged(self.weights, stance, p.w_key):
             p.set_weights(self.weights.vector(stance), weights_key(self.weights, stance))
         tol = self.active_tol
@@ -368,43 +393,58 @@ class QPAllocator(Allocator):
                 u, _, _ = weighted_pinv(Bt, p.w_inv, u_hat, self.rcond, None, p.BtW)
             except SingularMappingError:
                 u = None
-            if u is not None:
-                slack = float((p.D @ u - p.e).min())  # every row of l ≤ C u ≤ u_bound
+            # A non-finite B̂ᵀ entry makes u non-finite (every entry of B̂ᵀ enters u).
+            if u is not None and math.isfinite(sum(u.tolist())):
+                slack = min((p.D @ u - p.e).tolist())  # every row of l ≤ C u ≤ u_bound
                 if slack >= 0.0:
                     active = p.active(p.C @ u, tol) if slack <= tol else ()
                     return finish(
                         self.legs, dynamics, u, Bt, u_hat, AllocationStatus.SOLVED, t0, 0, active
                     )
-        # Hard problem (eq. 31).
+        if not math.isfinite(float(Bt.sum())):
+            raise AllocationError("foot Jacobians of the dynamics have non-finite entries")
+        # Infeasible demands come in runs (a push, a noisy stretch). After a relaxed step, the
+        # last unmet demand is tried as a Farkas certificate first; failing that, the relaxed
+        # problem is solved first and its own unmet demand tried. Only a demand not proven
+        # infeasible goes to the hard problem, so a feasible one is always solved exactly and
+        # the hard workspace stays warm through an infeasible run.
         B = Bt.T
-        x, iters, status = p.hard.solve(p.H, None, B, u_hat, p.C, p.l, p.ub, p.new_H, p.new_C_hard)
-        p.new_H = p.new_C_hard = False
-        if x is not None:
-            return finish(
-                self.legs,
-                dynamics,
-                x,
-                Bt,
-                u_hat,
-                AllocationStatus.SOLVED,
-                t0,
-                iters,
-                p.active(p.C @ x, tol) if float((p.D @ x - p.e).min()) <= tol else (),
+        xr: np.ndarray | None = None
+        iters_r, status_r, status = 0, "", "not solved"
+        if p.y_prev is not None:
+            if p.certifies_infeasible(Bt, u_hat, p.y_prev):
+                status = "infeasible (certificate)"
+            else:
+                xr, iters_r, status_r = self._relaxed(p, Bt, u_hat)
+                if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B @ xr):
+                    status = "infeasible (certificate)"
+        if status == "not solved":
+            x, iters, status = p.hard.solve(
+                p.H, None, B, u_hat, p.C, p.l, p.ub, p.new_H, p.new_C_hard
             )
+            p.new_H = p.new_C_hard = False
+            if x is not None:
+                p.y_prev = None
+                return finish(
+                    self.legs,
+                    dynamics,
+                    x,
+                    Bt,
+                    u_hat,
+                    AllocationStatus.SOLVED,
+                    t0,
+                    iters + iters_r,
+                    p.active(p.C @ x, tol) if float((p.D @ x - p.e).min()) <= tol else (),
+                )
+            iters_r += iters
         # Relaxed problem: closest feasible input.
-        rho = self.slack_weight
-        np.matmul(Bt, B, out=p.Hr)
-        p.Hr *= rho
-        p.Hr.flat[:: p.m + 1] += p.w
-        np.matmul(Bt, u_hat, out=p.gr)
-        p.gr *= -rho
-        xr, iters_r, status_r = p.relaxed.solve(
-            p.Hr, p.gr, None, None, p.C, p.l, p.ub, True, p.new_C_relaxed
-        )
-        p.new_C_relaxed = False
+        if xr is None:
+            xr, it, status_r = self._relaxed(p, Bt, u_hat)
+            iters_r += it
         if xr is not None:
             u = xr
-            res = Bt.T @ u - u_hat
+            res = B @ u - u_hat
+            p.y_prev = -res  # the unmet demand: next step's infeasibility test direction
             return finish(
                 self.legs,
                 dynamics,
@@ -413,13 +453,14 @@ class QPAllocator(Allocator):
                 u_hat,
                 AllocationStatus.RELAXED,
                 t0,
-                iters + iters_r,
+                iters_r,
                 p.active(p.C @ u, tol),
                 message=(
                     f"B̂u = û is infeasible inside the limits (ProxSuite: {status}); closest "
                     f"feasible input, |B̂u − û| = {math.sqrt(float(res @ res)):.4g}"
                 ),
             )
+        p.y_prev = None
         u = self._fallback(p, Bt, u_hat)
         return finish(
             self.legs,
@@ -429,13 +470,36 @@ class QPAllocator(Allocator):
             u_hat,
             AllocationStatus.FALLBACK,
             t0,
-            iters + iters_r,
+            iters_r,
             p.active(p.C @ u, tol),
             message=(
                 f"ProxSuite failed on the hard ({status}) and relaxed ({status_r}) problems; "
                 "pseudoinverse clipped into the limits"
             ),
         )
+
+    def _relaxed(
+        self, p: _Problem, Bt: np.ndarray, u_hat: np.ndarray
+    ) -> tuple[np.ndarray | None, int, str]:
+        """The relaxed problem: H_r = W + ρ B̂ᵀB̂, g_r = −ρ B̂ᵀû, inequalities only.
+
+        It is always feasible; when ProxSuite still reports a failure (its infeasibility test
+        misfires now and then on a warm start), one cold retry on a fresh workspace follows.
+        """
+        rho = self.slack_weight
+        np.matmul(Bt, Bt.T, out=p.Hr)
+        p.Hr *= rho
+        p.Hr.flat[:: p.m + 1] += p.w
+        np.matmul(Bt, u_hat, out=p.gr)
+        p.gr *= -rho
+        xr, iters, status = p.relaxed.solve(
+            p.Hr, p.gr, None, None, p.C, p.l, p.ub, True, p.new_C_relaxed
+        )
+        p.new_C_relaxed = False
+        if xr is None:  # the workspace was dropped: this solve starts cold
+            xr, it, status = p.relaxed.solve(p.Hr, p.gr, None, None, p.C, p.l, p.ub, True, True)
+            iters += it
+        return xr, iters, status
 
     def _fallback(self, p: _Problem, Bt: np.ndarray, u_hat: np.ndarray) -> np.ndarray:
         """The (damped) pseudoinverse clipped into the cones and limits."""
