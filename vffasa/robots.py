@@ -3,7 +3,8 @@
 ``load("crocodile")`` is the paper's simplified three-link model (``crocodile_torso.urdf``,
 Table II); ``load("crocodile-full")`` the whole 21-DoF robot (``crocodile.urdf``) with head, tail
 and legs locked and lumped; ``solo12``, ``go2`` and ``anymal`` come from example-robot-data at their
-SRDF "standing" configuration, with a 6-DoF base and no torso joint.
+SRDF "standing" configuration, with a 6-DoF base and no torso joint. ``segmented(n_torso)``
+builds a salamander-like chain with any number of torso joints (:mod:`vffasa.segmented`).
 """
 
 from __future__ import annotations
@@ -18,8 +19,16 @@ import pinocchio as pin
 
 from vffasa.errors import UnknownNameError, URDFError
 from vffasa.robot import Robot
+from vffasa.segmented import segmented
 
-__all__ = ["BUILTIN_ROBOTS", "RobotSpec", "example_robot_data_dir", "load", "urdf_dir"]
+__all__ = [
+    "BUILTIN_ROBOTS",
+    "RobotSpec",
+    "example_robot_data_dir",
+    "load",
+    "segmented",
+    "urdf_dir",
+]
 
 
 @dataclass(frozen=True)
