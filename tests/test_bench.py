@@ -1,0 +1,165 @@
+"""``vffasa bench``: the report's shape and the consistency of its numbers (no timing asserted)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from vffasa.bench import CONTROLLER_ORDER, SCALING_SIZES, fit_exponent, main, register
+
+
+def test_fit_exponent_recovers_a_power_law() -> None:
+    n = np.array([2, 4, 8, 16, 32])
+    assert fit_exponent(n, 3.0 * n**1.5) == pytest.approx(1.5)
+    assert fit_exponent(n, np.full(5, 7.0)) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_register_adds_the_bench_subcommand() -> None:
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["bench", "--json", "--quick"])
+    assert args.json and args.quick and callable(args.func)
+
+
+@pytest.fixture(scope="module")
+def report():
+    import contextlib
+    import io
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["--json", "--quick", "--no-progress"]) == 0
+    return json.loads(out.getvalue())
+
+
+def test_quick_json_has_every_field(report) -> None:
+    keys = ("mean_us", "std_us", "median_us", "p99_us", "max_us", "within_4ms_pct")
+    for name in CONTROLLER_ORDER:
+        row = report["controllers"][name]
+        for key in (*keys, "within_1ms_pct", "speedup_vs_paper"):
+            assert np.isfinite(row[key]), (name, key)
+        assert row["max_us"] >= row["p99_us"] >= row["median_us"] > 0
+        assert 0 <= row["within_1ms_pct"] <= row["within_4ms_pct"] <= 100
+        assert row["speedup_vs_paper"] == pytest.approx(row["paper_mean_ms"] * 1e3 / row["mean_us"])
+        assert row["status"] == "ok"
+        assert name in report["pinv"]
+    assert report["floor_us"] > 0
+    assert report["ratio_to_floor"] == pytest.approx(
+        report["controllers"]["vf-fasa"]["median_us"] / report["floor_us"]
+    )
+    assert report["realtime_factor"] > 0
+    pts = report["scaling"]["points"]
+    assert [p["n_torso"] for p in pts] == list(SCALING_SIZES)
+    assert report["scaling"]["exponent"] == pytest.approx(
+        fit_exponent([p["n_torso"] for p in pts], [p["median_us"] for p in pts])
+    )
+    machine = report["machine"]
+    assert machine["python"] and machine["cpu"] and "pin" in machine["versions"]
+
+
+# ------------------------------------------------------------------ the fast paths it measures
+def _push_sequence(croc, n=60):
+    """Dynamics and demands standing, then a lateral push that grows beyond friction."""
+    q = croc.standing_configuration()
+    feet = croc.nominal_foot_positions()
+    d = croc.dynamics(q, np.zeros(croc.nv), foot_positions=feet)
+    out = []
+    for i in range(n):
+        push = np.zeros(croc.nv)
+        push[1] = 250.0 * np.sin(np.pi * i / (n - 1))  # up to 250 N: beyond μ m g = 101 N
+        out.append((d, d.gravity + push))
+    return out
+
+
+def _lp_feasible(croc, d, u_hat) -> bool:
+    from scipy.optimize import linprog
+
+    from vffasa.allocation import QPAllocator, mapping_matrix
+
+    C, lo, hi = QPAllocator(croc).problem_rows(d.stance, croc.nv)
+    B = mapping_matrix(d)
+    fin = lo > -1e19
+    res = linprog(
+        np.zeros(B.shape[1]),
+        A_ub=np.vstack([C, -C[fin]]),
+        b_ub=np.concatenate([hi, -lo[fin]]),
+        A_eq=B,
+        b_eq=u_hat,
+        bounds=[(None, None)] * B.shape[1],
+        method="highs",
+    )
+    return res.status == 0
+
+
+def test_qp_status_matches_an_independent_feasibility_test_through_a_push(croc) -> None:
+    from vffasa.allocation import AllocationStatus, QPAllocator
+
+    qp = QPAllocator(croc)
+    statuses = []
+    for d, u_hat in _push_sequence(croc):
+        a = qp.allocate(d, u_hat)
+        feasible = _lp_feasible(croc, d, u_hat)
+        assert a.status is (AllocationStatus.SOLVED if feasible else AllocationStatus.RELAXED)
+        if feasible:
+            np.testing.assert_allclose(a.residual, 0.0, atol=1e-5)
+        statuses.append(a.status)
+    assert AllocationStatus.RELAXED in statuses and statuses[-1] is AllocationStatus.SOLVED
+
+
+def test_infeasible_run_is_certified_and_matches_the_relaxed_solve(croc) -> None:
+    from vffasa.allocation import AllocationStatus, QPAllocator
+
+    seq = [s for s in _push_sequence(croc) if not _lp_feasible(croc, *s)]
+    qp = QPAllocator(croc)
+    cold = QPAllocator(croc)
+    certified = 0
+    for d, u_hat in seq:
+        a = qp.allocate(d, u_hat)
+        cold.reset()
+        b = cold.allocate(d, u_hat)  # a fresh allocator: hard solve fails, then relaxed
+        assert a.status is b.status is AllocationStatus.RELAXED
+        np.testing.assert_allclose(a.u, b.u, atol=1e-3)
+        certified += "certificate" in a.message
+    assert certified >= len(seq) - 1  # every step after the first skips the hard solve
+
+
+def test_certificate_never_claims_a_feasible_demand(croc) -> None:
+    from vffasa.allocation import QPAllocator, mapping_matrix
+
+    qp = QPAllocator(croc)
+    d, u_hat = _push_sequence(croc)[0]  # gravity: feasible
+    qp.allocate(d, u_hat)
+    p = qp._problem(d.stance, croc.nv)
+    Bt = np.ascontiguousarray(mapping_matrix(d).T)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        assert not p.certifies_infeasible(Bt, u_hat, rng.normal(size=croc.nv))
+
+
+def test_dynamics_fast_path_matches_pinocchio(croc) -> None:
+    import pinocchio as pin
+
+    rng = np.random.default_rng(1)
+    q = croc.standing_configuration()
+    q[3:7] = rng.normal(size=4)
+    q[3:7] /= np.linalg.norm(q[3:7]) * (1 + 5e-4)  # drift: normalized, not rejected
+    v = rng.normal(size=croc.nv)
+    d = croc.dynamics(q, v)
+    qn = q.copy()
+    qn[3:7] /= np.linalg.norm(q[3:7])
+    np.testing.assert_allclose(d.q, qn, atol=1e-15)
+    data = croc.model.createData()
+    np.testing.assert_allclose(d.M, pin.crba(croc.model, data, qn), atol=1e-12)
+    np.testing.assert_allclose(d.nle, pin.rnea(croc.model, data, qn, v, 0 * v), atol=1e-10)
+    np.testing.assert_allclose(
+        d.gravity, pin.computeGeneralizedGravity(croc.model, data, qn), atol=1e-10
+    )
+    np.testing.assert_allclose(d.damping_force, -croc.damping * v)
+    # Two results never share buffers: the next call does not change the first.
+    before = d.M.copy(), d.foot_jacobians.copy()
+    croc.dynamics(croc.standing_configuration(), np.zeros(croc.nv))
+    np.testing.assert_array_equal(d.M, before[0])
+    np.testing.assert_array_equal(d.foot_jacobians, before[1])

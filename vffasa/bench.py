@@ -1,0 +1,385 @@
+"""``vffasa bench``: the paper's Table III on this machine, the floor under it, and scaling.
+
+The paper (Table III) gives the mean control step time of each controller in MATLAB on an
+i7-9700: MF-PD 0.207 ms, DC-PD 3.135 ms, VF-MPC 808.5 ms, VF-FASA 3.143 ms. Here each controller
+runs the ``paper`` scenario in the closed loop (:func:`vffasa.sim.simulate`) with the QP and with
+the pseudoinverse allocator, and the simulator's own ``step_time`` is used: the wall time of the
+full control step, measured state in → foot forces and torso torques out (``Robot.dynamics``,
+``Controller.virtual_force``, ``Allocator.allocate``), after 10 warm-up steps as in the paper.
+
+Also measured in the same process:
+
+* **floor** — the bare library calls one VF-FASA + QP step needs, on the same run's states: the
+  Pinocchio pass (``computeAllTerms`` and the SO(3) ``log3`` of the error) and one warm ProxSuite
+  update + solve of that step's QP (eq. 31) on a bare workspace, with no Python around them. Our
+  step's median over the floor's median is ``ratio_to_floor`` (below 1 is possible: the allocator
+  skips ProxSuite when the closed form already meets every limit, which is exact).
+* **real-time factor** — simulated time over wall time of the whole VF-FASA + QP run (plant,
+  noise, logging included), and where that wall time goes.
+* **scaling** — the VF-FASA + QP step on :func:`vffasa.segmented.segmented` robots with
+  n_torso ∈ {2, 4, 8, 16, 32}, and the exponent of a log-log least-squares fit.
+
+The scripts in ``benchmarks/`` call :func:`run_bench`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from vffasa.errors import PhysicalInertiaWarning, VFFASAError
+
+__all__ = [
+    "CONTROLLER_ORDER",
+    "PAPER_MEAN_MS",
+    "SCALING_SIZES",
+    "fit_exponent",
+    "machine_info",
+    "register",
+    "run_bench",
+]
+
+#: Table III of the paper: mean step time [ms] (MATLAB, i7-9700).
+PAPER_MEAN_MS: dict[str, float] = {
+    "mf-pd": 0.207,
+    "dc-pd": 3.135,
+    "vf-mpc": 808.5,
+    "vf-fasa": 3.143,
+}
+#: Share of the paper's VF-FASA cycles within 250 Hz (4 ms) [%].
+PAPER_VFFASA_WITHIN_4MS = 92.7
+CONTROLLER_ORDER: tuple[str, ...] = ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc")
+SCALING_SIZES: tuple[int, ...] = (2, 4, 8, 16, 32)
+WARMUP = 10
+
+
+def machine_info() -> dict[str, Any]:
+    """CPU, core count, load average, OS, Python and library versions."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    versions: dict[str, str] = {}
+    import importlib.metadata as md
+
+    for dist in ("pin", "proxsuite", "numpy", "scipy", "vffasa"):
+        try:
+            versions[dist] = md.version(dist)
+        except md.PackageNotFoundError:
+            versions[dist] = "not installed"
+    try:
+        load = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        load = []
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "load_average": load,  # other work on the machine inflates the tails
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "versions": versions,
+    }
+
+
+def fit_exponent(sizes: list[int] | np.ndarray, times: list[float] | np.ndarray) -> float:
+    """Slope of the least-squares line through (log n, log t): t ∝ n^exponent."""
+    x = np.log(np.asarray(sizes, dtype=float))
+    y = np.log(np.asarray(times, dtype=float))
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def _stats(step_time: np.ndarray) -> dict[str, float]:
+    from vffasa.metrics import step_time_stats
+
+    return step_time_stats(step_time, warmup=WARMUP)
+
+
+def _run(robot: Any, controller: str, allocator: str, scenario: Any, noise: str, seed: int):
+    from vffasa.allocation import make_allocator
+    from vffasa.controllers import make_controller
+    from vffasa.sim import simulate
+
+    ctrl = make_controller(controller, robot)
+    alloc = make_allocator(allocator, robot)
+    t0 = time.perf_counter()
+    run = simulate(robot, ctrl, alloc, scenario, noise=noise, seed=seed)
+    return run, time.perf_counter() - t0, alloc
+
+
+def _floor(robot: Any, run: Any, alloc: Any) -> dict[str, float]:
+    """Bare Pinocchio + ProxSuite time of the run's control steps (median, µs)."""
+    import pinocchio as pin
+
+    from vffasa._proxsuite import proxsuite
+    from vffasa.allocation import mapping_matrix
+
+    a = run.arrays
+    ticks = np.flatnonzero(np.isfinite(a["step_time"]))[WARMUP:]
+    stance_all = a["stance"]
+    feet = robot.foot_names
+    model, data = robot.model, robot.data
+    clock = time.perf_counter
+    states = []
+    for k in ticks:
+        stance = [f for f, s in zip(feet, stance_all[k], strict=True) if s]
+        if len(stance) != len(feet):
+            continue  # the bare QP workspace below is for the full stance
+        q, v = a["q"][k], a["v"][k]
+        dyn = robot.dynamics(q, v, stance=stance, foot_positions=a["anchors"][k][stance_all[k]])
+        states.append((q, v, dyn.rotation, mapping_matrix(dyn), a["u_hat"][k]))
+    if not states:
+        return {"floor_us": math.nan, "pinocchio_us": math.nan, "proxsuite_us": math.nan}
+    C, lo, hi = alloc.problem_rows(tuple(feet), robot.nv)
+    P = proxsuite.proxqp
+    n = states[0][3].shape[1]
+    qp = P.dense.QP(n, robot.nv, C.shape[0], False, P.dense.HessianType.Diagonal)
+    qp.settings.eps_abs = alloc.eps_abs
+    qp.settings.eps_rel = 0.0
+    qp.settings.max_iter = alloc.max_iter
+    qp.settings.max_iter_in = alloc.max_iter_in
+    qp.settings.verbose = False
+    qp.settings.initial_guess = P.InitialGuess.NO_INITIAL_GUESS
+    g0 = np.zeros(n)
+    qp.init(np.eye(n), g0, states[0][3], states[0][4], C, lo, hi)
+    qp.solve()
+    qp.settings.initial_guess = P.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+    rd = np.eye(3)
+    t_pin = np.empty(len(states))
+    t_qp = np.empty(len(states))
+    for i, (q, v, R, B, u_hat) in enumerate(states):
+        t0 = clock()
+        pin.computeAllTerms(model, data, q, v)
+        pin.log3(R @ rd)
+        t1 = clock()
+        qp.update(g=g0, A=B, b=u_hat, update_preconditioner=False)
+        qp.solve()
+        t2 = clock()
+        t_pin[i], t_qp[i] = t1 - t0, t2 - t1
+    total = (t_pin + t_qp) * 1e6
+    return {
+        "floor_us": float(np.median(total)),
+        "pinocchio_us": float(np.median(t_pin) * 1e6),
+        "proxsuite_us": float(np.median(t_qp) * 1e6),
+        "steps": len(states),
+    }
+
+
+def run_bench(
+    quick: bool = False,
+    noise: str = "low",
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+    sizes: tuple[int, ...] = SCALING_SIZES,
+) -> dict[str, Any]:
+    """Measure everything ``vffasa bench`` reports.
+
+    Args:
+        quick: Short runs (0.5 s of the scenario, 0.2 s for scaling) for smoke tests.
+        noise: Noise level of the runs ("none", "low", "high").
+        seed: Noise seed.
+        progress: Called with a short label after each measurement.
+        sizes: Torso sizes of the scaling runs.
+
+    Returns:
+        A JSON-serializable dict (see the module docstring and ``vffasa bench --json``).
+    """
+    from vffasa import robots
+    from vffasa.sim import make_scenario
+
+    note = progress or (lambda _label: None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalInertiaWarning)
+        robot = robots.load("crocodile")
+    duration = 0.5 if quick else None
+    scenario = make_scenario("paper", robot, duration)
+    table: dict[str, dict[str, Any]] = {}
+    results: dict[str, Any] = {"controllers": {}, "pinv": {}}
+    realtime: dict[str, float] = {}
+    floor: dict[str, float] = {}
+    for name in CONTROLLER_ORDER:
+        for allocator in ("qp", "pinv"):
+            run, wall, alloc = _run(robot, name, allocator, scenario, noise, seed)
+            st = run.arrays["step_time"]
+            row: dict[str, Any] = dict(_stats(st))
+            row["status"] = run.status
+            row["paper_mean_ms"] = PAPER_MEAN_MS[name]
+            mean = row.get("mean_us", math.nan)
+            row["speedup_vs_paper"] = PAPER_MEAN_MS[name] * 1e3 / mean if mean else math.nan
+            codes = run.metadata["status_codes"]
+            status = run.arrays["status"]
+            row["allocation_status"] = {
+                codes[i]: int(np.sum(status == i)) for i in range(len(codes)) if np.any(status == i)
+            }
+            results["controllers" if allocator == "qp" else "pinv"][name] = row
+            table[f"{name}/{allocator}"] = row
+            if name == "vf-fasa" and allocator == "qp":
+                sim_time = float(run.arrays["t"][-1]) + 0.002 if run.arrays["t"].size else 0.0
+                control = float(np.nansum(st))
+                realtime = {
+                    "realtime_factor": sim_time / wall,
+                    "sim_time_s": sim_time,
+                    "wall_s": wall,
+                    "control_share_pct": 100.0 * control / wall,
+                    "plant_and_loop_share_pct": 100.0 * (wall - control) / wall,
+                }
+                floor = _floor(robot, run, alloc)
+            note(f"{name}/{allocator}")
+    vf = results["controllers"]["vf-fasa"]
+    results["floor_us"] = floor["floor_us"]
+    results["floor"] = floor
+    results["ratio_to_floor"] = vf["median_us"] / floor["floor_us"]
+    results["realtime_factor"] = realtime["realtime_factor"]
+    results["realtime"] = realtime
+    results["scaling"] = scaling(sizes, quick, noise, seed, note)
+    results["settings"] = {
+        "scenario": "paper",
+        "duration_s": scenario.duration,
+        "noise": noise,
+        "seed": seed,
+        "warmup_steps": WARMUP,
+        "quick": quick,
+        "control_rate_hz": 500.0,
+    }
+    results["machine"] = machine_info()
+    return results
+
+
+def scaling(
+    sizes: tuple[int, ...],
+    quick: bool,
+    noise: str,
+    seed: int,
+    note: Callable[[str], None],
+) -> dict[str, Any]:
+    """VF-FASA + QP step time on segmented robots of each size, and the fitted exponent."""
+    from vffasa.segmented import segmented
+    from vffasa.sim import make_scenario
+
+    points = []
+    for n in sizes:
+        robot = segmented(n)
+        scenario = make_scenario("paper", robot, 0.2 if quick else 1.2)
+        run, _, _ = _run(robot, "vf-fasa", "qp", scenario, noise, seed)
+        s = _stats(run.arrays["step_time"])
+        points.append(
+            {
+                "n_torso": n,
+                "nv": robot.nv,
+                "median_us": s["median_us"],
+                "mean_us": s["mean_us"],
+                "p99_us": s["p99_us"],
+                "status": run.status,
+            }
+        )
+        note(f"segmented-{n}")
+    exponent = fit_exponent([p["n_torso"] for p in points], [p["median_us"] for p in points])
+    return {"points": points, "exponent": exponent, "fit": "log-log least squares on medians"}
+
+
+def format_table(res: dict[str, Any]) -> str:
+    """The human-readable report."""
+    lines = [
+        f"vffasa bench — paper scenario ({res['settings']['duration_s']:g} s, noise "
+        f"{res['settings']['noise']}), full control step after {WARMUP} warm-up steps [µs]",
+        "",
+        f"{'controller':10s} {'alloc':5s} {'mean':>8s} {'std':>8s} {'median':>8s} {'p99':>8s} "
+        f"{'max':>8s} {'≤4ms %':>7s} {'≤1ms %':>7s} {'paper ms':>9s} {'speed-up':>9s}",
+    ]
+    for group, alloc in (("controllers", "qp"), ("pinv", "pinv")):
+        for name in CONTROLLER_ORDER:
+            r = res[group][name]
+            lines.append(
+                f"{name:10s} {alloc:5s} {r['mean_us']:8.1f} {r['std_us']:8.1f} "
+                f"{r['median_us']:8.1f} {r['p99_us']:8.1f} {r['max_us']:8.1f} "
+                f"{r['within_4ms_pct']:7.2f} {r['within_1ms_pct']:7.2f} "
+                f"{r['paper_mean_ms']:9.3f} {r['speedup_vs_paper']:8.0f}×"
+            )
+    f = res["floor"]
+    rt = res["realtime"]
+    lines += [
+        "",
+        f"floor (bare Pinocchio {f['pinocchio_us']:.1f} µs + ProxSuite warm solve "
+        f"{f['proxsuite_us']:.1f} µs): {f['floor_us']:.1f} µs; VF-FASA + QP median / floor = "
+        f"{res['ratio_to_floor']:.2f}",
+        f"simulator real-time factor {rt['realtime_factor']:.2f} ({rt['sim_time_s']:.2f} s "
+        f"simulated in {rt['wall_s']:.2f} s; control {rt['control_share_pct']:.0f} %, plant and "
+        f"loop {rt['plant_and_loop_share_pct']:.0f} %)",
+        "",
+        "scaling (VF-FASA + QP, segmented robot):",
+    ]
+    for p in res["scaling"]["points"]:
+        lines.append(
+            f"  n_torso {p['n_torso']:3d} (nv {p['nv']:3d}): median {p['median_us']:8.1f} µs, "
+            f"p99 {p['p99_us']:8.1f} µs"
+        )
+    lines.append(f"  fitted exponent {res['scaling']['exponent']:.2f}")
+    m = res["machine"]
+    lines += [
+        "",
+        f"machine: {m['cpu']} ({m['cores']} cores, load {m['load_average']}), "
+        f"Python {m['python']}, " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()),
+    ]
+    return "\n".join(lines)
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from vffasa.progress import ProgressBar
+
+    total = 2 * len(CONTROLLER_ORDER) + len(SCALING_SIZES)
+    bar = ProgressBar(total, "bench", enabled=not args.no_progress)
+    try:
+        res = run_bench(
+            quick=args.quick, noise=args.noise, seed=args.seed, progress=lambda s: bar.update(1, s)
+        )
+    except KeyError as exc:  # a run that produced no step times
+        raise VFFASAError(f"bench: a run produced no control steps ({exc})") from None
+    if args.json:
+        json.dump(res, sys.stdout, indent=2, default=float)
+        sys.stdout.write("\n")
+    else:
+        print(format_table(res))
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``bench`` sub-command to the ``vffasa`` command's subparsers."""
+    p = subparsers.add_parser(
+        "bench", help="time the control step of every controller (the paper's Table III)"
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quick", action="store_true", help="short runs (well under 30 s)")
+    p.add_argument("--noise", default="low", choices=("none", "low", "high"))
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_bench)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``bench`` on its own (``python -m vffasa.bench``)."""
+    parser = argparse.ArgumentParser(prog="vffasa")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return int(args.func(args))
+    except VFFASAError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
