@@ -50,6 +50,12 @@ def test_quick_json_has_every_field(report) -> None:
     assert report["ratio_to_floor"] == pytest.approx(
         report["controllers"]["vf-fasa"]["median_us"] / report["floor_us"]
     )
+    floor = report["floor"]
+    assert floor["steps"] > 0
+    assert floor["floor_us"] == pytest.approx(
+        floor["pinocchio_us"] + floor["proxsuite_us"], rel=0.5
+    )  # medians of sums vs sums of medians
+    assert report["ratio_to_closed_form_floor"] > 0
     assert report["realtime_factor"] > 0
     pts = report["scaling"]["points"]
     assert [p["n_torso"] for p in pts] == list(SCALING_SIZES)

@@ -13,7 +13,8 @@ Also measured in the same process:
   Pinocchio pass (``computeAllTerms`` and the SO(3) ``log3`` of the error) and one warm ProxSuite
   update + solve of that step's QP (eq. 31) on a bare workspace, with no Python around them. Our
   step's median over the floor's median is ``ratio_to_floor`` (below 1 is possible: the allocator
-  skips ProxSuite when the closed form already meets every limit, which is exact).
+  skips ProxSuite when the closed form already meets every limit, which is exact). The stricter
+  ``ratio_to_closed_form_floor`` compares with Pinocchio + the LAPACK solve of that shortcut.
 * **real-time factor** — simulated time over wall time of the whole VF-FASA + QP run (plant,
   noise, logging included), and where that wall time goes.
 * **scaling** — the VF-FASA + QP step on :func:`vffasa.segmented.segmented` robots with
@@ -122,59 +123,84 @@ def _run(robot: Any, controller: str, allocator: str, scenario: Any, noise: str,
 
 
 def _floor(robot: Any, run: Any, alloc: Any) -> dict[str, float]:
-    """Bare Pinocchio + ProxSuite time of the run's control steps (median, µs)."""
+    """Bare library time of the run's control steps (medians, µs).
+
+    On every full-stance control step whose allocation was SOLVED (feasible: the QP's answer is
+    the exact one), from the logged state: the Pinocchio pass (``computeAllTerms``) and the
+    SO(3) error (``log3``); the LAPACK Cholesky solve of eq. (37) (``dposv``, what the exact
+    closed-form shortcut costs); and a warm ProxSuite update + solve of that step's QP on a bare
+    workspace. Infeasible steps are left out: warm-starting a bare workspace through them costs
+    milliseconds (a known ProxSuite trap), which would flatter the ratio.
+    """
     import pinocchio as pin
+    from scipy.linalg import lapack
 
     from vffasa._proxsuite import proxsuite
     from vffasa.allocation import mapping_matrix
 
     a = run.arrays
-    ticks = np.flatnonzero(np.isfinite(a["step_time"]))[WARMUP:]
+    solved = run.metadata["status_codes"].index("solved")
+    ticks = np.flatnonzero(np.isfinite(a["step_time"]) & (a["status"] == solved))[WARMUP:]
     stance_all = a["stance"]
     feet = robot.foot_names
     model, data = robot.model, robot.data
     clock = time.perf_counter
     states = []
     for k in ticks:
-        stance = [f for f, s in zip(feet, stance_all[k], strict=True) if s]
-        if len(stance) != len(feet):
+        if not stance_all[k].all():
             continue  # the bare QP workspace below is for the full stance
         q, v = a["q"][k], a["v"][k]
-        dyn = robot.dynamics(q, v, stance=stance, foot_positions=a["anchors"][k][stance_all[k]])
-        states.append((q, v, dyn.rotation, mapping_matrix(dyn), a["u_hat"][k]))
+        dyn = robot.dynamics(q, v, foot_positions=a["anchors"][k])
+        B = mapping_matrix(dyn)
+        states.append((q, v, dyn.rotation, B, np.ascontiguousarray(B.T), a["u_hat"][k]))
+    nan = {"floor_us": math.nan, "pinocchio_us": math.nan, "proxsuite_us": math.nan}
     if not states:
-        return {"floor_us": math.nan, "pinocchio_us": math.nan, "proxsuite_us": math.nan}
+        return {**nan, "lapack_us": math.nan, "floor_closed_form_us": math.nan, "steps": 0}
     C, lo, hi = alloc.problem_rows(tuple(feet), robot.nv)
     P = proxsuite.proxqp
     n = states[0][3].shape[1]
-    qp = P.dense.QP(n, robot.nv, C.shape[0], False, P.dense.HessianType.Diagonal)
-    qp.settings.eps_abs = alloc.eps_abs
-    qp.settings.eps_rel = 0.0
-    qp.settings.max_iter = alloc.max_iter
-    qp.settings.max_iter_in = alloc.max_iter_in
-    qp.settings.verbose = False
-    qp.settings.initial_guess = P.InitialGuess.NO_INITIAL_GUESS
+
+    def fresh() -> Any:
+        qp = P.dense.QP(n, robot.nv, C.shape[0], False, P.dense.HessianType.Diagonal)
+        qp.settings.eps_abs = alloc.eps_abs
+        qp.settings.eps_rel = 0.0
+        qp.settings.max_iter = alloc.max_iter
+        qp.settings.max_iter_in = alloc.max_iter_in
+        qp.settings.verbose = False
+        qp.settings.initial_guess = P.InitialGuess.NO_INITIAL_GUESS
+        qp.init(np.eye(n), g0, states[0][3], states[0][5], C, lo, hi)
+        qp.solve()
+        qp.settings.initial_guess = P.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        return qp
+
     g0 = np.zeros(n)
-    qp.init(np.eye(n), g0, states[0][3], states[0][4], C, lo, hi)
-    qp.solve()
-    qp.settings.initial_guess = P.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+    qp = fresh()
+    ok = P.QPSolverOutput.PROXQP_SOLVED
     rd = np.eye(3)
+    dposv = lapack.dposv
     t_pin = np.empty(len(states))
+    t_la = np.empty(len(states))
     t_qp = np.empty(len(states))
-    for i, (q, v, R, B, u_hat) in enumerate(states):
+    for i, (q, v, R, B, Bt, u_hat) in enumerate(states):
         t0 = clock()
         pin.computeAllTerms(model, data, q, v)
         pin.log3(R @ rd)
         t1 = clock()
+        dposv(B @ Bt, u_hat, lower=1, overwrite_a=1)
+        t2 = clock()
         qp.update(g=g0, A=B, b=u_hat, update_preconditioner=False)
         qp.solve()
-        t2 = clock()
-        t_pin[i], t_qp[i] = t1 - t0, t2 - t1
-    total = (t_pin + t_qp) * 1e6
+        t3 = clock()
+        t_pin[i], t_la[i], t_qp[i] = t1 - t0, t2 - t1, t3 - t2
+        if qp.results.info.status != ok:
+            qp = fresh()  # as the allocator does: never warm-start through a failure
+    us = 1e6
     return {
-        "floor_us": float(np.median(total)),
-        "pinocchio_us": float(np.median(t_pin) * 1e6),
-        "proxsuite_us": float(np.median(t_qp) * 1e6),
+        "floor_us": float(np.median(t_pin + t_qp) * us),
+        "pinocchio_us": float(np.median(t_pin) * us),
+        "proxsuite_us": float(np.median(t_qp) * us),
+        "lapack_us": float(np.median(t_la) * us),
+        "floor_closed_form_us": float(np.median(t_pin + t_la) * us),
         "steps": len(states),
     }
 
@@ -243,6 +269,7 @@ def run_bench(
     results["floor_us"] = floor["floor_us"]
     results["floor"] = floor
     results["ratio_to_floor"] = vf["median_us"] / floor["floor_us"]
+    results["ratio_to_closed_form_floor"] = vf["median_us"] / floor["floor_closed_form_us"]
     results["realtime_factor"] = realtime["realtime_factor"]
     results["realtime"] = realtime
     results["scaling"] = scaling(sizes, quick, noise, seed, note)
@@ -316,6 +343,9 @@ def format_table(res: dict[str, Any]) -> str:
         f"floor (bare Pinocchio {f['pinocchio_us']:.1f} µs + ProxSuite warm solve "
         f"{f['proxsuite_us']:.1f} µs): {f['floor_us']:.1f} µs; VF-FASA + QP median / floor = "
         f"{res['ratio_to_floor']:.2f}",
+        f"closed-form floor (Pinocchio + LAPACK Cholesky {f['lapack_us']:.1f} µs, what a step "
+        f"costs when the exact shortcut applies): {f['floor_closed_form_us']:.1f} µs; "
+        f"median / that = {res['ratio_to_closed_form_floor']:.2f}",
         f"simulator real-time factor {rt['realtime_factor']:.2f} ({rt['sim_time_s']:.2f} s "
         f"simulated in {rt['wall_s']:.2f} s; control {rt['control_share_pct']:.0f} %, plant and "
         f"loop {rt['plant_and_loop_share_pct']:.0f} %)",
