@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 
 from vffasa.allocation import QPAllocator
@@ -10,17 +12,24 @@ from vffasa.robots import segmented
 from vffasa.sim import make_scenario, simulate
 
 
-def main(n_torso: int = 6, six_feet: bool = False) -> None:
+def main() -> None:
     """Stand up, take the push (1.0–1.5 s) and print how far the base went and where it ended."""
-    robot = segmented(n_torso, six_feet=six_feet)
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--n-torso", type=int, default=6, help="number of torso joints")
+    parser.add_argument("--six-feet", action="store_true", help="a middle pair of feet too")
+    parser.add_argument("--duration", type=float, default=2.0, help="simulated time [s]")
+    args = parser.parse_args()
+    robot = segmented(args.n_torso, six_feet=args.six_feet)
     print(f"{robot.name}: {robot.mass:.1f} kg, nv = {robot.nv}, feet {list(robot.foot_names)}")
-    run = simulate(robot, VFFASA(robot), QPAllocator(robot), make_scenario("push", robot))
+    scenario = make_scenario("push", robot, args.duration)
+    run = simulate(robot, VFFASA(robot), QPAllocator(robot), scenario, noise="low")
     t, x, x_ref = run.arrays["t"], run.arrays["x"], run.arrays["x_ref"]
     dev = (x[:, 4] - x_ref[:, 4]) * 1e3
+    worst = int(np.argmax(np.abs(dev)))
     print(
-        f"status {run.status}; peak lateral deviation {np.abs(dev).max():.1f} mm at "
-        f"t = {t[np.argmax(np.abs(dev))]:.2f} s; at the end {dev[-1]:.2f} mm, height "
-        f"{x[-1, 5] * 1e3:.1f} mm (reference {x_ref[-1, 5] * 1e3:.1f} mm)"
+        f"status {run.status}; peak lateral deviation {abs(dev[worst]):.1f} mm at "
+        f"t = {t[worst]:.2f} s; at the end {dev[-1]:.2f} mm, height {x[-1, 5] * 1e3:.1f} mm "
+        f"(reference {x_ref[-1, 5] * 1e3:.1f} mm)"
     )
 
 
