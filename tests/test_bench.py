@@ -56,6 +56,9 @@ def test_quick_json_has_every_field(report) -> None:
         floor["pinocchio_us"] + floor["proxsuite_us"], rel=0.5
     )  # medians of sums vs sums of medians
     assert report["ratio_to_closed_form_floor"] > 0
+    rep = report["replay"]
+    assert rep["steps"] > 0 and rep["cpu_max_us"] >= rep["cpu_p99_us"] >= rep["cpu_median_us"] > 0
+    assert 0 <= rep["preempted_pct"] <= 100
     assert report["realtime_factor"] > 0
     pts = report["scaling"]["points"]
     assert [p["n_torso"] for p in pts] == list(SCALING_SIZES)

@@ -15,6 +15,8 @@ Also measured in the same process:
   step's median over the floor's median is ``ratio_to_floor`` (below 1 is possible: the allocator
   skips ProxSuite when the closed form already meets every limit, which is exact). The stricter
   ``ratio_to_closed_form_floor`` compares with Pinocchio + the LAPACK solve of that shortcut.
+* **replay** — the same VF-FASA + QP steps replayed on the logged (true) states, timed in wall
+  and thread CPU time, to tell this code's tail from other processes' preemption.
 * **real-time factor** — simulated time over wall time of the whole VF-FASA + QP run (plant,
   noise, logging included), and where that wall time goes.
 * **scaling** — the VF-FASA + QP step on :func:`vffasa.segmented.segmented` robots with
@@ -205,6 +207,47 @@ def _floor(robot: Any, run: Any, alloc: Any) -> dict[str, float]:
     }
 
 
+def _replay(robot: Any, run: Any, scenario: Any) -> dict[str, float]:
+    """The VF-FASA + QP step replayed on the run's logged states, timed in wall and CPU time.
+
+    A step whose wall time exceeds its own thread's CPU time by more than 0.5 ms was preempted
+    (another process got the core: with 4 ms scheduler ticks a preempted step shows ~4 ms). The
+    CPU-time tail is what this code costs; the wall-time tail includes the machine's other load.
+    """
+    from vffasa.allocation import make_allocator
+    from vffasa.controllers import make_controller
+
+    a = run.arrays
+    ctrl = make_controller("vf-fasa", robot)
+    alloc = make_allocator("qp", robot)
+    feet = robot.foot_names
+    ticks = np.flatnonzero(np.isfinite(a["step_time"]))
+    wall = np.empty(ticks.size)
+    cpu = np.empty(ticks.size)
+    clock, cpu_clock = time.perf_counter, time.thread_time
+    for i, k in enumerate(ticks):
+        mask = a["stance"][k]
+        stance = [f for f, s in zip(feet, mask, strict=True) if s]
+        q, v, anchors = a["q"][k], a["v"][k], a["anchors"][k][mask]
+        ref = scenario.reference(float(a["t"][k]), robot)
+        c0, t0 = cpu_clock(), clock()
+        dyn = robot.dynamics(q, v, stance=stance, foot_positions=anchors)
+        alloc.allocate(dyn, ctrl.virtual_force(dyn, ref).u_hat)
+        t1, c1 = clock(), cpu_clock()
+        wall[i], cpu[i] = t1 - t0, c1 - c0
+    wall, cpu = wall[WARMUP:] * 1e6, cpu[WARMUP:] * 1e6
+    return {
+        "wall_median_us": float(np.median(wall)),
+        "wall_p99_us": float(np.percentile(wall, 99)),
+        "cpu_median_us": float(np.median(cpu)),
+        "cpu_p99_us": float(np.percentile(cpu, 99)),
+        "cpu_max_us": float(np.max(cpu)),
+        "cpu_within_1ms_pct": float(100.0 * np.mean(cpu <= 1000.0)),
+        "preempted_pct": float(100.0 * np.mean(wall - cpu > 500.0)),
+        "steps": int(wall.size),
+    }
+
+
 def run_bench(
     quick: bool = False,
     noise: str = "low",
@@ -264,6 +307,7 @@ def run_bench(
                     "plant_and_loop_share_pct": 100.0 * (wall - control) / wall,
                 }
                 floor = _floor(robot, run, alloc)
+                results["replay"] = _replay(robot, run, scenario)
             note(f"{name}/{allocator}")
     vf = results["controllers"]["vf-fasa"]
     results["floor_us"] = floor["floor_us"]
@@ -349,6 +393,11 @@ def format_table(res: dict[str, Any]) -> str:
         f"simulator real-time factor {rt['realtime_factor']:.2f} ({rt['sim_time_s']:.2f} s "
         f"simulated in {rt['wall_s']:.2f} s; control {rt['control_share_pct']:.0f} %, plant and "
         f"loop {rt['plant_and_loop_share_pct']:.0f} %)",
+        f"replay of the VF-FASA + QP steps (true state): wall median "
+        f"{res['replay']['wall_median_us']:.1f} / p99 {res['replay']['wall_p99_us']:.1f} µs, "
+        f"CPU median {res['replay']['cpu_median_us']:.1f} / p99 {res['replay']['cpu_p99_us']:.1f}"
+        f" / max {res['replay']['cpu_max_us']:.1f} µs, {res['replay']['preempted_pct']:.2f} % of "
+        "steps preempted by other processes",
         "",
         "scaling (VF-FASA + QP, segmented robot):",
     ]
