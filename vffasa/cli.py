@@ -153,6 +153,22 @@ def _print_metrics(metrics: dict, stream=None) -> None:
     if tr:
         rm = tr["rmse"]
         print("tracking RMSE    " + ", ".join(f"{k} {v:.3g}" for k, v in rm.items()), file=out)
+    cr = metrics.get("crawl")
+    if cr:
+
+        def n(key: str, fmt: str) -> str:
+            x = cr.get(key)
+            return format(x, fmt) if isinstance(x, (int, float)) else "—"
+
+        print(
+            f"crawl            {n('distance_mm', '.0f')} of {n('distance_commanded_mm', '.0f')} mm "
+            f"on {cr.get('terrain')} (mu {cr.get('mu')}), base RMSE {n('rmse_position_mm', '.2f')}"
+            f" mm / {n('rmse_attitude_deg', '.2f')}°, min margin {n('min_margin_mm', '.1f')} mm, "
+            f"largest transition jump {n('max_transition_jump_n', '.1f')} N, {cr.get('slips')} "
+            f"slip samples, {n('relaxed_pct', '.1f')} % relaxed"
+            f"{' — INFEASIBLE: the slope needs more friction' if cr.get('infeasible') else ''}",
+            file=out,
+        )
     fa = metrics.get("fault")
     if fa:
         print("fault            " + ", ".join(f"{k} {v:.3g}" for k, v in fa.items()), file=out)
@@ -198,7 +214,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if args.controller != "vf-fasa":
             raise VFFASAError("--poles applies to --controller vf-fasa")
         params["poles"] = poles
+    from vffasa.sim.crawl_cli import spec_fields
+
+    crawl = spec_fields(args)
+    crawl.pop("mu", None)  # passed below for every scenario
     spec = RunSpec(
+        **crawl,
         controller=args.controller,
         allocator=args.allocator,
         scenario=args.scenario,
@@ -306,6 +327,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--push", type=float, default=None, help="lateral push force [N] (default 100)")
     p.add_argument("--mu", type=float, default=0.5, help="ground friction coefficient")
     p.add_argument("--velocity", choices=["true", "filtered"], default="true")
+    from vffasa.sim.crawl_cli import register_simulate_options
+
+    register_simulate_options(p)
     p.add_argument("--out", default=None, help="write the run log (.npz)")
     p.add_argument("--csv", default=None, help="also export the log as CSV")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")

@@ -269,7 +269,7 @@ def reproduce(
     (out / "runs").mkdir(parents=True, exist_ok=True)
     specs = _specs(quick, seed, poles)
     n_timing = (2 if quick else 4) * len(ALLOCATORS)
-    bar = ProgressBar(len(specs) + n_timing, "reproduce", enabled=progress)
+    bar = ProgressBar(len(specs) + n_timing + 1, "reproduce", enabled=progress)
     workers = workers or min(os.cpu_count() or 1, 4)
 
     results: dict[str, dict[str, Any]] = {}
@@ -278,8 +278,12 @@ def reproduce(
     def log_path(spec: RunSpec) -> Path:
         return out / "runs" / (spec.key.replace("/", "_") + ".npz")
 
+    from vffasa.sim.crawl_cli import crawl_reproduction
+
+    crawl: dict[str, Any] = {}
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
+            crawl_future = pool.submit(crawl_reproduction, str(out), quick)  # the longest job
             futures = [pool.submit(_run_job, s, str(log_path(s))) for s in specs]
             for fut in as_completed(futures):
                 spec, run_metrics = fut.result()
@@ -288,6 +292,8 @@ def reproduce(
                 bar.update(1, spec.key)
                 if on_progress:
                     on_progress(spec.key)
+            crawl = crawl_future.result()
+            bar.update(1, "crawl")
     else:
         for s in specs:
             spec, run_metrics = _run_job(s, str(log_path(s)))
@@ -296,6 +302,8 @@ def reproduce(
             bar.update(1, spec.key)
             if on_progress:
                 on_progress(spec.key)
+        crawl = crawl_reproduction(out, quick)
+        bar.update(1, "crawl")
 
     timing = _timing_pass(quick, seed, bar)
 
@@ -343,6 +351,7 @@ def reproduce(
         "runs": runs,
         "fault": summary_fault,
         "timing": timing,
+        "crawl": crawl,
         "claims": judge_claims(runs, fault, "pinv"),
         "claims_qp": judge_claims(runs, fault, "qp"),
         "claims_full_m": judge_claims(runs, fault, "pinv", FULL_M) if not quick else {},
@@ -359,6 +368,8 @@ def reproduce(
     files: list[Path] = []
     if figures:
         files.extend(_figures(out, logs, metrics))
+    if crawl.get("figure"):
+        files.append(out / str(crawl["figure"]))
     metrics["wall_time_s"] = time.perf_counter() - t_start
     metrics_path = out / "metrics.json"
     atomic_write(metrics_path, json.dumps(metrics, indent=2, default=_json_default).encode())
@@ -617,6 +628,26 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         )
     lines.append("")
 
+    crawl = metrics.get("crawl") or {}
+    if crawl:
+        lines += [
+            "## Crawl (section V.C, Fig. 7(e))",
+            "",
+            f"VF-FASA with the QP, flat ground, μ = 0.5, low noise, {crawl.get('cycles')} cycles of"
+            " the 2.4-s, 0.22-m crawl with weight-scheduled load transfer (`fig7e_crawl.png`: the"
+            " right legs' vertical forces through standing, transition and crawling). The paper"
+            " shows this only as a figure.",
+            "",
+            row(["quantity", "ours"]),
+            row(["---"] * 2),
+            *(
+                row([k, _fmt(v)])
+                for k, v in crawl.items()
+                if k not in ("figure", "controller", "allocator")
+                and isinstance(v, (int, float, str, bool))
+            ),
+            "",
+        ]
     lines += [
         "## The paper's claims",
         "",
