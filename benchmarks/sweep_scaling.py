@@ -40,7 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=25)
     p.add_argument("--push", default="50,100,150", help="push magnitudes [N]")
     p.add_argument("--workers", default="1,2", help="worker counts to time")
-    p.add_argument("--subset", type=int, default=None, help="time only the first N runs")
+    p.add_argument("--subset", type=int, default=None, help="time only N runs spread over the grid")
+    p.add_argument("--timing-only", action="store_true", help="skip the full table")
     args = p.parse_args(argv)
     out = Path(args.out)
     pushes = [float(x) for x in args.push.split(",")]
@@ -67,6 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     base = timing[counts[0]]["wall_time_s"]
     for w in counts:
         timing[w]["speedup"] = base / timing[w]["wall_time_s"]
+    if args.timing_only:
+        print(json.dumps({"timed_runs": len(subset), "timing": timing}, indent=1))
+        return 0
     if len(subset) == len(specs):
         full_dir = out / f"timing-{counts[-1]}"
     else:

@@ -935,7 +935,7 @@ def summarize(rows: Sequence[Row]) -> dict[str, Any]:
         for name, members in groups.items():
             cells: dict[str, list[bool]] = {}
             for r in members:
-                cells.setdefault(_cell(r.get(col)), []).append(r.get("status") == "ok")
+                cells.setdefault(_cell(r.get(col)) or "unset", []).append(r.get("status") == "ok")
             table[name] = {k: sum(v) / len(v) for k, v in sorted(cells.items(), key=_sort_key)}
         by_parameter[col] = table
     n_ok = sum(1 for r in rows if r.get("status") == "ok")
