@@ -160,6 +160,7 @@ class _Problem:
         self.lo_names, self.hi_names = lo_names, hi_names
         self.normals = np.tile(_UP, (k, 1))
         self.y_prev: np.ndarray | None = None
+        self.new_H_relaxed = True
         self._normals_key = b""
         self.set_normals(None)
         self.H = np.zeros((m, m))
@@ -236,7 +237,7 @@ class _Problem:
         self.w = w
         self.w_inv = None if bool(np.all(w == 1.0)) else (1.0 / w).reshape(-1, 1)
         self.w_key = key
-        self.new_H = True
+        self.new_H = self.new_H_relaxed = True
 
     def active(self, Cu: np.ndarray, tol: float) -> tuple[str, ...]:
         lo = (Cu - self.l <= tol).nonzero()[0]
@@ -492,10 +493,12 @@ class QPAllocator(Allocator):
         p.Hr.flat[:: p.m + 1] += p.w
         np.matmul(Bt, u_hat, out=p.gr)
         p.gr *= -rho
+        # H_r changes every step with B̂, but slowly: the equilibration is recomputed only when
+        # the weights or the cone rows change (or on a fresh workspace), not on every update.
         xr, iters, status = p.relaxed.solve(
-            p.Hr, p.gr, None, None, p.C, p.l, p.ub, True, p.new_C_relaxed
+            p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.new_H_relaxed, p.new_C_relaxed
         )
-        p.new_C_relaxed = False
+        p.new_C_relaxed = p.new_H_relaxed = False
         if xr is None:  # the workspace was dropped: this solve starts cold
             xr, it, status = p.relaxed.solve(p.Hr, p.gr, None, None, p.C, p.l, p.ub, True, True)
             iters += it
