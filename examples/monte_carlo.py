@@ -26,9 +26,10 @@ def main() -> None:
     p.add_argument("--scheduler", default=None)
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--resume", action="store_true")
+    p.add_argument("--duration", type=float, default=None, help="cut every run short [s]")
     args = p.parse_args()
     specs = grid(
-        RunSpec(scenario="paper", allocator="qp"),
+        RunSpec(scenario="paper", allocator="qp", duration=args.duration),
         controllers=["vf-fasa", "mf-pd", "dc-pd", "vf-mpc"],
         noise=["low", "high"],
         push=[50.0, 100.0, 150.0],

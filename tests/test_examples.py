@@ -8,6 +8,8 @@ import pytest
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SCRIPTS = sorted(p.name for p in EXAMPLES.glob("*.py"))
+#: Extra arguments that keep an example short in the test.
+EXTRA = {"monte_carlo.py": ["--seeds", "1", "--out", "{tmp}/mc"]}
 
 
 def test_examples_are_listed_in_their_readme():
@@ -17,11 +19,17 @@ def test_examples_are_listed_in_their_readme():
 
 
 @pytest.mark.parametrize("name", SCRIPTS)
-def test_example_runs(name):
+def test_example_runs(name, tmp_path):
     text = (EXAMPLES / name).read_text()
     assert text.startswith('"""') and 'if __name__ == "__main__":' in text
     res = subprocess.run(
-        [sys.executable, str(EXAMPLES / name), "--duration", "0.3"],
+        [
+            sys.executable,
+            str(EXAMPLES / name),
+            "--duration",
+            "0.3",
+            *(a.format(tmp=tmp_path) for a in EXTRA.get(name, [])),
+        ],
         capture_output=True,
         text=True,
         timeout=300,

@@ -296,7 +296,11 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``vffasa`` argument parser."""
     from vffasa import __version__
 
-    parser = _Parser(prog="vffasa", description=__doc__.splitlines()[0] if __doc__ else None)
+    parser = _Parser(
+        prog="vffasa",
+        description="VF-FASA force-allocation control for legged robots with an actuated torso: "
+        "reproduce the paper, simulate, view, sweep and tune.",
+    )
     parser.add_argument("--version", action="version", version=f"vffasa {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -348,12 +352,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_reproduce)
 
-    try:
-        from vffasa.viz.commands import register
-    except ImportError:
-        pass
-    else:
-        register(sub)
+    from vffasa.sweep import register as register_sweep
+    from vffasa.tune import register as register_tune
+    from vffasa.viz.commands import register as register_viz
+
+    register_viz(sub)
+    register_sweep(sub)
+    register_tune(sub)
     return parser
 
 
