@@ -352,6 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_reproduce)
 
+    from vffasa.bench import register as register_bench
     from vffasa.sweep import register as register_sweep
     from vffasa.tune import register as register_tune
     from vffasa.viz.commands import register as register_viz
@@ -359,6 +360,7 @@ def build_parser() -> argparse.ArgumentParser:
     register_viz(sub)
     register_sweep(sub)
     register_tune(sub)
+    register_bench(sub)
     return parser
 
 
