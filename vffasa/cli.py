@@ -364,9 +364,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the ``vffasa`` command; returns the exit status."""
-    parser = build_parser()
+def run_standalone(
+    command: str,
+    register: Callable[[argparse._SubParsersAction], None],
+    argv: Sequence[str] | None = None,
+) -> int:
+    """Run one sub-command on its own (``python -m vffasa.sweep ...``), with the CLI's errors."""
+    parser = _Parser(prog="vffasa")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    register(sub)
+    return main([command, *(sys.argv[1:] if argv is None else argv)], parser)
+
+
+def main(argv: Sequence[str] | None = None, parser: argparse.ArgumentParser | None = None) -> int:
+    """Run the ``vffasa`` command (or ``parser``'s); returns the exit status."""
+    parser = parser or build_parser()
     args = parser.parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
     try:

@@ -646,19 +646,9 @@ def register(subparsers: Any) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m vffasa.tune``: the ``tune`` sub-command on its own."""
-    import sys
+    from vffasa.cli import run_standalone
 
-    from vffasa.cli import _Parser
-
-    parser = _Parser(prog="vffasa")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    register(sub)
-    args = parser.parse_args(["tune", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return int(args.func(args))
-    except VFFASAError as exc:
-        print(f"vffasa: error: {exc}".splitlines()[0], file=sys.stderr)
-        return 2
+    return run_standalone("tune", register, argv)
 
 
 if __name__ == "__main__":
