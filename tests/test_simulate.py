@@ -34,9 +34,7 @@ def test_same_seed_same_log_different_seed_differs(croc):
 
 
 def test_standing_up_reaches_the_reference_and_balances_gravity(croc):
-    run = simulate(
-        croc, VFFASA(croc), WeightedPseudoInverse(croc), make_scenario("standing", croc)
-    )
+    run = simulate(croc, VFFASA(croc), WeightedPseudoInverse(croc), make_scenario("standing", croc))
     assert run.status == "ok"
     x = run["x"]
     assert abs(x[-1, 5] - 0.2) < 1e-3
