@@ -10,6 +10,7 @@ renamed — so an interrupted save never leaves a half-written log.
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import os
@@ -48,7 +49,15 @@ def atomic_write(path: str | Path, data: bytes) -> None:
 
 
 def package_versions() -> dict[str, str]:
-    """Versions of vffasa and the libraries a run depends on."""
+    """Versions of vffasa and the libraries a run depends on.
+
+    Looked up once per process (the metadata scan costs ~20 ms, paid by every run otherwise).
+    """
+    return dict(_package_versions())
+
+
+@functools.cache
+def _package_versions() -> dict[str, str]:
     import importlib.metadata as md
 
     out = {}
