@@ -35,7 +35,7 @@ Choices the paper leaves open, stated here and in the README:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -200,33 +200,60 @@ class Scenario:
 
     def reference(self, t: float, robot: Robot) -> Reference:
         """The reference (paper order) at time ``t`` [s] for ``robot``."""
+        return self.reference_function(robot)(t)
+
+    def reference_function(self, robot: Robot) -> Callable[[float], Reference]:
+        """``t ↦ reference(t, robot)``, with what does not depend on t computed once.
+
+        The standing height, the torso reference, the shift offsets and the sine amplitudes are
+        per-run constants; the simulator asks for the reference every step. The returned
+        function gives exactly the values of :meth:`reference` (same operations, same order) and
+        fresh arrays on every call.
+        """
         if self.gait is not None:
-            return self.gait.reference(t)
+            return self.gait.reference
         n = 6 + robot.n_torso
-        q = np.zeros(n)
-        v = np.zeros(n)
-        a = np.zeros(n)
-        q[6:] = robot.torso_reference()
-        q[5] = self.start_height
-        for step in self.of(HeightStep):
-            if t >= step.time:
-                q[5] = robot.standing_height if step.height is None else step.height
-        for shift in self.of(BaseShift):
-            s, ds, dds = _smoothstep((t - shift.start) / shift.ramp if shift.ramp > 0 else 1.0)
-            off = np.asarray(shift.offset) * self.scale_length
-            q[3:6] += s * off
-            if shift.ramp > 0:
-                v[3:6] += ds / shift.ramp * off
-                a[3:6] += dds / shift.ramp**2 * off
+        q0 = np.zeros(n)
+        q0[6:] = robot.torso_reference()
+        q0[5] = self.start_height
+        heights = tuple(
+            (step.time, robot.standing_height if step.height is None else step.height)
+            for step in self.of(HeightStep)
+        )
+        shifts = tuple(
+            (shift.start, shift.ramp, np.asarray(shift.offset) * self.scale_length)
+            for shift in self.of(BaseShift)
+        )
+        sines = []
         for sine in self.of(SineTracking):
-            if sine.start <= t <= sine.end:
-                amp = self._amplitude(sine, n)
-                w = 2 * math.pi * sine.frequency
-                ph = w * (t - sine.start)
-                q += amp * math.sin(ph)
-                v += amp * w * math.cos(ph)
-                a += -amp * w * w * math.sin(ph)
-        return Reference(q, v, a)
+            amp = self._amplitude(sine, n)
+            w = 2 * math.pi * sine.frequency
+            # (amp w) cos and ((-amp) w w) sin are what reference() evaluates, left to right.
+            sines.append((sine.start, sine.end, w, amp, amp * w, -amp * w * w))
+
+        def reference(t: float) -> Reference:
+            q = q0.copy()
+            v = np.zeros(n)
+            a = np.zeros(n)
+            for time, height in heights:
+                if t >= time:
+                    q[5] = height
+            for start, ramp, off in shifts:
+                s, ds, dds = _smoothstep((t - start) / ramp if ramp > 0 else 1.0)
+                q[3:6] += s * off
+                if ramp > 0:
+                    v[3:6] += ds / ramp * off
+                    a[3:6] += dds / ramp**2 * off
+            for start, end, w, amp, amp_w, amp_ww in sines:
+                if start <= t <= end:
+                    ph = w * (t - start)
+                    sin_ph = math.sin(ph)
+                    q += amp * sin_ph
+                    v += amp_w * math.cos(ph)
+                    a += amp_ww * sin_ph
+            return Reference(q, v, a)
+
+        return reference
 
     def _amplitude(self, sine: SineTracking, n: int) -> np.ndarray:
         base = np.asarray(sine.amplitude[:6], dtype=float).copy()
