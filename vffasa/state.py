@@ -47,7 +47,7 @@ def state_names(torso_joints: tuple[str, ...] | list[str]) -> tuple[str, ...]:
 
 def base_rotation(q: np.ndarray) -> np.ndarray:
     """Base orientation ^wR_b (3, 3) from a Pinocchio configuration (unit quaternion xyzw)."""
-    x, y, z, w = (float(c) for c in q[3:7])
+    x, y, z, w = np.asarray(q[3:7], dtype=float).tolist()
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -85,13 +85,17 @@ def pinocchio_from_paper(rotation: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
-def paper_configuration(q: np.ndarray) -> np.ndarray:
+def paper_configuration(q: np.ndarray, rotation: np.ndarray | None = None) -> np.ndarray:
     """The paper's state ``[roll, pitch, yaw, px, py, pz, torso...]`` [rad, m] from a Pinocchio q.
 
     Roll, pitch and yaw are the ZYX Euler angles of ^wR_b (R = Rz(yaw) Ry(pitch) Rx(roll)).
+
+    Args:
+        q: Pinocchio configuration (nq,).
+        rotation: ^wR_b at q, if already computed (:func:`base_rotation`); default: from q.
     """
     out = np.empty(q.shape[0] - 1)
-    out[0:3] = pin.rpy.matrixToRpy(base_rotation(q))
+    out[0:3] = pin.rpy.matrixToRpy(base_rotation(q) if rotation is None else rotation)
     out[3:6] = q[0:3]
     out[6:] = q[7:]
     return out
