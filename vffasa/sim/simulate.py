@@ -35,9 +35,9 @@ from vffasa.sim.gait import CrawlPlan
 from vffasa.sim.log import Run, package_versions
 from vffasa.sim.noise import NoiseModel, VelocityFilter
 from vffasa.sim.plant import ExternalForce, Plant
-from vffasa.sim.scenarios import Scenario
+from vffasa.sim.scenarios import Push, Scenario, WeightRamp
 from vffasa.sim.terrain import Terrain
-from vffasa.state import paper_configuration, paper_from_pinocchio, state_names
+from vffasa.state import base_rotation, paper_configuration, paper_from_pinocchio, state_names
 
 __all__ = ["STATUS_CODES", "simulate"]
 
@@ -174,26 +174,46 @@ def simulate(
     report_every = max(1, n_steps // 100)
     run = Run(logs, {})
 
+    # Per-run constants, hoisted out of the loop (the loop is Python-overhead bound).
+    reference = scenario.reference_function(robot)
+    weight_schedule = gait is not None or bool(scenario.of(WeightRamp))
+    push_windows = [(p.start, p.end) for p in scenario.of(Push)]
+    status_index = {code: i for i, code in enumerate(STATUS_CODES)}
+    cos_fall = math.cos(FALL_TILT)
+    stand_height, fall_height = 0.5 * h_nominal, 0.25 * h_nominal
+    filtered = velocity == "filtered"
+    weights_row = np.ones(n_feet + nj)
+    log_t, log_q, log_v, log_x, log_xd = logs["t"], logs["q"], logs["v"], logs["x"], logs["xd"]
+    log_x_ref, log_xd_ref = logs["x_ref"], logs["xd_ref"]
+    log_u_hat, log_u_paper = logs["u_hat"], logs["u_hat_paper"]
+    log_forces_cmd, log_torques_cmd = logs["forces_cmd"], logs["torques_cmd"]
+    log_forces, log_torques = logs["forces"], logs["torques"]
+    log_status, log_slip, log_stance = logs["status"], logs["slip"], logs["stance"]
+    log_anchors, log_weights, log_step_time = logs["anchors"], logs["weights"], logs["step_time"]
+    log_com = logs.get("com")
+
     for k in range(n_steps):
         t = k * dt
         q, v = plant.q, plant.v
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
             end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
             break
-        ref = scenario.reference(t, robot)
+        ref = reference(t)
         if gait is not None:
             _gait_contacts(plant, gait, terrain, t, liftoff_anchor)
-        if k % period == 0:
-            weights = scenario.weights_at(t)
-            for target, w in weights.items():
-                if target == "torso":
-                    allocator.weights.set_torso((base_weights.torso * w).tolist())
-                else:
-                    allocator.weights.set_foot(target, (base_weights.feet[target] * w).tolist())
+        control = k % period == 0
+        if control:
+            if weight_schedule:
+                for target, w in scenario.weights_at(t).items():
+                    if target == "torso":
+                        allocator.weights.set_torso((base_weights.torso * w).tolist())
+                    else:
+                        allocator.weights.set_foot(target, (base_weights.feet[target] * w).tolist())
             q_meas = noise_model.measure_configuration(q)
-            v_meas = v if velocity == "true" else vfilter.update(q_meas)
-            stance = [f for f, s in zip(feet, plant.stance, strict=True) if s]
-            foot_meas = noise_model.measure_feet(plant.anchors[plant.stance])
+            v_meas = vfilter.update(q_meas) if filtered else v
+            stance_mask = plant.stance
+            stance = [f for f, s in zip(feet, stance_mask.tolist(), strict=True) if s]
+            foot_meas = noise_model.measure_feet(plant.anchors[stance_mask])
             t0 = time.perf_counter()
             try:
                 dyn = robot.dynamics(q_meas, v_meas, stance=stance, foot_positions=foot_meas)
@@ -201,7 +221,7 @@ def simulate(
                 if terrain is None:
                     alloc = allocator.allocate(dyn, vf.u_hat)
                 else:
-                    alloc = allocator.allocate(dyn, vf.u_hat, normals=plant.normals[plant.stance])
+                    alloc = allocator.allocate(dyn, vf.u_hat, normals=plant.normals[stance_mask])
             except VFFASAError as exc:
                 end_status, message = "failed", f"t = {t:.3f} s: {exc}"
                 break
@@ -209,55 +229,61 @@ def simulate(
             u_hat, u_paper = vf.u_hat, vf.paper
             forces_cmd = alloc.force_map(feet)
             torques_cmd = alloc.torques
-            status_code = STATUS_CODES.index(alloc.status.value)
+            status_code = status_index[alloc.status.value]
             forces_act, torques_act = noise_model.actuate(forces_cmd, torques_cmd)
-            logs["step_time"][k] = elapsed
-        step = plant.step(forces_act, torques_act, push_forces(t))
-        if terrain is not None and np.any(step.slipping):
+            log_step_time[k] = elapsed
+            # The weights change only here (the ramps above, or the allocator itself).
+            w_all = allocator.weights
+            weights_row[:n_feet] = [w_all.feet[f][2] for f in feet]
+            weights_row[n_feet:] = w_all.torso
+        pushes: Sequence[ExternalForce] = ()
+        for start, end in push_windows:
+            if start <= t < end:
+                pushes = push_forces(t)
+                break
+        step = plant.step(forces_act, torques_act, pushes)
+        if terrain is not None and step.slipping.any():
             # A sliding foot stays on the ground and takes the normal of where it is.
             for i in np.nonzero(step.slipping)[0]:
                 plant.anchors[i] = terrain.on_surface(plant.anchors[i][:2])
                 plant.normals[i] = terrain.normal(*plant.anchors[i][:2])
 
-        x = paper_configuration(q)
-        logs["t"][k] = t
-        logs["q"][k] = q
-        logs["v"][k] = v
-        logs["x"][k] = x
-        logs["xd"][k] = paper_from_pinocchio(_rotation(q), v)
-        logs["x_ref"][k] = ref.q
-        logs["xd_ref"][k] = ref.v
-        logs["u_hat"][k] = u_hat
-        logs["u_hat_paper"][k] = u_paper
-        logs["forces_cmd"][k] = forces_cmd
-        logs["torques_cmd"][k] = torques_cmd
-        logs["forces"][k] = step.forces
-        logs["torques"][k] = step.torques
-        logs["status"][k] = status_code
-        logs["slip"][k] = step.slipping
-        logs["stance"][k] = plant.stance
-        logs["anchors"][k] = plant.anchors
-        if gait is not None:
-            logs["com"][k] = plant_robot.center_of_mass(q)
-        w_all = allocator.weights
-        logs["weights"][k, :n_feet] = [w_all.feet[f][2] for f in feet]
-        logs["weights"][k, n_feet:] = w_all.torso
+        R = base_rotation(q)  # once per step: the logged state, its rate and the fall check
+        log_t[k] = t
+        log_q[k] = q
+        log_v[k] = v
+        log_x[k] = paper_configuration(q, R)
+        log_xd[k] = paper_from_pinocchio(R, v)
+        log_x_ref[k] = ref.q
+        log_xd_ref[k] = ref.v
+        log_u_hat[k] = u_hat
+        log_u_paper[k] = u_paper
+        log_forces_cmd[k] = forces_cmd
+        log_torques_cmd[k] = torques_cmd
+        log_forces[k] = step.forces
+        log_torques[k] = step.torques
+        log_status[k] = status_code
+        log_slip[k] = step.slipping
+        log_stance[k] = plant.stance
+        log_anchors[k] = plant.anchors
+        if log_com is not None:
+            log_com[k] = plant_robot.center_of_mass(q)
+        log_weights[k] = weights_row
         steps_done = k + 1
 
-        R = _rotation(q)
-        if R[2, 2] < math.cos(FALL_TILT):
+        if R[2, 2] < cos_fall:
             end_status, message = "fell", f"base tilted beyond 45° at t = {t:.3f} s"
             break
         height = q[2] if terrain is None else q[2] - terrain.height(q[0], q[1])
-        if height > 0.5 * h_nominal:
+        if height > stand_height:
             stood = True
-        elif stood and height < 0.25 * h_nominal:
+        elif stood and height < fall_height:
             end_status = "fell"
             message = f"base dropped below {0.25 * h_nominal * 1e3:.0f} mm at t = {t:.3f} s"
             break
         if progress is not None and k % report_every == 0:
             progress(k / n_steps)
-        if observers and k % period == 0:
+        if observers and control:
             run.arrays = {name: arr[: k + 1] for name, arr in logs.items()}
             for obs in observers:
                 obs(k, run)
@@ -313,9 +339,3 @@ def _gait_contacts(
             if terrain is not None:
                 plant.normals[i] = terrain.normal(*plant.anchors[i][:2])
     plant.stance = stance
-
-
-def _rotation(q: np.ndarray) -> np.ndarray:
-    from vffasa.state import base_rotation
-
-    return base_rotation(q)
