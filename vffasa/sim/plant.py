@@ -34,6 +34,11 @@ from vffasa.robot import Robot, point_jacobians
 
 __all__ = ["ExternalForce", "Plant", "PlantStep"]
 
+try:  # the ufunc np.clip dispatches to (NumPy >= 2, then 1.x)
+    from numpy._core.umath import clip as _clip  # type: ignore[attr-defined]
+except ImportError:  # pragma: no cover
+    from numpy.core.umath import clip as _clip  # type: ignore[no-redef]
+
 
 @dataclass(frozen=True)
 class ExternalForce:
@@ -151,29 +156,39 @@ class Plant:
         Returns:
             Applied forces (n_feet, 3) and the slip mask (n_feet,).
         """
-        stance = self.stance if stance is None else stance
-        applied = np.zeros((self.n_feet, 3))
-        slipping = np.zeros(self.n_feet, dtype=bool)
+        applied, slipping, _ = self._realizable(forces, self.stance if stance is None else stance)
+        return applied, slipping
+
+    def _realizable(
+        self, forces: np.ndarray, stance: np.ndarray | Sequence[bool]
+    ) -> tuple[np.ndarray, np.ndarray, bool]:
+        """:meth:`realizable`, and whether any foot slips."""
+        flags = stance.tolist() if isinstance(stance, np.ndarray) else list(stance)
+        rows: list[tuple[float, float, float]] = []
+        slips: list[bool] = []
         mu = self.mu
         # A few feet: scalar arithmetic is cheaper than a dozen small-array numpy calls.
-        for i, (f, nrm) in enumerate(zip(forces.tolist(), self.normals.tolist(), strict=True)):
-            if not stance[i]:
-                continue
-            fn = f[0] * nrm[0] + f[1] * nrm[1] + f[2] * nrm[2]
-            if fn <= 0.0:
-                continue  # a foot cannot pull
-            t0, t1, t2 = f[0] - fn * nrm[0], f[1] - fn * nrm[1], f[2] - fn * nrm[2]
-            ft = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-            scale = 1.0
-            if ft > mu * fn:
-                scale = mu * fn / ft
-                slipping[i] = True
-            applied[i] = (
-                fn * nrm[0] + scale * t0,
-                fn * nrm[1] + scale * t1,
-                fn * nrm[2] + scale * t2,
-            )
-        return applied, slipping
+        for on, f, nrm in zip(flags, forces.tolist(), self.normals.tolist(), strict=True):
+            slip = False
+            row = (0.0, 0.0, 0.0)
+            if on:
+                fn = f[0] * nrm[0] + f[1] * nrm[1] + f[2] * nrm[2]
+                if fn > 0.0:  # a foot cannot pull
+                    t0, t1, t2 = f[0] - fn * nrm[0], f[1] - fn * nrm[1], f[2] - fn * nrm[2]
+                    ft = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+                    scale = 1.0
+                    if ft > mu * fn:
+                        scale = mu * fn / ft
+                        slip = True
+                    row = (
+                        fn * nrm[0] + scale * t0,
+                        fn * nrm[1] + scale * t1,
+                        fn * nrm[2] + scale * t2,
+                    )
+            rows.append(row)
+            slips.append(slip)
+        applied = np.array(rows, dtype=float).reshape(self.n_feet, 3)
+        return applied, np.array(slips, dtype=bool), any(slips)
 
     # ------------------------------------------------------------------ dynamics
     def _generalized_force(
@@ -202,7 +217,7 @@ class Plant:
         return tau, jac[: self.n_feet]
 
     def _acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        return np.asarray(pin.aba(self.model, self.data, q, v, tau), dtype=float).copy()
+        return np.array(pin.aba(self.model, self.data, q, v, tau), dtype=float)  # a copy
 
     def step(
         self,
@@ -220,10 +235,11 @@ class Plant:
         Returns:
             What was applied.
         """
-        applied, slipping = self.realizable(np.asarray(forces, dtype=float))
+        applied, slipping, slips = self._realizable(np.asarray(forces, dtype=float), self.stance)
         tq = np.asarray(torques, dtype=float)
-        saturated = np.abs(tq) > self.torque_limit
-        tq = np.clip(tq, -self.torque_limit, self.torque_limit)
+        limit = self.torque_limit
+        saturated = np.abs(tq) > limit
+        tq = _clip(tq, -limit, limit)  # np.clip's ufunc, without its Python dispatch
         q, v, dt = self.q, self.v, self.dt
         tau, jac = self._generalized_force(q, v, applied, tq, external)
         if self.integrator == "semi-implicit":
@@ -232,7 +248,7 @@ class Plant:
             q_next = pin.integrate(self.model, q, v_next * dt)
         else:
             v_next, q_next = self._rk4(q, v, applied, tq, external)
-        if np.any(slipping):
+        if slips:
             # A slipping foot follows the tangential velocity of the link point it loads.
             point_vel = np.einsum("kin,n->ki", jac, v_next)
             n = self.normals
