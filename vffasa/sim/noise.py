@@ -61,6 +61,8 @@ class NoiseModel:
     Args:
         level: "none", "low" or "high" (or a float multiplier).
         seed: Seed of the generator.
+
+    ``std`` (σ per signal at this level) is read when the model is first used.
     """
 
     level: str | float = "none"
@@ -91,12 +93,25 @@ class NoiseModel:
         if not self.active:
             return q
         qm = q.copy()
-        qm[0:3] += self.rng.normal(0.0, self.std["base_position"], 3)
-        delta = self.rng.normal(0.0, self.std["base_attitude"], 3)
+        # One draw for the three signals: the stream and the values of three normal() calls
+        # (position, attitude, torso), each loc + scale z with loc = 0.
+        d = 0.0 + self._configuration_std(q.shape[0] - 1) * self.rng.standard_normal(q.shape[0] - 1)
+        qm[0:3] += d[0:3]
         R = pin.Quaternion(q[3:7]).toRotationMatrix()
-        qm[3:7] = pin.Quaternion(pin.exp3(delta) @ R).coeffs()
-        qm[7:] += self.rng.normal(0.0, self.std["torso_angle"], q.shape[0] - 7)
+        qm[3:7] = pin.Quaternion(pin.exp3(d[3:6]) @ R).coeffs()
+        qm[7:] += d[6:]
         return qm
+
+    def _configuration_std(self, n: int) -> np.ndarray:
+        """σ of each draw of :meth:`measure_configuration`: position ×3, attitude ×3, torso."""
+        sig = self.__dict__.get("_std_configuration")
+        if sig is None or sig.shape[0] != n:
+            s = self.std
+            sig = np.array(
+                [s["base_position"]] * 3 + [s["base_attitude"]] * 3 + [s["torso_angle"]] * (n - 6)
+            )
+            self._std_configuration = sig
+        return sig
 
     def measure_feet(self, positions: np.ndarray) -> np.ndarray:
         """The controller's knowledge of the world foot points (k, 3)."""
