@@ -676,6 +676,11 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         for k, m in runs.items()
         if m.get("status") != "ok"
     ]
+    for k, red in (metrics.get("fault", {}).get("runs") or {}).items():
+        if red.get("nominal_status") != "ok":
+            failed.append(f"`{k}`: the W = I run {red.get('nominal_status')}")
+        elif red.get("status") != "ok":
+            failed.append(f"`{k}`: the weighted run {red.get('status')}")
     if failed:
         lines += [
             "## Runs that did not finish",
