@@ -6,12 +6,48 @@ a FASA law on a simplified torso model produces a virtual generalized force û (
 weighted pseudoinverse (eq. 38) or a friction-cone QP (eq. 31) maps to foot contact forces and
 torso joint torques — with its baselines, a simulator of the paper's experiments and a viewer,
 over any URDF, on Pinocchio and ProxSuite.
+
+* :mod:`vffasa.robot` / :mod:`vffasa.robots` — the reduced model of any URDF, built-in robots;
+* :mod:`vffasa.fasa`, :mod:`vffasa.controllers` — FASA design, VF-FASA and the baselines;
+* :mod:`vffasa.allocation` — the mapping matrix, the weighted pseudoinverse, the QP;
+* :mod:`vffasa.sim`, :mod:`vffasa.metrics`, :mod:`vffasa.experiment` — simulation and metrics;
+* :mod:`vffasa.reproduce`, :mod:`vffasa.sweep`, :mod:`vffasa.tune`, :mod:`vffasa.bench` — studies;
+* :mod:`vffasa.viz` — the meshcat viewer and the figures (imported on first use).
 """
 
-from vffasa import errors, robots, state
+from vffasa import (
+    allocation,
+    controllers,
+    errors,
+    experiment,
+    fasa,
+    legs,
+    metrics,
+    robots,
+    sim,
+    srdf,
+    state,
+)
 from vffasa.errors import VFFASAError
 from vffasa.robot import Dynamics, Foot, Robot
 
 __version__ = "0.1.0.dev0"
 
-__all__ = ["Dynamics", "Foot", "Robot", "VFFASAError", "__version__", "errors", "robots", "state"]
+__all__ = [
+    "Dynamics",
+    "Foot",
+    "Robot",
+    "VFFASAError",
+    "__version__",
+    "allocation",
+    "controllers",
+    "errors",
+    "experiment",
+    "fasa",
+    "legs",
+    "metrics",
+    "robots",
+    "sim",
+    "srdf",
+    "state",
+]
