@@ -14,9 +14,6 @@ import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-import pinocchio as pin
-
 from vffasa.errors import UnknownNameError, URDFError
 from vffasa.robot import Robot
 from vffasa.segmented import segmented
@@ -137,9 +134,9 @@ def load(name: str) -> Robot:
     path = base / spec.urdf
     reference = None
     if spec.srdf is not None:
-        full = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
-        pin.loadReferenceConfigurations(full, str(base / spec.srdf))
-        reference = np.asarray(full.referenceConfigurations["standing"], dtype=float)[7:]
+        from vffasa.srdf import reference_configuration
+
+        reference = reference_configuration(path, base / spec.srdf, "standing")
     return Robot.from_urdf(
         path,
         torso_joints=spec.torso_joints,
