@@ -23,7 +23,6 @@ paper's definitions:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 
@@ -328,11 +327,3 @@ def fault_reduction(weighted: dict[str, object], nominal: dict[str, object]) -> 
         out["tau_f1_peak_weighted_nm"] = w["tau_f1_peak_nm"]
         out["tau_f1_peak_reduction_pct"] = 100.0 * (1.0 - w["tau_f1_peak_nm"] / n["tau_f1_peak_nm"])
     return out
-
-
-def summarize(values: Sequence[float | None]) -> dict[str, float | None]:
-    """Mean, min and max of the defined values."""
-    vals = [v for v in values if v is not None and math.isfinite(v)]
-    if not vals:
-        return {"mean": None, "min": None, "max": None}
-    return {"mean": float(np.mean(vals)), "min": float(min(vals)), "max": float(max(vals))}

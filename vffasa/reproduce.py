@@ -25,7 +25,7 @@ import platform
 import time
 from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -703,13 +703,3 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         "",
     ]
     return "\n".join(lines)
-
-
-def quick_specs() -> list[RunSpec]:
-    """The runs of ``reproduce(quick=True)`` (for tests and documentation)."""
-    return _specs(True, 0, None)
-
-
-def with_seed(spec: RunSpec, seed: int) -> RunSpec:
-    """A copy of ``spec`` with another seed."""
-    return replace(spec, seed=seed)
