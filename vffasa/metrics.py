@@ -39,10 +39,6 @@ __all__ = [
 ]
 
 
-def _none_if_nan(x: float) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
 def recovery_time(
     t: np.ndarray, error: np.ndarray, tol: float, start: float, end: float | None = None
 ) -> float | None:

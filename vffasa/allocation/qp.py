@@ -139,7 +139,6 @@ class _Problem:
         self.m = m = self.mw.m
         self.BtW = np.empty_like(self.mw.Bt)
         nf = owner.cone.n_rows
-        self.rows_per_foot = nf + 1
         self.n_in = n_in = k * (nf + 1) + nt
         self.C = np.zeros((n_in, m))
         self.l = np.full(n_in, _NEG_INF)
