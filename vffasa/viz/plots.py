@@ -250,6 +250,22 @@ def plot_rmse_radar(
 _AXES3 = ("x", "y", "z")
 
 
+def _plot_xyz(ax: Any, t: np.ndarray, u: np.ndarray, start: int, symbol: str) -> None:
+    """Plot columns ``start .. start+2`` of ``u`` as the x, y, z components of ``symbol``."""
+    for i, a in enumerate(_AXES3):
+        ax.plot(t, u[:, start + i], color=f"C{i}", lw=1.1, label=f"${symbol}_{a}$")
+
+
+def _plot_torso(
+    ax: Any, t: np.ndarray, u: np.ndarray, tau: np.ndarray | None, names: list[str]
+) -> None:
+    """Virtual torso torques (dashed) beside the applied ones (solid)."""
+    for i, name in enumerate(names):
+        ax.plot(t, u[:, 6 + i], "--", color=f"C{i}", lw=1.1, label=f"virtual τ̂ {name}")
+        if tau is not None:
+            ax.plot(t, tau[:, i], "-", color=f"C{i}", lw=1.1, label=f"actual τ {name}")
+
+
 def build_virtual_forces(run: Run) -> Figure:
     """Fig. 6: base virtual moments, base virtual forces, torso torques, vertical foot forces."""
     u = np.asarray(run["u_hat_paper"], dtype=float)
@@ -258,24 +274,19 @@ def build_virtual_forces(run: Run) -> Figure:
     fig, axes = _new(4, 1, width=9.0, height=2.3)
     ax = axes[0, 0]
     _shade(ax, phases, label=True)
-    for i, a in enumerate(_AXES3):
-        ax.plot(t, u[:, i], color=f"C{i}", lw=1.1, label=f"$\\hat n_{a}$")
+    _plot_xyz(ax, t, u, 0, "\\hat n")
     ax.set_title("(a) base virtual moments", loc="left", fontsize=10)
     _finish(ax, "moment [N·m]")
     ax = axes[1, 0]
     _shade(ax, phases)
-    for i, a in enumerate(_AXES3):
-        ax.plot(t, u[:, 3 + i], color=f"C{i}", lw=1.1, label=f"$\\hat f_{a}$")
+    _plot_xyz(ax, t, u, 3, "\\hat f")
     ax.set_title("(b) base virtual forces", loc="left", fontsize=10)
     _finish(ax, "force [N]")
     ax = axes[2, 0]
     _shade(ax, phases)
     torso = [str(n) for n in run.state_names[6:]] or [f"τ{i}" for i in range(u.shape[1] - 6)]
     tau = np.asarray(run["torques"], dtype=float) if "torques" in run.arrays else None
-    for i, name in enumerate(torso):
-        ax.plot(t, u[:, 6 + i], "--", color=f"C{i}", lw=1.1, label=f"virtual τ̂ {name}")
-        if tau is not None:
-            ax.plot(t, tau[:, i], "-", color=f"C{i}", lw=1.1, label=f"actual τ {name}")
+    _plot_torso(ax, t, u, tau, torso)
     ax.set_title("(c) torso virtual and actual joint torques", loc="left", fontsize=10)
     _finish(ax, "torque [N·m]")
     ax = axes[3, 0]
@@ -377,8 +388,7 @@ def build_forces(run: Run) -> Figure:
     fig, axes = _new(3, 2, width=12.0, height=2.5)
     ax = axes[0, 0]
     _shade(ax, phases, label=True)
-    for i, a in enumerate(_AXES3):
-        ax.plot(t, u[:, i], color=f"C{i}", lw=1.1, label=f"$\\hat n_{a}$")
+    _plot_xyz(ax, t, u, 0, "\\hat n")
     ax.set_title("virtual moment û (world)", loc="left", fontsize=10)
     _finish(ax, "moment [N·m]")
     ax = axes[0, 1]
@@ -397,11 +407,7 @@ def build_forces(run: Run) -> Figure:
     _finish(ax, "$f_z$ [N]")
     ax = axes[1, 1]
     _shade(ax, phases)
-    torso = run.state_names[6:]
-    tau = np.asarray(run["torques"], dtype=float)
-    for i, name in enumerate(torso):
-        ax.plot(t, u[:, 6 + i], "--", color=f"C{i}", lw=1.1, label=f"virtual τ̂ {name}")
-        ax.plot(t, tau[:, i], color=f"C{i}", lw=1.1, label=f"actual τ {name}")
+    _plot_torso(ax, t, u, np.asarray(run["torques"], dtype=float), run.state_names[6:])
     ax.set_title("torso torques", loc="left", fontsize=10)
     _finish(ax, "torque [N·m]")
     ax = axes[2, 0]
