@@ -2,7 +2,6 @@
 
 import subprocess
 import sys
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -300,8 +299,8 @@ def test_cli_bad_input_one_line_exit_2(args):
     assert "Traceback" not in res.stderr
 
 
-def test_warnings_filtered_in_cli_do_not_leak():
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        res = _cli("info", "--robot", "solo12")
-    assert res.returncode == 0
+def test_cli_reports_inertia_problems_in_its_summary_not_as_python_warnings():
+    res = _cli("info", str(URDF), "--torso-joints", "q_f1,q_h1")
+    assert res.returncode == 0, res.stderr
+    assert "link 'b_f1'" in res.stdout
+    assert "PhysicalInertiaWarning" not in res.stderr and "Warning" not in res.stderr

@@ -85,8 +85,10 @@ def test_cli_simulate(tmp_path):
     out = tmp_path / "run.npz"
     res = _cli("simulate", "--scenario", "standing", "--duration", "0.2", "--out", str(out))
     assert res.returncode == 0, res.stderr
-    assert "rise time" in res.stdout or "status           ok" in res.stdout
-    assert out.is_file()
+    assert "status           ok" in res.stdout
+    from vffasa.sim import Run
+
+    assert Run.load(out).t.shape == (100,)  # 0.2 s at the 0.002 s plant step
     res = _cli("simulate", "--scenario", "standing", "--duration", "0.1", "--json")
     assert json.loads(res.stdout)["status"] == "ok"
 
