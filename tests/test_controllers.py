@@ -274,7 +274,7 @@ def test_vfmpc_respects_the_box_and_stays_real_time_sized(robot) -> None:
 
 # ---------------------------------------------------------------------------- registry, misc
 def test_registry_and_parameters(robot) -> None:
-    assert set(CONTROLLERS) == {"vf-fasa", "mf-pd", "dc-pd", "vf-mpc"}
+    assert set(CONTROLLERS) == {"vf-fasa", "mf-pd", "dc-pd", "vf-mpc", "vf-mpc-paper"}
     q, v = _state(robot, 6)
     d = robot.dynamics(q, v)
     ref = Reference.hold(paper_configuration(robot.standing_configuration()))

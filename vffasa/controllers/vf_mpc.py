@@ -27,6 +27,20 @@ implementation:
   ``u_lim`` = n_feet f_max for the base force (f_max = 300 N, the paper's), n_feet f_max r_max
   for the base moment (r_max the largest horizontal distance of a nominal foot from the base
   origin) and τ_max = 100 N m (the paper's) for torso joints.
+* **Terminal cost (default).** The state cost of the last predicted step is replaced by the
+  infinite-horizon cost-to-go ``ξ_Npᵀ P ξ_Np`` of the same model, weights and rate term, with
+  ``ξ = [e, ė, Δ_prev]`` (the rate term makes the last applied move part of the state) and ``P``
+  the stabilizing solution of the discrete algebraic Riccati equation (scipy's
+  ``solve_discrete_are``, in Bryson-scaled units) of ``ξ⁺ = [A x + B Δ; Δ]`` with stage cost
+  ``xᵀQx + ΔᵀRΔ + (Δ − Δ_prev)ᵀS(Δ − Δ_prev)``. With it the finite-horizon QP *is* the
+  infinite-horizon LQ problem whenever no box constraint is active and Nc = Np (dynamic
+  programming), so the paper's 16-ms horizon no longer makes the controller myopic. The
+  weights are the Bryson weights above, unchanged: the terminal cost adds no tuning knob. The
+  Riccati solution depends on the frozen inertia ``M_w``; it is solved again whenever ``M_w⁻¹``
+  has moved by more than ``terminal_update_tol`` (relative Frobenius norm) since the last solve
+  (a solve costs ~15 ms here, ``M_w`` changes slowly with the attitude and the torso angles).
+  ``terminal_cost=False`` is the controller as the paper states it (its horizons, no terminal
+  cost), registered as ``vf-mpc-paper``.
 * **Solver.** The problem is condensed to a dense QP in the scaled moves ``z = Δ / Δ_max``
   (Nc m variables, box constraints only) and solved by ProxSuite's dense backend, one workspace
   kept and warm-started from the previous solution; inputs are checked for finiteness first, the
@@ -41,6 +55,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.linalg import solve_discrete_are
 
 from vffasa._proxsuite import proxsuite
 from vffasa.controllers._common import PaperFrameController, torso_repeat, validate_gains
@@ -48,7 +63,7 @@ from vffasa.controllers.base import Reference, VirtualForce
 from vffasa.errors import ControllerError
 from vffasa.robot import Dynamics, Robot
 
-__all__ = ["VFMPC", "MPCVirtualForce"]
+__all__ = ["VFMPC", "MPCVirtualForce", "PaperVFMPC"]
 
 #: The paper's foot-force and torso-torque limits (section IV) [N], [N m].
 PAPER_FOOT_FORCE_MAX = 300.0
@@ -60,6 +75,8 @@ DEFAULT_ANGLE_ERROR = math.radians(1.0)
 DEFAULT_POSITION_ERROR = 0.010
 DEFAULT_ERROR_TIME = 0.1
 DEFAULT_SLEW_STEPS = 10.0
+#: Relative change of the model's M_w⁻¹ that triggers a new Riccati solve of the terminal cost.
+DEFAULT_TERMINAL_UPDATE_TOL = 0.02
 
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
@@ -120,6 +137,10 @@ class VFMPC(PaperFrameController):
             the rule in the module docstring (foot force 300 N, torso torque 100 N m).
         diagonal_inertia: Use only ``diag(T M Tᵀ)`` in the model and feedforward, as the paper's
             simulation does (see :class:`VFFASA`).
+        terminal_cost: Add the Riccati terminal cost (module docstring). ``False`` is the
+            paper's statement of the controller (``vf-mpc-paper``).
+        terminal_update_tol: Relative change of ``M_w⁻¹`` after which the Riccati equation is
+            solved again (0: at every call).
         eps_abs: ProxSuite absolute tolerance on the scaled problem.
         max_iter: Cap on ProxSuite iterations per solve.
 
@@ -142,6 +163,8 @@ class VFMPC(PaperFrameController):
         max_force_change: Sequence[float] | np.ndarray | float | None = None,
         force_limit: Sequence[float] | np.ndarray | float | None = None,
         diagonal_inertia: bool = False,
+        terminal_cost: bool = True,
+        terminal_update_tol: float = DEFAULT_TERMINAL_UPDATE_TOL,
         eps_abs: float = 1e-6,
         max_iter: int = 200,
     ) -> None:
@@ -158,12 +181,20 @@ class VFMPC(PaperFrameController):
             raise ControllerError(f"eps_abs is {eps_abs}; expected a positive tolerance")
         if int(max_iter) != max_iter or max_iter < 1:
             raise ControllerError(f"max_iter is {max_iter}; expected a positive integer")
+        if not (math.isfinite(terminal_update_tol) and terminal_update_tol >= 0.0):
+            raise ControllerError(
+                f"terminal_update_tol is {terminal_update_tol}; expected a finite value ≥ 0"
+            )
         m = self._m
         names = self.coordinate_names
         self.horizon = int(horizon)
         self.control_horizon = int(control_horizon)
         self.dt = float(dt)
         self.diagonal_inertia = bool(diagonal_inertia)
+        self.terminal_cost = bool(terminal_cost)
+        self.terminal_update_tol = float(terminal_update_tol)
+        #: Riccati solves so far (diagnostics of the terminal cost's update rule).
+        self.terminal_solves = 0
         self.eps_abs = float(eps_abs)
         self.max_iter = int(max_iter)
 
@@ -216,12 +247,27 @@ class VFMPC(PaperFrameController):
         steps = np.arange(1, Np + 1) * dt
         Qe = np.diag(1.0 / self.max_error**2)
         Qd = np.diag(1.0 / self.max_error_rate**2)
+        # With a terminal cost the last step's state is priced by P instead of Q.
+        Cs_e, Cs_d, st = (Ce[:-1], Cd[:-1], steps[:-1]) if self.terminal_cost else (Ce, Cd, steps)
         # State cost in accelerations a_i = M_w⁻¹ Δ_i: aᵀ K a + 2 aᵀ L x0.
-        self._K = np.kron(Ce.T @ Ce, Qe) + np.kron(Cd.T @ Cd, Qd)
-        ce = Ce.sum(axis=0)[:, None]
-        ce2 = (Ce * steps[:, None]).sum(axis=0)[:, None]
-        cd = Cd.sum(axis=0)[:, None]
+        self._K = np.kron(Cs_e.T @ Cs_e, Qe) + np.kron(Cs_d.T @ Cs_d, Qd)
+        ce = Cs_e.sum(axis=0)[:, None]
+        ce2 = (Cs_e * st[:, None]).sum(axis=0)[:, None]
+        cd = Cs_d.sum(axis=0)[:, None]
         self._L = np.hstack([np.kron(ce, Qe), np.kron(ce2, Qe) + np.kron(cd, Qd)])
+        # Terminal state in Bryson-scaled units x̃ = x / x_max: x̃_N = Φ̃ x0 + Γ̃ a.
+        x_max = np.concatenate([self.max_error, self.max_error_rate])
+        self._x_max = x_max
+        eye = np.eye(m)
+        Phi = np.block([[eye, Np * dt * eye], [np.zeros((m, m)), eye]])
+        self._Phi_s = Phi / x_max[:, None]
+        self._Gam_s = np.vstack([np.kron(Ce[-1][None, :], eye), np.kron(Cd[-1][None, :], eye)])
+        self._Gam_s /= x_max[:, None]
+        # Scaled one-step model for the Riccati equation: x̃⁺ = Ã x̃ + B̃(M_w⁻¹) z.
+        A = np.block([[eye, dt * eye], [np.zeros((m, m)), eye]])
+        self._A_s = A * x_max[None, :] / x_max[:, None]
+        self._P_s: np.ndarray | None = None
+        self._P_minv: np.ndarray | None = None
         # Input and rate weights in z = Δ / Δ_max: R_z = I, S_z = (Δ_max / δ_max)² I.
         counts = np.ones(Nc)
         counts[-1] = Np - Nc + 1
@@ -239,6 +285,59 @@ class VFMPC(PaperFrameController):
         self._lb = np.empty(n)
         self._ub = np.empty(n)
 
+    def _riccati(self, minv: np.ndarray) -> np.ndarray:
+        """Scaled Riccati solution P̃ (3m, 3m) of the augmented model ``ξ̃ = [x̃, z_prev]``.
+
+        Stage cost in scaled units: ``x̃ᵀx̃ + zᵀz + (z − z_prev)ᵀ S̃ (z − z_prev)``, S̃ = diag(s_w).
+
+        Raises:
+            ControllerError: The Riccati equation has no stabilizing solution for this model.
+        """
+        m, dt = self._m, self.dt
+        Bu = np.vstack([0.5 * dt * dt * minv, dt * minv]) * self.max_force[None, :]
+        Bx = Bu / self._x_max[:, None]
+        n2 = 2 * m
+        A = np.zeros((3 * m, 3 * m))
+        A[:n2, :n2] = self._A_s
+        B = np.vstack([Bx, np.eye(m)])
+        S = np.diag(self._s_w)
+        Q = np.zeros((3 * m, 3 * m))
+        Q[:n2, :n2] = np.eye(n2)
+        Q[n2:, n2:] = S
+        cross = np.vstack([np.zeros((n2, m)), -S])
+        try:
+            P = solve_discrete_are(A, B, Q, np.eye(m) + S, s=cross)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise ControllerError(
+                f"vf-mpc: the terminal cost's Riccati equation has no stabilizing solution for "
+                f"this model ({exc}); expected a positive-definite inertia"
+            ) from exc
+        self.terminal_solves += 1
+        return 0.5 * (P + P.T)
+
+    def _terminal(self, minv: np.ndarray) -> np.ndarray:
+        """The scaled terminal weight P̃, solved again when M_w⁻¹ moved by > tol."""
+        P, ref = self._P_s, self._P_minv
+        if (
+            P is None
+            or ref is None
+            or np.linalg.norm(minv - ref) > self.terminal_update_tol * np.linalg.norm(ref)
+        ):
+            P = self._riccati(minv)
+            self._P_s, self._P_minv = P, minv.copy()
+        return P
+
+    @property
+    def terminal_cost_matrix(self) -> np.ndarray | None:
+        """The terminal weight P (3m, 3m) of ``ξ = [e, ė, Δ_prev]`` in physical units [SI].
+
+        As last solved; ``None`` before the first call or without a terminal cost.
+        """
+        if self._P_s is None:
+            return None
+        d = 1.0 / np.concatenate([self._x_max, self.max_force])
+        return self._P_s * d[:, None] * d[None, :]
+
     def _new_qp(self) -> Any:
         qp = proxsuite.proxqp.dense.QP(self._n, 0, 0, True)
         qp.settings.eps_abs = self.eps_abs
@@ -252,9 +351,11 @@ class VFMPC(PaperFrameController):
         return qp
 
     def reset(self) -> None:
-        """Drop the QP workspace and the previous û (the next call starts cold)."""
+        """Drop the QP workspace, the previous û and the terminal cost (next call starts cold)."""
         self._qp = None
         self._u_prev_w = None
+        self._P_s = None
+        self._P_minv = None
         self.last_status = "not run"
 
     # ------------------------------------------------------------------ control
@@ -296,8 +397,22 @@ class VFMPC(PaperFrameController):
         H += self._Hconst
         x0 = np.concatenate([e, ed])
         g = Gb.T.dot(self._L.dot(x0))
+        z_prev = None
         if self._u_prev_w is not None:
-            g[:m] -= self._s_w * (self._u_prev_w - ff_w) / self.max_force
+            z_prev = (self._u_prev_w - ff_w) / self.max_force
+            g[:m] -= self._s_w * z_prev
+        if self.terminal_cost and math.isfinite(float(Minv.sum())):
+            # ξ̃_N = [Φ̃ x0 + Γ̃ Gb z; z_{Nc-1}]: add ξ̃_Nᵀ P̃ ξ̃_N to the cost.
+            P = self._terminal(Minv)
+            n, n2 = self._n, 2 * m
+            Xi = np.zeros((n2 + m, n))
+            Xi[:n2] = self._Gam_s.dot(Gb)
+            Xi[n2:, n - m :] = np.eye(m)
+            xi0 = np.zeros(n2 + m)
+            xi0[:n2] = self._Phi_s.dot(x0)
+            PXi = P.dot(Xi)
+            H += Xi.T.dot(PXi)
+            g += PXi.T.dot(xi0)
         lb = (-self.force_limit - ff_w) / self.max_force
         ub = (self.force_limit - ff_w) / self.max_force
         self._lb[:] = np.tile(lb, self.control_horizon)
@@ -364,7 +479,22 @@ class VFMPC(PaperFrameController):
             ],
             "force_limit": self.force_limit.tolist(),
             "diagonal_inertia": self.diagonal_inertia,
+            "terminal_cost": self.terminal_cost,
+            "terminal_update_tol": self.terminal_update_tol,
             "eps_abs": self.eps_abs,
             "max_iter": self.max_iter,
             "coordinates": list(self.coordinate_names),
         }
+
+
+class PaperVFMPC(VFMPC):
+    """VF-MPC as the paper states it: its horizons (Np = 8, Nc = 3), no terminal cost.
+
+    The same controller as :class:`VFMPC` with ``terminal_cost=False`` by default; registered
+    as ``vf-mpc-paper``, the paper-literal column of the reproduction.
+    """
+
+    name = "vf-mpc-paper"
+
+    def __init__(self, robot: Robot, *, terminal_cost: bool = False, **kwargs: Any) -> None:
+        super().__init__(robot, terminal_cost=terminal_cost, **kwargs)
