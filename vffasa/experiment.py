@@ -42,6 +42,8 @@ class RunSpec:
         duration: Override of the scenario duration [s].
         push_force: Override of the push force [N] (world, before scaling to the robot).
         mu: Ground friction coefficient of the plant.
+        ideal_contacts: The ideal plant: every commanded force applied exactly (no slip, a foot
+            may pull); the allocator keeps its own μ.
         velocity: Controller velocity source ("true" or "filtered").
         label: Free text identifying the run in reports.
         terrain: ``crawl`` only: "flat", "rugged" or "slope" (its μ is ``mu``; with the QP
@@ -66,6 +68,7 @@ class RunSpec:
     duration: float | None = None
     push_force: tuple[float, float, float] | None = None
     mu: float = 0.5
+    ideal_contacts: bool = False
     velocity: str = "true"
     label: str = ""
     terrain: str = "flat"
@@ -182,6 +185,7 @@ def execute(
         noise=spec.noise,
         seed=spec.seed,
         mu=spec.mu,
+        ideal_contacts=spec.ideal_contacts,
         velocity=spec.velocity,
         observers=observers,
     )

@@ -16,6 +16,13 @@ Contact model, the paper's massless legs made explicit:
 * Torso torques saturate at the joint effort limits (URDF, or a given limit).
 * Joint damping f_r = −c q̇ acts on the torso joints (eq. 7).
 
+``ideal=True`` makes explicit the contact assumption the paper leaves unstated (its MATLAB plant
+applies the allocation as computed): every commanded force of a stance foot is applied exactly —
+no slip and a foot may pull. The allocator is unaffected (it keeps its own μ). Torso torques
+still saturate at the joints' effort limits: those are the robot's actuators, not the ground
+(with them removed too, the paper's diagonal controller model diverges within 0.1 s on the
+``paper`` scenario: the torque saturation is what bounds it).
+
 The integrator is semi-implicit Euler (``v ← v + a dt``, ``q ← q ⊕ v dt``) by default, or
 classical RK4 for accuracy studies.
 """
@@ -83,6 +90,8 @@ class Plant:
         gravity: Whether gravity acts (switch off for conservation tests).
         damping: Whether joint damping acts.
         integrator: "semi-implicit" (default) or "rk4".
+        ideal: Apply every commanded stance-foot force exactly (no slip, a foot may pull);
+            ``mu`` is then unused. Torso torques still saturate at ``torque_limit``.
     """
 
     def __init__(
@@ -94,6 +103,7 @@ class Plant:
         gravity: bool = True,
         damping: bool = True,
         integrator: str = "semi-implicit",
+        ideal: bool = False,
     ) -> None:
         if not (np.isfinite(mu) and mu > 0):
             raise ScenarioError(f"friction coefficient mu must be > 0, got {mu}")
@@ -109,6 +119,7 @@ class Plant:
         self.mu = float(mu)
         self.dt = float(dt)
         self.integrator = integrator
+        self.ideal = bool(ideal)
         limit = robot.torso_effort_limits if torque_limit is None else torque_limit
         self.torque_limit = np.broadcast_to(np.asarray(limit, dtype=float), (robot.n_torso,)).copy()
         self.damping = robot.damping if damping else np.zeros(robot.nv)
@@ -164,6 +175,10 @@ class Plant:
     ) -> tuple[np.ndarray, np.ndarray, bool]:
         """:meth:`realizable`, and whether any foot slips."""
         flags = stance.tolist() if isinstance(stance, np.ndarray) else list(stance)
+        if self.ideal:  # every stance force exactly as commanded
+            on = np.asarray(flags, dtype=bool)[:, None]
+            applied = np.where(on, np.asarray(forces, dtype=float).reshape(self.n_feet, 3), 0.0)
+            return applied, np.zeros(self.n_feet, dtype=bool), False
         rows: list[tuple[float, float, float]] = []
         slips: list[bool] = []
         mu = self.mu

@@ -61,6 +61,7 @@ def simulate(
     velocity: str = "true",
     velocity_cutoff: float = 20.0,
     mu: float = 0.5,
+    ideal_contacts: bool = False,
     progress: Callable[[float], None] | None = None,
     observers: Sequence[Callable[[int, Run], None]] = (),
 ) -> Run:
@@ -80,6 +81,8 @@ def simulate(
             "filtered" (backward difference of noisy positions, first-order low-pass).
         velocity_cutoff: Cut-off of the "filtered" velocity [Hz].
         mu: Ground friction coefficient of the plant (true circular cone).
+        ideal_contacts: The ideal plant (:class:`Plant` ``ideal=True``): every commanded foot
+            force applied exactly, no slip, a foot may pull; ``mu`` unused by the plant.
         progress: Called with the completed fraction in [0, 1].
         observers: Called as ``observer(k, partial_run)`` every control tick (live viewers).
 
@@ -98,7 +101,7 @@ def simulate(
     terrain, gait = scenario.terrain, scenario.gait
     if terrain is not None:
         mu = terrain.mu
-    plant = Plant(plant_robot, mu=mu, dt=dt)
+    plant = Plant(plant_robot, mu=mu, dt=dt, ideal=ideal_contacts)
     noise_model = NoiseModel(noise, seed)
     vfilter = VelocityFilter(robot.model, dt * period, velocity_cutoff)
     controller.reset()
@@ -312,6 +315,7 @@ def simulate(
         "velocity": velocity,
         "velocity_cutoff": velocity_cutoff if velocity == "filtered" else None,
         "mu": mu,
+        "ideal_contacts": bool(ideal_contacts),
         "status": end_status,
         "message": message,
         "status_codes": list(STATUS_CODES),
