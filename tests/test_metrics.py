@@ -65,3 +65,57 @@ def test_fault_reduction():
     )
     assert red["rf_fz_reduction_pct"] == pytest.approx(98.6, abs=0.05)
     assert red["tau_f1_peak_reduction_pct"] == pytest.approx(62.0, abs=0.05)
+
+
+def _fault_run(fz_rf: np.ndarray, tau_f1: np.ndarray, ramp: bool):
+    """A synthetic fault-scenario log: only the arrays the fault metrics read."""
+    from vffasa.sim.log import Run
+
+    n = T.size
+    forces = np.zeros((n, 4, 3))
+    forces[:, 0, 2] = fz_rf
+    components = [{"type": "BaseShift", "start": 2.0, "ramp": 0.5, "offset": [-0.04, 0.04, 0]}]
+    if ramp:
+        components.append({"type": "WeightRamp", "target": "rf", "value": 100.0, "start": 2.0})
+        components[-1]["ramp"] = 0.5
+    names = ["roll", "pitch", "yaw", "px", "py", "pz", "q_f1", "q_h1"]
+    arrays = {
+        "t": T,
+        "x": np.zeros((n, 8)),
+        "x_ref": np.zeros((n, 8)),
+        "forces": forces,
+        "torques": np.column_stack([tau_f1, np.zeros(n)]),
+        "step_time": np.full(n, 1e-4),
+    }
+    meta = {
+        "state_names": names,
+        "foot_names": ["rf", "lf", "rh", "lh"],
+        "scenario": {"phases": {"fault": [2.0, 4.0]}, "components": components},
+    }
+    return Run(arrays, meta)
+
+
+def test_fault_metrics_under_both_definitions():
+    # W = I: a stand-up transient of 175 N at 0.1 s, 40 N standing; τ_f1 peaks 12.1 N m at 0.2 s.
+    fz_nom = 40.0 + 135.0 * np.exp(-(((T - 0.1) / 0.02) ** 2))
+    tau_nom = 3.0 + 9.1 * np.exp(-(((T - 0.2) / 0.02) ** 2))
+    # Weighted: the same until the ramp, then 2.45 N (steady) with a 4-N bump at 3.0 s.
+    after = T >= 2.5
+    fz_w = np.where(after, 2.45 + 1.55 * np.exp(-(((T - 3.0) / 0.02) ** 2)), fz_nom)
+    tau_w = np.where(after, 1.0 + 3.6 * np.exp(-(((T - 3.0) / 0.02) ** 2)), tau_nom)
+    nominal = metrics.run_metrics(_fault_run(fz_nom, tau_nom, ramp=False))
+    weighted = metrics.run_metrics(_fault_run(fz_w, tau_w, ramp=True))
+    assert weighted["fault"]["weighted_window_s"] == [2.5, 4.0]
+    red = metrics.fault_reduction(weighted, nominal)
+    # Ours: steady means over 3.5–4 s (40 → 2.45 N) and peaks over 2–4 s (3.0 → 4.6 N m).
+    assert red["rf_fz_nominal_n"] == pytest.approx(40.0, rel=1e-6)
+    assert red["rf_fz_weighted_n"] == pytest.approx(2.45, rel=1e-6)
+    assert red["tau_f1_peak_nominal_nm"] == pytest.approx(3.0, rel=1e-6)
+    assert red["tau_f1_peak_weighted_nm"] == pytest.approx(4.6, rel=1e-4)
+    # The paper's reading: W = I peak over the whole run, weighted peak after the ramp.
+    assert red["rf_fz_peak_nominal_n"] == pytest.approx(175.0, rel=1e-4)
+    assert red["rf_fz_peak_nominal_t_s"] == pytest.approx(0.1, abs=1e-3)
+    assert red["rf_fz_peak_weighted_n"] == pytest.approx(4.0, rel=1e-4)
+    assert red["rf_fz_peak_reduction_pct"] == pytest.approx(100 * (1 - 4.0 / 175.0), rel=1e-4)
+    assert red["tau_f1_run_peak_nominal_nm"] == pytest.approx(12.1, rel=1e-4)
+    assert red["tau_f1_run_peak_reduction_pct"] == pytest.approx(100 * (1 - 4.6 / 12.1), rel=1e-3)

@@ -12,8 +12,19 @@ paper's definitions:
   recovery time to within 2 mm after the push ends; peak roll deviation ("roll overshoot") and the
   time back within 0.5°.
 * **Tracking** (window "tracking"): RMSE of each of the states, in degrees and millimetres.
-* **Fault** (window "fault"): mean right-front f_z over the last 0.5 s and the peak |τ_f1|; the
-  reductions against the W = I run are :func:`fault_reduction`.
+* **Fault** (window "fault"), under two definitions, side by side:
+
+  - *ours (steady state)*: mean right-front f_z over the window's last 0.5 s (3.5–4 s) and the
+    peak |τ_f1| over the window (2–4 s), in the W = I and in the weighted run alike;
+  - *the paper's reading (peak)*: section V.C's "175 N → 2.45 N" is read off Fig. 7(a)–(b),
+    whose W = I panel spans all three phases (standing, push, tracking). No four-foot load share
+    of the 202-N robot standing still gives one foot 175 N, so the W = I number is taken as the
+    peak over the whole run (``*_peak_run``, with the time it occurs), and the weighted number as
+    the peak once the weights have reached 100 (``*_peak_weighted_window``: from the end of the
+    scenario's last weight ramp or base shift to the window's end, 2.5–4 s). The same for |τ_f1|
+    ("peak torso joint torque 12.1 → 4.6 N·m").
+
+  The reductions against the W = I run are :func:`fault_reduction`.
 * **Crawl** (scenarios with a gait, :func:`crawl_metrics`): distance walked vs commanded, base
   tracking RMSE, minimum stability margin, largest foot-force step at stance changes, slips,
   falls, and the share of control ticks whose allocation was not SOLVED (infeasible demands).
@@ -136,6 +147,16 @@ def _phase(run, name: str) -> tuple[float, float] | None:
     return None if window is None else (float(window[0]), float(window[1]))
 
 
+def _weighted_window_start(run, default: float) -> float:
+    """End of the scenario's last weight ramp or base shift [s] (``default`` when it has none)."""
+    ends = [
+        float(c["start"]) + float(c.get("ramp", 0.0))
+        for c in run.metadata.get("scenario", {}).get("components", [])
+        if c.get("type") in ("WeightRamp", "BaseShift")
+    ]
+    return max([default, *ends])
+
+
 def _state_index(run, name: str) -> int:
     return list(run.metadata["state_names"]).index(name)
 
@@ -195,11 +216,23 @@ def run_metrics(run) -> dict[str, object]:
         feet = run.foot_names
         sel_tail = run.window(fault[1] - 0.5, fault[1])
         sel = run.window(*fault)
-        entry: dict[str, object] = {}
+        w0 = _weighted_window_start(run, fault[0])
+        sel_weighted = run.window(w0, fault[1])
+        entry: dict[str, object] = {"weighted_window_s": [w0, fault[1]]}
         if "rf" in feet:
-            entry["rf_fz_mean_n"] = float(np.mean(run["forces"][sel_tail, feet.index("rf"), 2]))
+            fz = run["forces"][:, feet.index("rf"), 2]
+            entry["rf_fz_mean_n"] = float(np.mean(fz[sel_tail]))
+            i = int(np.argmax(fz))
+            entry["rf_fz_peak_run_n"] = float(fz[i])
+            entry["rf_fz_peak_run_t_s"] = float(t[i])
+            entry["rf_fz_peak_weighted_window_n"] = float(np.max(fz[sel_weighted]))
         if run["torques"].shape[1]:
-            entry["tau_f1_peak_nm"] = float(np.max(np.abs(run["torques"][sel, 0])))
+            tau = np.abs(run["torques"][:, 0])
+            entry["tau_f1_peak_nm"] = float(np.max(tau[sel]))
+            i = int(np.argmax(tau))
+            entry["tau_f1_peak_run_nm"] = float(tau[i])
+            entry["tau_f1_peak_run_t_s"] = float(t[i])
+            entry["tau_f1_peak_weighted_window_nm"] = float(np.max(tau[sel_weighted]))
         out["fault"] = entry
 
     if "gait" in run.metadata.get("scenario", {}):
@@ -305,9 +338,12 @@ def fault_reduction(weighted: dict[str, object], nominal: dict[str, object]) -> 
     """Reductions achieved by raising weights (section V.C), from two runs' metrics.
 
     Returns:
-        ``rf_fz_reduction_pct`` = 1 − mean f_z,rf (weighted) / mean f_z,rf (W = I), over the
-        last 0.5 s, and ``tau_f1_peak_reduction_pct`` on the peak |τ_f1| over the fault window,
-        in percent, with the values they compare.
+        Ours (steady state): ``rf_fz_reduction_pct`` = 1 − mean f_z,rf (weighted) / mean f_z,rf
+        (W = I), over the last 0.5 s, and ``tau_f1_peak_reduction_pct`` on the peak |τ_f1| over
+        the fault window, in percent, with the values they compare. The paper's reading (peak,
+        see the module docstring): ``rf_fz_peak_reduction_pct`` = 1 − peak f_z,rf (weighted
+        run, after the ramp) / peak f_z,rf (W = I run, whole run), and
+        ``tau_f1_run_peak_reduction_pct`` likewise for |τ_f1|, with the values they compare.
     """
     w = weighted.get("fault") or {}
     n = nominal.get("fault") or {}
@@ -322,4 +358,17 @@ def fault_reduction(weighted: dict[str, object], nominal: dict[str, object]) -> 
         out["tau_f1_peak_nominal_nm"] = n["tau_f1_peak_nm"]
         out["tau_f1_peak_weighted_nm"] = w["tau_f1_peak_nm"]
         out["tau_f1_peak_reduction_pct"] = 100.0 * (1.0 - w["tau_f1_peak_nm"] / n["tau_f1_peak_nm"])
+    for nom, wtd, stem in (
+        ("rf_fz_peak_run_n", "rf_fz_peak_weighted_window_n", "rf_fz_peak"),
+        ("tau_f1_peak_run_nm", "tau_f1_peak_weighted_window_nm", "tau_f1_run_peak"),
+    ):
+        if nom in n and wtd in w and n[nom]:
+            unit = "n" if stem.startswith("rf") else "nm"
+            out[f"{stem}_nominal_{unit}"] = n[nom]
+            out[f"{stem}_weighted_{unit}"] = w[wtd]
+            out[f"{stem}_reduction_pct"] = 100.0 * (1.0 - w[wtd] / n[nom])
+    if "rf_fz_peak_run_t_s" in n:
+        out["rf_fz_peak_nominal_t_s"] = n["rf_fz_peak_run_t_s"]
+    if "tau_f1_peak_run_t_s" in n:
+        out["tau_f1_run_peak_nominal_t_s"] = n["tau_f1_peak_run_t_s"]
     return out
