@@ -87,12 +87,12 @@ def test_vffasa_equals_rnea_minus_damping(robot) -> None:
     ctrl = VFFASA(robot)
     out = ctrl.virtual_force(d, ref)
     R = d.rotation
-    e = np.concatenate([_so3_error(R, ref.rotation), q[0:3] - ref.q[3:6], q[7:] - ref.q[6:]])
+    e = np.concatenate([_so3_error(R, ref.rotation), q[0:3] - ref.q_d[3:6], q[7:] - ref.q_d[6:]])
     T = _T(R, robot.nv)
-    ed = T @ v - ref.v
+    ed = T @ v - ref.v_d
     A0 = np.array([PAPER_POLES[i] * PAPER_POLES[i + 8] for i in range(8)])
     A1 = -np.array([PAPER_POLES[i] + PAPER_POLES[i + 8] for i in range(8)])
-    xdd = ref.a - A0 * e - A1 * ed
+    xdd = ref.a_d - A0 * e - A1 * ed
     a = _reference_acceleration_to_pinocchio(R, v, xdd)
     data = robot.model.createData()
     expected = pin.rnea(robot.model, data, q, v, a) + robot.damping * v
@@ -250,7 +250,7 @@ def test_vfmpc_long_horizon_approaches_lq(robot) -> None:
     s = np.concatenate([out.error, out.error_rate])
     delta_lq = -K @ s
     # Feedforward computed independently: rnea with the reference acceleration, minus f_r.
-    a_ff = _reference_acceleration_to_pinocchio(d.rotation, v, ref.a)
+    a_ff = _reference_acceleration_to_pinocchio(d.rotation, v, ref.a_d)
     ff = pin.rnea(robot.model, robot.model.createData(), q, v, a_ff) + robot.damping * v
     delta_mpc = T @ (out.u_hat - ff)
     np.testing.assert_allclose(delta_mpc, delta_lq, rtol=1e-3, atol=1e-3 * np.abs(delta_lq).max())

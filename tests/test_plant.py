@@ -189,7 +189,7 @@ def test_fault_scenarios_ramp_weights_and_shift(croc):
     assert sc.weights_at(2.25) == {"rf": pytest.approx(50.5)}
     assert sc.weights_at(3.0) == {"rf": 100.0}
     ref = sc.reference(3.0, croc)
-    np.testing.assert_allclose(ref.q[3:5], [-0.040, 0.040])
+    np.testing.assert_allclose(ref.q_d[3:5], [-0.040, 0.040])
     assert make_scenario("fault-torso", croc).weights_at(3.0) == {"torso": 100.0}
     assert make_scenario("fault-nominal", croc).weights_at(3.0) == {}
 

@@ -112,7 +112,7 @@ class PaperFrameController(Controller):
     # ------------------------------------------------------------------ per-call pieces
     def _reference_arrays(self, reference: Reference) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q_d, q̇_d, q̈_d as float arrays of the right size (finiteness is checked on û)."""
-        rq, rv, ra = reference.q, reference.v, reference.a
+        rq, rv, ra = reference.q_d, reference.v_d, reference.a_d
         shape = self._shape
         if (
             type(rq) is not np.ndarray

@@ -20,36 +20,69 @@ from vffasa.state import paper_from_pinocchio, pinocchio_from_paper
 __all__ = ["Controller", "Reference", "VirtualForce"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Reference:
-    """Desired state, in paper order ``[roll, pitch, yaw, px, py, pz, torso...]``.
+    """Desired state q_d, q̇_d, q̈_d (eq. 16), in the paper's order and world-aligned frames.
+
+    The paper orders the state ``[roll, pitch, yaw, px, py, pz, torso...]`` (eq. 1); these fields
+    are in that order, *not* in Pinocchio's coordinates of :class:`vffasa.robot.Dynamics`
+    (whose ``q``/``v`` carry a quaternion and body-frame velocities) — hence the ``_d`` names.
 
     Attributes:
-        q: Desired configuration (6 + n_torso,): ZYX Euler angles of the base [rad], base position
-            in {w} [m], torso joint positions [rad].
-        v: Desired velocity (6 + n_torso,): base angular velocity in {w} [rad/s], base linear
-            velocity in {w} [m/s], torso rates [rad/s].
-        a: Desired acceleration (6 + n_torso,), same frames [rad/s², m/s²].
+        q_d: Desired configuration (6 + n_torso,): ZYX Euler angles of the base (roll, pitch,
+            yaw) [rad], base position in {w} [m], torso joint positions [rad].
+        v_d: Desired velocity (6 + n_torso,): the base's *angular velocity* ω in {w} [rad/s]
+            (not the Euler-angle rates: see :meth:`from_euler_rates`), base linear velocity in
+            {w} [m/s], torso rates [rad/s].
+        a_d: Desired acceleration (6 + n_torso,): ω̇ in {w} [rad/s²], p̈ in {w} [m/s²], torso
+            accelerations [rad/s²].
     """
 
-    q: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
+    q_d: np.ndarray
+    v_d: np.ndarray
+    a_d: np.ndarray
 
     @classmethod
-    def hold(cls, q: np.ndarray) -> Reference:
-        """A constant reference at ``q`` (paper order), with zero velocity and acceleration."""
-        q = np.asarray(q, dtype=float)
-        return cls(q.copy(), np.zeros_like(q), np.zeros_like(q))
+    def hold(cls, q_d: np.ndarray) -> Reference:
+        """A constant reference at ``q_d`` (paper order), with zero velocity and acceleration."""
+        q_d = np.asarray(q_d, dtype=float)
+        return cls(q_d.copy(), np.zeros_like(q_d), np.zeros_like(q_d))
+
+    @classmethod
+    def from_euler_rates(
+        cls, q_d: np.ndarray, q_d_dot: np.ndarray, q_d_ddot: np.ndarray
+    ) -> Reference:
+        """A reference from a trajectory of the paper's coordinates and its time derivatives.
+
+        The paper's state (eq. 1) holds ZYX Euler angles, so a planner's derivatives of it hold
+        Euler-angle rates. The angular part becomes the world angular velocity
+        ω = J_w(rpy) d(rpy)/dt and ω̇ = J_w d²(rpy)/dt² + J̇_w d(rpy)/dt, with Pinocchio's RPY
+        Jacobian in the world frame (``pin.rpy.computeRpyJacobian`` and its time derivative).
+
+        Args:
+            q_d: Configuration (6 + n_torso,), paper order [rad, m].
+            q_d_dot: Its time derivative, Euler-angle rates first [rad/s, m/s].
+            q_d_ddot: Its second derivative [rad/s², m/s²].
+        """
+        q_d = np.asarray(q_d, dtype=float)
+        v_d = np.array(q_d_dot, dtype=float)
+        a_d = np.array(q_d_ddot, dtype=float)
+        rpy, rpy_dot = q_d[0:3], v_d[0:3].copy()
+        if rpy_dot.any() or a_d[0:3].any():
+            J = pin.rpy.computeRpyJacobian(rpy, pin.ReferenceFrame.WORLD)
+            J_dot = pin.rpy.computeRpyJacobianTimeDerivative(rpy, rpy_dot, pin.ReferenceFrame.WORLD)
+            v_d[0:3] = J @ rpy_dot
+            a_d[0:3] = J @ a_d[0:3] + J_dot @ rpy_dot
+        return cls(q_d, v_d, a_d)
 
     @property
     def rotation(self) -> np.ndarray:
         """Desired base orientation R_d = Rz(yaw) Ry(pitch) Rx(roll)."""
-        return np.asarray(pin.rpy.rpyToMatrix(self.q[0], self.q[1], self.q[2]))
+        return np.asarray(pin.rpy.rpyToMatrix(self.q_d[0], self.q_d[1], self.q_d[2]))
 
     def check(self, size: int) -> None:
-        """Raise :class:`ReferenceTrajectoryError` unless q, v, a have ``size`` finite entries."""
-        for label, x in (("q_d", self.q), ("v_d", self.v), ("a_d", self.a)):
+        """Raise :class:`ReferenceTrajectoryError` unless q_d, v_d, a_d have ``size`` finite entries."""
+        for label, x in (("q_d", self.q_d), ("v_d", self.v_d), ("a_d", self.a_d)):
             x = np.asarray(x)
             if x.shape != (size,):
                 raise ReferenceTrajectoryError(

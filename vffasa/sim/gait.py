@@ -710,7 +710,7 @@ class CrawlPlan:
             x[0] = x[1]
         v = (x[2] - x[0]) / (2 * h)
         a = (x[2] - 2 * x[1] + x[0]) / (h * h)
-        return Reference(x[1].copy(), v, a)
+        return Reference.from_euler_rates(x[1].copy(), v, a)
 
     def initial_configuration(self) -> np.ndarray:
         """Configuration at t = 0: the base on the ground (foot level), oriented as planned."""

@@ -251,7 +251,7 @@ class Scenario:
                     q += amp * sin_ph
                     v += amp_w * math.cos(ph)
                     a += amp_ww * sin_ph
-            return Reference(q, v, a)
+            return Reference.from_euler_rates(q, v, a)
 
         return reference
 

@@ -254,8 +254,8 @@ def simulate(
         log_v[k] = v
         log_x[k] = paper_configuration(q, R)
         log_xd[k] = paper_from_pinocchio(R, v)
-        log_x_ref[k] = ref.q
-        log_xd_ref[k] = ref.v
+        log_x_ref[k] = ref.q_d
+        log_xd_ref[k] = ref.v_d
         log_u_hat[k] = u_hat
         log_u_paper[k] = u_paper
         log_forces_cmd[k] = forces_cmd
