@@ -272,9 +272,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         seed=args.seed,
         poles=_load_poles(args.poles),
         progress=not args.no_progress,
+        full=args.full,
     )
     m = result.metrics
     print(f"wrote {len(result.files)} files to {result.out} in {result.wall_time_s:.1f} s")
+    for sentence in (m.get("claim_map") or {}).get("verdict", []):
+        print(f"claim map        {sentence}")
     print(f"report           {result.out / 'report.md'}")
     for label, claims in (
         ("claims (pinv, the paper's setting)", m["claims"]),
@@ -346,6 +349,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="reproduce the paper's experiments and write a report")
     p.add_argument("--out", default="vffasa-reproduction", help="output directory")
     p.add_argument("--quick", action="store_true", help="a short version for smoke tests")
+    p.add_argument(
+        "--full",
+        action="store_true",
+        help="the full claim map (6 μ × 3 pushes × 2 allocators × 2 models × 5 seeds; resumable)"
+        " instead of its compact slice",
+    )
     p.add_argument("--workers", type=int, default=None, help="worker processes")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")

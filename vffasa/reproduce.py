@@ -36,7 +36,8 @@ from vffasa.sim.log import atomic_write, package_versions
 
 __all__ = ["PAPER", "ReproduceResult", "judge_claims", "reproduce"]
 
-CONTROLLERS = ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc")
+#: VF-MPC is ours with a Riccati terminal cost; "vf-mpc-paper" the paper's statement of it.
+CONTROLLERS = ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc", "vf-mpc-paper")
 ALLOCATORS = ("pinv", "qp")
 NOISES = ("low", "high")
 #: Key of the VF-FASA runs with the full inertia matrix (the library default), beside the paper's.
@@ -46,9 +47,10 @@ LABELS = {
     "mf-pd": "MF-PD",
     "dc-pd": "DC-PD",
     "vf-mpc": "VF-MPC",
+    "vf-mpc-paper": "VF-MPC (paper's horizons, no terminal cost)",
     FULL_M: "VF-FASA, full M",
 }
-REPORT_ROWS = ("vf-fasa", FULL_M, "mf-pd", "dc-pd", "vf-mpc")
+REPORT_ROWS = ("vf-fasa", FULL_M, "mf-pd", "dc-pd", "vf-mpc", "vf-mpc-paper")
 
 #: The paper's numbers (section V, Table III). None where the paper gives no number.
 PAPER: dict[str, dict[str, float | None]] = {
@@ -63,6 +65,8 @@ PAPER: dict[str, dict[str, float | None]] = {
     "step_std_ms": {"vf-fasa": 0.539, "mf-pd": 0.038, "dc-pd": 0.531, "vf-mpc": 560.166},
     "within_4ms_pct": {"vf-fasa": 92.7, "mf-pd": 100.0, "dc-pd": 92.9, "vf-mpc": 0.0},
 }
+for _values in PAPER.values():  # the paper's VF-MPC beside ours and beside its literal statement
+    _values["vf-mpc-paper"] = _values["vf-mpc"]
 PAPER_FAULT = {
     "rf_fz_nominal_n": 175.0,
     "rf_fz_weighted_n": 2.45,
@@ -95,6 +99,7 @@ PAPER_CONTROLLER_PARAMS: dict[str, dict[str, Any]] = {
     "mf-pd": {},
     "dc-pd": {"diagonal_inertia": True},
     "vf-mpc": {"diagonal_inertia": True},
+    "vf-mpc-paper": {"diagonal_inertia": True},
 }
 
 
@@ -248,6 +253,7 @@ def reproduce(
     progress: bool = True,
     figures: bool = True,
     on_progress: Callable[[str], None] | None = None,
+    full: bool = False,
 ) -> ReproduceResult:
     """Run the paper's experiments and write metrics, report, figures and logs to ``out``.
 
@@ -260,6 +266,8 @@ def reproduce(
         progress: Draw a progress bar on stderr.
         figures: Write the figures (needs matplotlib).
         on_progress: Called with a short message after each run.
+        full: Run the full claim map (:data:`vffasa.claim_map.FULL`, 5 seeds) instead of its
+            compact slice (:data:`vffasa.claim_map.COMPACT`); ``quick`` runs neither.
 
     Returns:
         The metrics and the list of files written.
@@ -268,7 +276,7 @@ def reproduce(
     out = Path(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     specs = _specs(quick, seed, poles)
-    n_timing = (2 if quick else 4) * len(ALLOCATORS)
+    n_timing = (2 if quick else len(CONTROLLERS)) * len(ALLOCATORS)
     bar = ProgressBar(len(specs) + n_timing + 1, "reproduce", enabled=progress)
     workers = workers or min(os.cpu_count() or 1, 4)
 
@@ -306,6 +314,13 @@ def reproduce(
         bar.update(1, "crawl")
 
     timing = _timing_pass(quick, seed, bar)
+    claim_map = None
+    if not quick:
+        from vffasa.claim_map import COMPACT, FULL, run_claim_map
+
+        claim_map = run_claim_map(
+            FULL if full else COMPACT, out / "claim-map", workers=workers, progress=progress
+        )
 
     runs = {k: v for k, v in results.items() if not k.startswith("fault")}
     fault: dict[str, Any] = {}
@@ -356,6 +371,7 @@ def reproduce(
         "claims_qp": judge_claims(runs, fault, "qp"),
         "claims_full_m": judge_claims(runs, fault, "pinv", FULL_M) if not quick else {},
         "claims_full_m_qp": judge_claims(runs, fault, "qp", FULL_M) if not quick else {},
+        "claim_map": claim_map.as_dict() if claim_map is not None else {},
         "paper": {"values": PAPER, "fault": PAPER_FAULT},
         "claim_criteria": CLAIMS,
         "machine": {
@@ -374,7 +390,14 @@ def reproduce(
     metrics_path = out / "metrics.json"
     atomic_write(metrics_path, json.dumps(metrics, indent=2, default=_json_default).encode())
     report_path = out / "report.md"
-    atomic_write(report_path, render_report(metrics).encode())
+    report = render_report(metrics)
+    if claim_map is not None:
+        from vffasa.claim_map import render_markdown
+
+        report += "\n" + render_markdown(claim_map) + "\n"
+    atomic_write(report_path, report.encode())
+    if claim_map is not None:
+        files.extend(claim_map.files)
     files = [metrics_path, report_path, *files, *sorted(logs.values())]
     return ReproduceResult(out, metrics, time.perf_counter() - t_start, files)
 
@@ -557,25 +580,74 @@ def render_report(metrics: Mapping[str, Any]) -> str:
     lines += [
         "## Fault tolerance (section V.C, VF-FASA, low noise)",
         "",
-        "The paper's controller model (diagonal M) and, in the last two columns, the full M.",
+        "The paper's controller model (diagonal M) and, in the last two columns, the full M."
+        " Two definitions side by side (`vffasa.metrics`): *ours* (steady state: the"
+        " right-front f_z averaged over 3.5–4 s, the peak |τ_f1| over 2–4 s, in both runs) and"
+        " *the paper's reading* (its 175 N of a 202-N robot is no standing load share: the W = I"
+        " value is the peak over the whole run — standing, push and tracking, as Fig. 7(a) shows"
+        " them — and the weighted value the peak once the weights have reached 100, 2.5–4 s)."
+        " The paper's column gives its one number per quantity on both.",
         "",
         row(["quantity", "paper", "pinv", "qp", "pinv, full M", "qp, full M"]),
         row(["---"] * 6),
     ]
     fr = fault.get("runs", {})
     for key, label, src in (
-        ("rf_fz_nominal_n", "right-front f_z at W = I [N] (3.5–4 s mean)", "fault-leg"),
-        ("rf_fz_weighted_n", "right-front f_z with w_rf = 100 [N]", "fault-leg"),
-        ("rf_fz_reduction_pct", "right-front f_z reduction [%]", "fault-leg"),
-        ("tau_f1_peak_nominal_nm", "peak |τ_f1| at W = I [N·m] (2–4 s)", "fault-torso"),
-        ("tau_f1_peak_weighted_nm", "peak |τ_f1| with w_torso = 100 [N·m]", "fault-torso"),
-        ("tau_f1_peak_reduction_pct", "peak |τ_f1| reduction [%]", "fault-torso"),
+        ("rf_fz_nominal_n", "ours: right-front f_z at W = I [N] (3.5–4 s mean)", "fault-leg"),
+        (
+            "rf_fz_weighted_n",
+            "ours: right-front f_z with w_rf = 100 [N] (3.5–4 s mean)",
+            "fault-leg",
+        ),
+        ("rf_fz_reduction_pct", "ours: right-front f_z reduction [%]", "fault-leg"),
+        (
+            "rf_fz_peak_nominal_n",
+            "paper's reading: peak f_z,rf at W = I, whole run [N]",
+            "fault-leg",
+        ),
+        ("rf_fz_peak_nominal_t_s", "paper's reading: time of that peak [s]", "fault-leg"),
+        (
+            "rf_fz_peak_weighted_n",
+            "paper's reading: peak f_z,rf, w_rf = 100, 2.5–4 s [N]",
+            "fault-leg",
+        ),
+        ("rf_fz_peak_reduction_pct", "paper's reading: right-front f_z reduction [%]", "fault-leg"),
+        ("tau_f1_peak_nominal_nm", "ours: peak |τ_f1| at W = I [N·m] (2–4 s)", "fault-torso"),
+        (
+            "tau_f1_peak_weighted_nm",
+            "ours: peak |τ_f1| with w_torso = 100 [N·m] (2–4 s)",
+            "fault-torso",
+        ),
+        ("tau_f1_peak_reduction_pct", "ours: peak |τ_f1| reduction [%]", "fault-torso"),
+        (
+            "tau_f1_run_peak_nominal_nm",
+            "paper's reading: peak |τ_f1| at W = I, whole run [N·m]",
+            "fault-torso",
+        ),
+        (
+            "tau_f1_run_peak_weighted_nm",
+            "paper's reading: peak |τ_f1|, w_torso = 100, 2.5–4 s [N·m]",
+            "fault-torso",
+        ),
+        (
+            "tau_f1_run_peak_reduction_pct",
+            "paper's reading: peak |τ_f1| reduction [%]",
+            "fault-torso",
+        ),
     ):
+        paper_key = {
+            "rf_fz_peak_nominal_n": "rf_fz_nominal_n",
+            "rf_fz_peak_weighted_n": "rf_fz_weighted_n",
+            "rf_fz_peak_reduction_pct": "rf_fz_reduction_pct",
+            "tau_f1_run_peak_nominal_nm": "tau_f1_peak_nominal_nm",
+            "tau_f1_run_peak_weighted_nm": "tau_f1_peak_weighted_nm",
+            "tau_f1_run_peak_reduction_pct": "tau_f1_peak_reduction_pct",
+        }.get(key, key)
         lines.append(
             row(
                 [
                     label,
-                    _fmt(PAPER_FAULT[key]),
+                    _fmt(PAPER_FAULT.get(paper_key)),
                     _fmt(fr.get(f"{src}/pinv", {}).get(key)),
                     _fmt(fr.get(f"{src}/qp", {}).get(key)),
                     _fmt(fr.get(f"{src}/{FULL_M}/pinv", {}).get(key)),

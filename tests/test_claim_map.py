@@ -1,0 +1,153 @@
+"""The claim map: grid definition, the 4-of-5 rule on hand-made metrics, outputs, a real cell."""
+
+from __future__ import annotations
+
+import pytest
+
+from vffasa import claim_map as cm
+from vffasa.errors import VFFASAError
+from vffasa.sweep import flatten_metrics, run_id
+
+
+def test_full_grid_is_the_issue_s_grid() -> None:
+    g = cm.FULL
+    assert len(g.conditions()) == 6 * 3 * 2 * 2
+    specs = g.specs()
+    # Per (μ, push, allocator, seed): MF-PD once (no model) + 6 model-dependent runs per model.
+    assert len({run_id(s) for s in specs}) == 6 * 3 * 2 * 5 * (1 + 2 * 6)
+    cond = cm.Condition(cm.IDEAL, 75.0, "qp", "diagonal")
+    runs = cm.cell_specs(cond, 3)
+    assert set(runs) == {
+        "vf-fasa/qp/low",
+        "mf-pd/qp/low",
+        "dc-pd/qp/low",
+        "vf-mpc/qp/low",
+        "fault-nominal/vf-fasa/qp/low",
+        "fault-leg/vf-fasa/qp/low",
+        "fault-torso/vf-fasa/qp/low",
+    }
+    for key, spec in runs.items():
+        assert key == spec.key
+        assert spec.push_force == (0.0, 75.0, 0.0) and spec.seed == 3 and spec.noise == "low"
+        assert spec.ideal_contacts and spec.allocator_params == {"mu": 0.5}
+        model_based = spec.controller != "mf-pd"
+        assert spec.controller_params == ({"diagonal_inertia": True} if model_based else {})
+    pinv = cm.cell_specs(cm.Condition(0.7, 100.0, "pinv", "full"), 0)["vf-fasa/pinv/low"]
+    assert pinv.mu == 0.7 and not pinv.ideal_contacts and pinv.controller_params == {}
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"mus": (), "pushes_n": (100.0,)},
+        {"mus": (0.0,), "pushes_n": (100.0,)},
+        {"mus": ("wet",), "pushes_n": (100.0,)},
+        {"mus": (0.5,), "pushes_n": (-5.0,)},
+        {"mus": (0.5,), "pushes_n": (100.0,), "allocators": ("lsq",)},
+        {"mus": (0.5,), "pushes_n": (100.0,), "models": ("half",)},
+    ],
+)
+def test_bad_grid_says_what_was_expected(kwargs) -> None:
+    with pytest.raises(VFFASAError, match="expected"):
+        cm.ClaimGrid(**kwargs)
+
+
+def _metrics(seed: int) -> dict[str, dict]:
+    """Hand-made metrics of one cell and seed, with known verdicts.
+
+    Standing: VF-FASA 0.30 s, MF-PD never, VF-MPC 0.50 s — except seed 4 (VF-MPC 0.20 s).
+    Push: VF-FASA 40 mm, PDs 60 mm — except seeds 0 and 1 (PDs 30 mm).
+    Tracking: VF-FASA lower on every attitude angle. Right-front 100 N → 3 N (−97 %).
+    Torso: 10 N m → 10 N m (no reduction).
+    """
+    rmse_vf = {"roll_deg": 0.1, "pitch_deg": 0.1, "yaw_deg": 0.1}
+    rmse_pd = {"roll_deg": 0.2, "pitch_deg": 0.2, "yaw_deg": 0.2}
+    pd_peak = 30.0 if seed in (0, 1) else 60.0
+
+    def paper(rise, peak, rmse):
+        return {
+            "status": "ok",
+            "standing": {"rise_time_s": rise},
+            "push": {"peak_py_mm": peak},
+            "tracking": {"rmse": rmse},
+        }
+
+    def fault(fz, tau):
+        return {"status": "ok", "fault": {"rf_fz_mean_n": fz, "tau_f1_peak_nm": tau}}
+
+    return {
+        "vf-fasa": paper(0.30, 40.0, rmse_vf),
+        "mf-pd": paper(None, pd_peak, rmse_pd),
+        "dc-pd": paper(0.40, pd_peak, rmse_pd),
+        "vf-mpc": paper(0.20 if seed == 4 else 0.50, 50.0, rmse_pd),
+        "fault-nominal": fault(100.0, 10.0),
+        "fault-leg": fault(3.0, 10.0),
+        "fault-torso": fault(100.0, 10.0),
+    }
+
+
+def _by_id(grid: cm.ClaimGrid, drop: tuple[int, str] | None = None) -> dict[str, dict]:
+    out = {}
+    for cond in grid.conditions():
+        for seed in grid.seeds:
+            made = _metrics(seed)
+            for key, spec in cm.cell_specs(cond, seed).items():
+                if drop == (seed, key):
+                    continue
+                name = key.split("/")[0]
+                # Stored as the sweep stores rows: flattened, dotted keys.
+                out[run_id(spec)] = flatten_metrics(made[name])
+    return out
+
+
+def test_a_claim_holds_in_a_cell_when_it_holds_in_four_of_five_seeds() -> None:
+    grid = cm.ClaimGrid(mus=(0.6,), pushes_n=(50.0,), allocators=("qp",), models=("full",))
+    result = cm.evaluate(grid, _by_id(grid))
+    (cell,) = result.cells
+    assert cell.complete
+    assert cell.counts == {
+        "faster_standing_than_mfpd_and_vfmpc": 4,
+        "smaller_push_deviation_than_pds": 3,
+        "lower_attitude_rmse_than_pds": 5,
+        "rf_unloading_ge_95pct": 5,
+        "torso_torque_reduction": 0,
+    }
+    assert cell.holds == {
+        "faster_standing_than_mfpd_and_vfmpc": True,
+        "smaller_push_deviation_than_pds": False,
+        "lower_attitude_rmse_than_pds": True,
+        "rf_unloading_ge_95pct": True,
+        "torso_torque_reduction": False,
+    }
+    # A seed whose run is missing counts as not holding: 3 of 5 is no longer enough.
+    missing = cm.evaluate(grid, _by_id(grid, drop=(0, "vf-mpc/qp/low")))
+    (cell,) = missing.cells
+    assert cell.evaluated == 4 and not cell.complete
+    assert cell.counts["faster_standing_than_mfpd_and_vfmpc"] == 3
+    assert not cell.holds["faster_standing_than_mfpd_and_vfmpc"]
+
+
+def test_outputs_name_every_cell(tmp_path) -> None:
+    grid = cm.ClaimGrid(mus=(0.5, cm.IDEAL), pushes_n=(100.0,), models=("diagonal",))
+    result = cm.evaluate(grid, _by_id(grid))
+    md = cm.render_markdown(result)
+    assert md.count("✓ 4/5") == 2 * 2  # standing claim: both μ × both allocators
+    assert "| μ = 0.5 | ideal |" in md
+    assert "lower peak \\|τ_f1\\|" in md  # the pipe does not split the table row
+    assert any("all 5 claims hold at 100 N: at no μ" in s for s in cm.verdict(result))
+    data = result.as_dict()
+    assert data["cells"]["pinv/diagonal/100N/ideal"]["counts"]["rf_unloading_ge_95pct"] == 5
+    png = cm.write_figure(result, tmp_path / "map.png")
+    assert png is not None and png.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.slow
+def test_one_real_cell_runs_and_resumes(tmp_path) -> None:
+    grid = cm.ClaimGrid(
+        mus=(cm.IDEAL,), pushes_n=(100.0,), allocators=("qp",), models=("full",), seeds=(0,)
+    )
+    first = cm.run_claim_map(grid, tmp_path, workers=2, progress=False, figure=False)
+    assert first.executed == 7 and first.cells[0].complete
+    again = cm.run_claim_map(grid, tmp_path, workers=2, progress=False, figure=False)
+    assert again.executed == 0 and again.skipped == 7
+    assert again.cells[0].counts == first.cells[0].counts

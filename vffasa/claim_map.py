@@ -1,0 +1,542 @@
+"""Where the paper's claims hold: each of its five claims over a grid of conditions.
+
+The reproduction's verdict in the paper's exact setting is one point of a space: the plant's
+friction μ = 0.5 with a 100-N push that is 99 % of μ m g. This study maps the space.
+
+**Grid** (:class:`ClaimGrid`; :data:`FULL` and :data:`COMPACT`): plant friction μ ∈ {0.5, 0.6,
+0.7, 0.8, 1.0, ideal} × push {50, 75, 100} N (literal newtons, +y on the base link's CoM, 1.0–1.5 s)
+× allocator {pinv, qp} × controller model {diagonal, full} × seeds 0–4, low noise. "Ideal" is
+the rigid plant with ``ideal_contacts`` (:class:`vffasa.sim.Plant` ``ideal=True``): every
+commanded foot force applied exactly — no slip, a foot may pull. The QP allocator keeps the
+paper's μ = 0.5 in every cell (the plant's friction is the swept quantity, the controller's
+design is not), and so does the pseudoinverse, which ignores friction anyway. The controller
+model applies to every model-based controller of the cell alike (VF-FASA, DC-PD, VF-MPC); MF-PD
+has no model. VF-MPC is the library's default (with its Riccati terminal cost).
+
+**A cell and a seed** run what the claims need: the ``paper`` scenario with VF-FASA, MF-PD,
+DC-PD and VF-MPC, and VF-FASA's three fault runs (``fault-nominal``, ``fault-leg``,
+``fault-torso``), all with the cell's push. The claims are judged per seed by
+:func:`vffasa.reproduce.judge_claims` on these runs' metrics (:func:`vffasa.metrics.run_metrics`,
+:func:`vffasa.metrics.fault_reduction`) — the same code that judges the reproduction — and a
+claim **holds in a cell** when it holds in at least :data:`HOLD_FRACTION` of the seeds (4 of 5).
+
+**Runs** go through :func:`vffasa.sweep.run_sweep` (local worker processes, one table written
+as runs finish, resumable: an interrupted map continues where it stopped). Outputs:
+``claim_map.png`` (claims × conditions), a Markdown table (:func:`render_markdown`) and the
+counts (:meth:`ClaimMapResult.as_dict`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vffasa.errors import VFFASAError
+from vffasa.experiment import RunSpec
+from vffasa.metrics import fault_reduction
+
+__all__ = [
+    "ALLOCATORS",
+    "COMPACT",
+    "FULL",
+    "HOLD_FRACTION",
+    "IDEAL",
+    "MODELS",
+    "CellResult",
+    "ClaimGrid",
+    "ClaimMapError",
+    "ClaimMapResult",
+    "Condition",
+    "cell_specs",
+    "evaluate",
+    "render_markdown",
+    "run_claim_map",
+    "verdict",
+    "write_figure",
+]
+
+#: Plant friction of the ideal plant (``ideal_contacts``): no slip, a foot may pull.
+IDEAL = "ideal"
+#: The paper's friction coefficient (section IV), kept by the QP allocator in every cell.
+PAPER_MU = 0.5
+ALLOCATORS = ("pinv", "qp")
+#: Controller models: the paper's diagonal of M (section IV) and the full M.
+MODELS = ("diagonal", "full")
+#: Share of seeds in which a claim must hold for it to hold in a cell (4 of 5).
+HOLD_FRACTION = 0.8
+#: Controllers of the ``paper`` runs of a cell (those :func:`judge_claims` compares).
+PAPER_RUN_CONTROLLERS = ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc")
+_MODEL_BASED = frozenset({"vf-fasa", "dc-pd", "vf-mpc"})
+_FAULT_SCENARIOS = ("fault-nominal", "fault-leg", "fault-torso")
+_NOISE = "low"
+
+
+class ClaimMapError(VFFASAError):
+    """A claim-map grid that cannot be run (an empty axis, an unknown value)."""
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One cell of the map.
+
+    Attributes:
+        mu: Plant friction coefficient, or :data:`IDEAL`.
+        push_n: Push magnitude [N] (+y, literal newtons).
+        allocator: "pinv" or "qp".
+        model: "diagonal" or "full" (controller model of the model-based controllers).
+    """
+
+    mu: float | str
+    push_n: float
+    allocator: str
+    model: str
+
+    @property
+    def mu_label(self) -> str:
+        """The plant friction as text: ``ideal`` or ``μ = 0.5``."""
+        return IDEAL if self.mu == IDEAL else f"μ = {float(self.mu):g}"
+
+    @property
+    def key(self) -> str:
+        """Identifier such as ``qp/full/100N/mu=0.7`` (or ``.../ideal``)."""
+        mu = IDEAL if self.mu == IDEAL else f"mu={float(self.mu):g}"
+        return f"{self.allocator}/{self.model}/{self.push_n:g}N/{mu}"
+
+
+@dataclass(frozen=True)
+class ClaimGrid:
+    """The conditions and seeds of a claim map.
+
+    Attributes:
+        mus: Plant friction coefficients (> 0) and/or :data:`IDEAL`.
+        pushes_n: Push magnitudes [N] (> 0).
+        allocators: Subset of :data:`ALLOCATORS`.
+        models: Subset of :data:`MODELS`.
+        seeds: Noise seeds.
+    """
+
+    mus: tuple[float | str, ...]
+    pushes_n: tuple[float, ...]
+    allocators: tuple[str, ...] = ALLOCATORS
+    models: tuple[str, ...] = MODELS
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+
+    def __post_init__(self) -> None:
+        for name in ("mus", "pushes_n", "allocators", "models", "seeds"):
+            if not getattr(self, name):
+                raise ClaimMapError(f"claim map: {name} is empty; expected at least one value")
+        for mu in self.mus:
+            if mu != IDEAL and not (isinstance(mu, (int, float)) and math.isfinite(mu) and mu > 0):
+                raise ClaimMapError(f"claim map: plant mu {mu!r}; expected a number > 0 or 'ideal'")
+        for p in self.pushes_n:
+            if not (math.isfinite(p) and p > 0):
+                raise ClaimMapError(f"claim map: push {p!r} N; expected a finite force > 0 [N]")
+        for a in self.allocators:
+            if a not in ALLOCATORS:
+                raise ClaimMapError(f"claim map: allocator {a!r}; expected one of {ALLOCATORS}")
+        for m in self.models:
+            if m not in MODELS:
+                raise ClaimMapError(f"claim map: controller model {m!r}; expected one of {MODELS}")
+
+    def conditions(self) -> list[Condition]:
+        """Every cell, allocator-major, then model, push and μ."""
+        return [
+            Condition(mu, float(p), a, m)
+            for a in self.allocators
+            for m in self.models
+            for p in self.pushes_n
+            for mu in self.mus
+        ]
+
+    def specs(self) -> list[RunSpec]:
+        """All runs of the map (duplicates — MF-PD has no model — are run once by the sweep)."""
+        out: list[RunSpec] = []
+        for c in self.conditions():
+            for s in self.seeds:
+                out.extend(cell_specs(c, s).values())
+        return out
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON form."""
+        return {
+            "mus": list(self.mus),
+            "pushes_n": list(self.pushes_n),
+            "allocators": list(self.allocators),
+            "models": list(self.models),
+            "seeds": list(self.seeds),
+        }
+
+
+#: The full map (``vffasa reproduce --full``).
+FULL = ClaimGrid(mus=(0.5, 0.6, 0.7, 0.8, 1.0, IDEAL), pushes_n=(50.0, 75.0, 100.0))
+#: The compact slice of the default ``vffasa reproduce``.
+COMPACT = ClaimGrid(mus=(0.5, 0.7, 1.0, IDEAL), pushes_n=(100.0,), seeds=(0,))
+
+
+def cell_specs(condition: Condition, seed: int) -> dict[str, RunSpec]:
+    """The runs of one cell and seed: the ``paper`` runs of four controllers, three fault runs.
+
+    Keys: "controller/allocator/low" and "fault-…/vf-fasa/allocator/low" (:attr:`RunSpec.key`).
+    """
+    a = condition.allocator
+    ideal = condition.mu == IDEAL
+    mu = PAPER_MU if ideal else float(condition.mu)
+    allocator_params = {"mu": PAPER_MU} if a == "qp" else {}
+    diagonal = condition.model == "diagonal"
+
+    def spec(controller: str, scenario: str) -> RunSpec:
+        params = {"diagonal_inertia": True} if diagonal and controller in _MODEL_BASED else {}
+        return RunSpec(
+            controller,
+            a,
+            scenario,
+            _NOISE,
+            int(seed),
+            controller_params=params,
+            allocator_params=dict(allocator_params),
+            push_force=(0.0, float(condition.push_n), 0.0),
+            mu=mu,
+            ideal_contacts=ideal,
+        )
+
+    out = {f"{c}/{a}/{_NOISE}": spec(c, "paper") for c in PAPER_RUN_CONTROLLERS}
+    for sc in _FAULT_SCENARIOS:
+        out[f"{sc}/vf-fasa/{a}/{_NOISE}"] = spec("vf-fasa", sc)
+    return out
+
+
+# ------------------------------------------------------------------------- evaluation
+@dataclass(frozen=True)
+class CellResult:
+    """The claims in one cell.
+
+    Attributes:
+        condition: The cell.
+        counts: Seeds in which each claim held.
+        seeds: Seeds of the grid.
+        evaluated: Seeds whose runs were all present.
+        holds: Whether each claim holds in the cell (≥ :data:`HOLD_FRACTION` of the seeds).
+    """
+
+    condition: Condition
+    counts: dict[str, int]
+    seeds: int
+    evaluated: int
+    holds: dict[str, bool]
+
+    @property
+    def complete(self) -> bool:
+        """Whether every seed's runs were present."""
+        return self.evaluated == self.seeds
+
+
+@dataclass
+class ClaimMapResult:
+    """A claim map.
+
+    Attributes:
+        grid: Its grid.
+        cells: One per condition, in :meth:`ClaimGrid.conditions` order.
+        claims: Claim names (:data:`vffasa.reproduce.CLAIMS`).
+        wall_time_s: Wall time of the runs [s] (0 when evaluated from stored metrics).
+        executed: Runs executed by this call.
+        skipped: Runs found done (resume).
+        files: Files written.
+    """
+
+    grid: ClaimGrid
+    cells: list[CellResult]
+    claims: tuple[str, ...]
+    wall_time_s: float = 0.0
+    executed: int = 0
+    skipped: int = 0
+    files: list[Path] = field(default_factory=list)
+
+    def cell(self, condition: Condition) -> CellResult:
+        """The result of one condition."""
+        for c in self.cells:
+            if c.condition == condition:
+                return c
+        raise KeyError(condition.key)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON form: the grid, the rule, and per cell the counts and verdicts."""
+        return {
+            "grid": self.grid.as_dict(),
+            "hold_rule": f"a claim holds in a cell when it holds in ≥ {HOLD_FRACTION:.0%} of seeds",
+            "claims": list(self.claims),
+            "cells": {
+                c.condition.key: {
+                    "mu": c.condition.mu,
+                    "push_n": c.condition.push_n,
+                    "allocator": c.condition.allocator,
+                    "model": c.condition.model,
+                    "seeds": c.seeds,
+                    "evaluated": c.evaluated,
+                    "counts": c.counts,
+                    "holds": c.holds,
+                }
+                for c in self.cells
+            },
+            "verdict": verdict(self),
+            "wall_time_s": self.wall_time_s,
+            "executed": self.executed,
+            "skipped": self.skipped,
+        }
+
+
+def _unflatten(row: Mapping[str, Any]) -> dict[str, Any]:
+    """A sweep row (dotted metric keys) back into :func:`run_metrics`' nested form."""
+    out: dict[str, Any] = {}
+    for key, value in row.items():
+        parts = key.split(".")
+        node = out
+        for p in parts[:-1]:
+            child = node.get(p)
+            if not isinstance(child, dict):
+                child = {}
+                node[p] = child
+            node = child
+        node[parts[-1]] = value
+    return out
+
+
+def judge_seed(metrics: Mapping[str, Mapping[str, Any]], allocator: str) -> dict[str, bool]:
+    """The claims on one cell's runs for one seed (keys of :func:`cell_specs`).
+
+    A claim :func:`judge_claims` cannot judge (a missing run) does not hold.
+    """
+    from vffasa.reproduce import CLAIMS, judge_claims
+
+    runs = {k: dict(v) for k, v in metrics.items() if not k.startswith("fault")}
+    nominal = metrics[f"fault-nominal/vf-fasa/{allocator}/{_NOISE}"]
+    fault: dict[str, Any] = {}
+    for sc in ("fault-leg", "fault-torso"):
+        weighted = metrics[f"{sc}/vf-fasa/{allocator}/{_NOISE}"]
+        red: dict[str, Any] = dict(fault_reduction(dict(weighted), dict(nominal)))
+        red["status"] = weighted.get("status")
+        red["nominal_status"] = nominal.get("status")
+        fault[f"{sc}/{allocator}"] = red
+    judged = judge_claims(runs, fault, allocator)
+    return {k: bool(judged.get(k)) for k in CLAIMS}
+
+
+def evaluate(grid: ClaimGrid, metrics_by_id: Mapping[str, Mapping[str, Any]]) -> ClaimMapResult:
+    """Judge every claim in every cell from run metrics.
+
+    Args:
+        grid: The map's grid.
+        metrics_by_id: :func:`vffasa.metrics.run_metrics` (nested) or sweep rows (dotted keys)
+            by :func:`vffasa.sweep.run_id` of their spec.
+
+    Returns:
+        The map. A seed with a missing run counts as "not holding" and is reported in
+        ``evaluated``.
+    """
+    from vffasa.reproduce import CLAIMS
+    from vffasa.sweep import run_id
+
+    claims = tuple(CLAIMS)
+    need = math.ceil(HOLD_FRACTION * len(grid.seeds) - 1e-9)
+    cells = []
+    for cond in grid.conditions():
+        counts = dict.fromkeys(claims, 0)
+        evaluated = 0
+        for seed in grid.seeds:
+            specs = cell_specs(cond, seed)
+            found = {k: metrics_by_id.get(run_id(s)) for k, s in specs.items()}
+            if any(v is None for v in found.values()):
+                continue
+            evaluated += 1
+            nested = {k: _unflatten(v) for k, v in found.items() if v is not None}
+            for claim, ok in judge_seed(nested, cond.allocator).items():
+                counts[claim] += int(ok)
+        holds = {c: counts[c] >= need for c in claims}
+        cells.append(CellResult(cond, counts, len(grid.seeds), evaluated, holds))
+    return ClaimMapResult(grid, cells, claims)
+
+
+# ------------------------------------------------------------------------- running
+def run_claim_map(
+    grid: ClaimGrid,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    progress: bool = True,
+    figure: bool = True,
+) -> ClaimMapResult:
+    """Run (or resume) the grid's runs with the sweep machinery, judge, write figure and table.
+
+    Args:
+        grid: :data:`COMPACT`, :data:`FULL` or any :class:`ClaimGrid`.
+        out: Directory of the sweep (``runs.csv``, ``rows.jsonl``, …), ``claim_map.png`` and
+            ``claim_map.md``. An existing sweep there is resumed.
+        workers: Worker processes (default: the sweep's).
+        progress: Draw a progress bar on stderr.
+        figure: Write ``claim_map.png`` (needs matplotlib; skipped without it).
+
+    Returns:
+        The map, with the sweep's counts and wall time.
+    """
+    from vffasa.sim.log import atomic_write
+    from vffasa.sweep import run_sweep
+
+    out = Path(out)
+    start = time.perf_counter()
+    sweep = run_sweep(
+        grid.specs(), out, workers=workers, resume=True, progress=progress, plots=False
+    )
+    by_id = {str(r["run_id"]): r for r in sweep.rows}
+    result = evaluate(grid, by_id)
+    result.wall_time_s = time.perf_counter() - start
+    result.executed, result.skipped = sweep.executed, sweep.skipped
+    md = out / "claim_map.md"
+    atomic_write(md, render_markdown(result).encode())
+    result.files = [md]
+    if figure:
+        png = write_figure(result, out / "claim_map.png")
+        if png is not None:
+            result.files.append(png)
+    return result
+
+
+# ------------------------------------------------------------------------- output
+_SHORT = {
+    "faster_standing_than_mfpd_and_vfmpc": "stands faster than MF-PD and VF-MPC",
+    "smaller_push_deviation_than_pds": "smaller push deviation than the PDs",
+    "lower_attitude_rmse_than_pds": "lower attitude RMSE than the PDs",
+    "rf_unloading_ge_95pct": "unloads the right-front foot ≥ 95 %",
+    "torso_torque_reduction": "torso weights lower peak |τ_f1|",
+}
+
+
+def _groups(result: ClaimMapResult) -> list[tuple[str, str]]:
+    return [(a, m) for a in result.grid.allocators for m in result.grid.models]
+
+
+def _mu_text(mus: Iterable[float | str]) -> str:
+    return ", ".join(IDEAL if m == IDEAL else f"{float(m):g}" for m in mus)
+
+
+def verdict(result: ClaimMapResult) -> list[str]:
+    """Sentences about the map: per allocator and model, where all five claims hold."""
+    lines = []
+    for a, m in _groups(result):
+        parts = []
+        for p in result.grid.pushes_n:
+            mus = [
+                mu
+                for mu in result.grid.mus
+                if all(result.cell(Condition(mu, float(p), a, m)).holds.values())
+            ]
+            parts.append(f"{p:g} N: {'μ ∈ {' + _mu_text(mus) + '}' if mus else 'at no μ'}")
+        lines.append(
+            f"{a}, {m} model — all {len(result.claims)} claims hold at " + "; ".join(parts)
+        )
+    never = [c for c in result.claims if not any(cell.holds[c] for cell in result.cells)]
+    if never:
+        lines.append("never holding in any cell: " + ", ".join(_SHORT.get(c, c) for c in never))
+    return lines
+
+
+def render_markdown(result: ClaimMapResult, heading: str = "##") -> str:
+    """The map as Markdown: one table per allocator and model (claims × push, columns μ)."""
+    g = result.grid
+    n = len(g.seeds)
+    need = math.ceil(HOLD_FRACTION * n - 1e-9)
+    lines = [
+        f"{heading} Where the paper's claims hold",
+        "",
+        f"Plant friction μ × push × allocator × controller model, {n} seed(s) at low noise; a"
+        f" claim holds in a cell (✓) when it holds in at least {need} of the {n} seeds (the"
+        " count is the number of seeds in which it held). 'ideal' is the rigid plant that"
+        " applies every commanded foot force exactly (no slip, a foot may pull); the QP keeps"
+        f" μ = {PAPER_MU} in every cell. The controller model is that of VF-FASA, DC-PD and"
+        " VF-MPC alike; VF-MPC is the default one (Riccati terminal cost). Claims are judged by"
+        " `vffasa.reproduce.judge_claims`, as in the tables above.",
+        "",
+        *(f"- {s}" for s in verdict(result)),
+        "",
+    ]
+    header = ["claim", "push [N]", *(IDEAL if mu == IDEAL else f"μ = {mu:g}" for mu in g.mus)]
+    for a, m in _groups(result):
+        lines += [
+            f"**{a}, {m} model**",
+            "",
+            "| " + " | ".join(header) + " |",
+            "| " + " | ".join(["---"] * len(header)) + " |",
+        ]
+        for claim in result.claims:
+            for p in g.pushes_n:
+                cells = []
+                for mu in g.mus:
+                    c = result.cell(Condition(mu, float(p), a, m))
+                    mark = "✓" if c.holds[claim] else "✗"
+                    extra = "" if c.complete else f" ({c.evaluated} run)"
+                    cells.append(f"{mark} {c.counts[claim]}/{n}{extra}")
+                name = _SHORT.get(claim, claim).replace("|", "\\|")
+                lines.append("| " + " | ".join([name, f"{p:g}", *cells]) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write_figure(result: ClaimMapResult, path: str | Path) -> Path | None:
+    """``claims × conditions``: one panel per allocator and model, the share of seeds per cell.
+
+    Returns:
+        The path, or ``None`` when matplotlib is missing.
+    """
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    import numpy as np
+
+    from vffasa.sim.log import atomic_write
+
+    g = result.grid
+    groups = _groups(result)
+    cols = [(p, mu) for p in g.pushes_n for mu in g.mus]
+    n = len(g.seeds)
+    fig, axes = plt.subplots(
+        len(groups),
+        1,
+        figsize=(max(6.0, 0.55 * len(cols) + 3.5), 1.9 * len(groups) + 0.8),
+        squeeze=False,
+    )
+    for ax, (a, m) in zip(axes[:, 0], groups, strict=True):
+        share = np.zeros((len(result.claims), len(cols)))
+        for j, (p, mu) in enumerate(cols):
+            cell = result.cell(Condition(mu, float(p), a, m))
+            for i, claim in enumerate(result.claims):
+                share[i, j] = cell.counts[claim] / n
+                mark = "✓" if cell.holds[claim] else "✗"
+                ax.text(j, i, mark, ha="center", va="center", fontsize=8)
+        ax.imshow(share, cmap="RdYlGn", vmin=0.0, vmax=1.0, aspect="auto")
+        ax.set_yticks(range(len(result.claims)))
+        ax.set_yticklabels([_SHORT.get(c, c) for c in result.claims], fontsize=7)
+        ax.set_xticks(range(len(cols)))
+        ax.set_xticklabels(
+            [f"{IDEAL if mu == IDEAL else f'μ={mu:g}'}\n{p:g} N" for p, mu in cols], fontsize=6
+        )
+        ax.set_title(f"{a}, {m} controller model", fontsize=9)
+    fig.suptitle(
+        f"Where the paper's claims hold (share of {n} seed(s); ✓: ≥ {HOLD_FRACTION:.0%})",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    plt.close(fig)
+    path = Path(path)
+    atomic_write(path, buf.getvalue())
+    return path
