@@ -134,7 +134,8 @@ def test_outputs_name_every_cell(tmp_path) -> None:
     assert md.count("✓ 4/5") == 2 * 2  # standing claim: both μ × both allocators
     assert "| μ = 0.5 | ideal |" in md
     assert "lower peak \\|τ_f1\\|" in md  # the pipe does not split the table row
-    assert any("all 5 claims hold at 100 N: at no μ" in s for s in cm.verdict(result))
+    assert all("all claims hold at no μ" in s for s in cm.verdict(result))
+    assert cm.threshold(result, "qp", "diagonal", 100.0, "rf_unloading_ge_95pct") == 0.5
     data = result.as_dict()
     assert data["cells"]["pinv/diagonal/100N/ideal"]["counts"]["rf_unloading_ge_95pct"] == 5
     png = cm.write_figure(result, tmp_path / "map.png")
@@ -151,3 +152,22 @@ def test_one_real_cell_runs_and_resumes(tmp_path) -> None:
     again = cm.run_claim_map(grid, tmp_path, workers=2, progress=False, figure=False)
     assert again.executed == 0 and again.skipped == 7
     assert again.cells[0].counts == first.cells[0].counts
+
+
+def test_threshold_is_the_smallest_mu_from_which_a_claim_holds_for_good() -> None:
+    grid = cm.ClaimGrid(
+        mus=(0.5, 0.7, 1.0, cm.IDEAL), pushes_n=(100.0,), allocators=("pinv",), models=("full",)
+    )
+    by_id = _by_id(grid)
+    # Break the unloading claim at μ = 0.5 and at μ = 1.0 (3 N → 99 N): it then holds for good
+    # only on the ideal plant; at μ = 0.7 it holds, but not from there on.
+    for mu in (0.5, 1.0):
+        for seed in grid.seeds:
+            spec = cm.cell_specs(cm.Condition(mu, 100.0, "pinv", "full"), seed)
+            by_id[run_id(spec["fault-leg/vf-fasa/pinv/low"])]["fault.rf_fz_mean_n"] = 99.0
+    result = cm.evaluate(grid, by_id)
+    assert cm.threshold(result, "pinv", "full", 100.0, "rf_unloading_ge_95pct") == cm.IDEAL
+    assert cm.threshold(result, "pinv", "full", 100.0, "lower_attitude_rmse_than_pds") == 0.5
+    assert cm.threshold(result, "pinv", "full", 100.0, "torso_torque_reduction") is None
+    assert cm.threshold(result, "pinv", "full", 100.0) is None
+    assert "unloads the right-front foot ≥ 95 % only on the ideal plant" in cm.verdict(result)[0]

@@ -115,6 +115,7 @@ def test_fault_metrics_under_both_definitions():
     # The paper's reading: W = I peak over the whole run, weighted peak after the ramp.
     assert red["rf_fz_peak_nominal_n"] == pytest.approx(175.0, rel=1e-4)
     assert red["rf_fz_peak_nominal_t_s"] == pytest.approx(0.1, abs=1e-3)
+    assert red["rf_fz_peak_nominal_by_phase_n"]["fault"] == pytest.approx(40.0, rel=1e-6)
     assert red["rf_fz_peak_weighted_n"] == pytest.approx(4.0, rel=1e-4)
     assert red["rf_fz_peak_reduction_pct"] == pytest.approx(100 * (1 - 4.0 / 175.0), rel=1e-4)
     assert red["tau_f1_run_peak_nominal_nm"] == pytest.approx(12.1, rel=1e-4)

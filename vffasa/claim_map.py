@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,6 +55,7 @@ __all__ = [
     "evaluate",
     "render_markdown",
     "run_claim_map",
+    "threshold",
     "verdict",
     "write_figure",
 ]
@@ -418,28 +419,45 @@ def _groups(result: ClaimMapResult) -> list[tuple[str, str]]:
     return [(a, m) for a in result.grid.allocators for m in result.grid.models]
 
 
-def _mu_text(mus: Iterable[float | str]) -> str:
-    return ", ".join(IDEAL if m == IDEAL else f"{float(m):g}" for m in mus)
+def threshold(
+    result: ClaimMapResult, allocator: str, model: str, push_n: float, claim: str | None = None
+) -> float | str | None:
+    """The smallest plant μ from which a claim (or, with ``claim=None``, every claim) holds.
+
+    "From which" means at that μ and at every larger one of the grid, the ideal plant counting
+    as the largest. Returns the μ, :data:`IDEAL` when only the ideal plant passes, or ``None``
+    when not even that does.
+    """
+    order = sorted(result.grid.mus, key=lambda mu: math.inf if mu == IDEAL else float(mu))
+    found: float | str | None = None
+    for mu in reversed(order):
+        cell = result.cell(Condition(mu, float(push_n), allocator, model))
+        ok = all(cell.holds.values()) if claim is None else cell.holds[claim]
+        if not ok:
+            break
+        found = mu
+    return found
+
+
+def _from_text(mu: float | str | None) -> str:
+    if mu is None:
+        return "at no μ"
+    if mu == IDEAL:
+        return "only on the ideal plant"
+    return f"for μ ≥ {float(mu):g}"
 
 
 def verdict(result: ClaimMapResult) -> list[str]:
-    """Sentences about the map: per allocator and model, where all five claims hold."""
+    """Sentences about the map: per allocator, model and push, from which plant μ claims hold."""
     lines = []
     for a, m in _groups(result):
-        parts = []
         for p in result.grid.pushes_n:
-            mus = [
-                mu
-                for mu in result.grid.mus
-                if all(result.cell(Condition(mu, float(p), a, m)).holds.values())
-            ]
-            parts.append(f"{p:g} N: {'μ ∈ {' + _mu_text(mus) + '}' if mus else 'at no μ'}")
-        lines.append(
-            f"{a}, {m} model — all {len(result.claims)} claims hold at " + "; ".join(parts)
-        )
-    never = [c for c in result.claims if not any(cell.holds[c] for cell in result.cells)]
-    if never:
-        lines.append("never holding in any cell: " + ", ".join(_SHORT.get(c, c) for c in never))
+            every = _from_text(threshold(result, a, m, p))
+            each = "; ".join(
+                f"{_SHORT.get(c, c)} {_from_text(threshold(result, a, m, p, c))}"
+                for c in result.claims
+            )
+            lines.append(f"{a}, {m} model, {p:g} N push: all claims hold {every} ({each})")
     return lines
 
 

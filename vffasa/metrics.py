@@ -22,7 +22,8 @@ paper's definitions:
     peak over the whole run (``*_peak_run``, with the time it occurs), and the weighted number as
     the peak once the weights have reached 100 (``*_peak_weighted_window``: from the end of the
     scenario's last weight ramp or base shift to the window's end, 2.5–4 s). The same for |τ_f1|
-    ("peak torso joint torque 12.1 → 4.6 N·m").
+    ("peak torso joint torque 12.1 → 4.6 N·m"). The peak of each phase (``rf_fz_peak_by_phase_n``)
+    shows where the whole-run peak comes from.
 
   The reductions against the W = I run are :func:`fault_reduction`.
 * **Crawl** (scenarios with a gait, :func:`crawl_metrics`): distance walked vs commanded, base
@@ -226,6 +227,11 @@ def run_metrics(run) -> dict[str, object]:
             entry["rf_fz_peak_run_n"] = float(fz[i])
             entry["rf_fz_peak_run_t_s"] = float(t[i])
             entry["rf_fz_peak_weighted_window_n"] = float(np.max(fz[sel_weighted]))
+            entry["rf_fz_peak_by_phase_n"] = {
+                name: float(np.max(fz[run.window(*window)]))
+                for name, window in run.metadata.get("scenario", {}).get("phases", {}).items()
+                if np.any(run.window(*window))
+            }
         if run["torques"].shape[1]:
             tau = np.abs(run["torques"][:, 0])
             entry["tau_f1_peak_nm"] = float(np.max(tau[sel]))
@@ -369,6 +375,8 @@ def fault_reduction(weighted: dict[str, object], nominal: dict[str, object]) -> 
             out[f"{stem}_reduction_pct"] = 100.0 * (1.0 - w[wtd] / n[nom])
     if "rf_fz_peak_run_t_s" in n:
         out["rf_fz_peak_nominal_t_s"] = n["rf_fz_peak_run_t_s"]
+    if "rf_fz_peak_by_phase_n" in n:
+        out["rf_fz_peak_nominal_by_phase_n"] = n["rf_fz_peak_by_phase_n"]
     if "tau_f1_peak_run_t_s" in n:
         out["tau_f1_run_peak_nominal_t_s"] = n["tau_f1_peak_run_t_s"]
     return out

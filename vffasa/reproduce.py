@@ -463,6 +463,8 @@ def _figures(out: Path, logs: Mapping[str, Path], metrics: Mapping[str, Any]) ->
 def _fmt(x: Any, digits: int = 3) -> str:
     if x is None:
         return "—"
+    if isinstance(x, Mapping):
+        return ", ".join(f"{k} {_fmt(v, digits)}" for k, v in x.items())
     if isinstance(x, bool):
         return "yes" if x else "no"
     if isinstance(x, float):
@@ -606,6 +608,11 @@ def render_report(metrics: Mapping[str, Any]) -> str:
             "fault-leg",
         ),
         ("rf_fz_peak_nominal_t_s", "paper's reading: time of that peak [s]", "fault-leg"),
+        (
+            "rf_fz_peak_nominal_by_phase_n",
+            "paper's reading: peak f_z,rf at W = I in each phase [N]",
+            "fault-leg",
+        ),
         (
             "rf_fz_peak_weighted_n",
             "paper's reading: peak f_z,rf, w_rf = 100, 2.5–4 s [N]",
