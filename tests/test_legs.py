@@ -7,19 +7,16 @@ import warnings
 import numpy as np
 import pytest
 
+import vffasa
 from vffasa import robots
-from vffasa.allocation import AllocationStatus, QPAllocator, WeightedPseudoInverse
+from vffasa.allocation import AllocationStatus, QPAllocator
+from vffasa.controllers import VFFASA, Reference
 from vffasa.errors import URDFError
+from vffasa.leg_mapping import MasslessLegs
 from vffasa.legs import LegKinematics
+from vffasa.state import paper_configuration
 
-ROBOTS = ["solo12", "go2"]
-try:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        robots.load("crocodile-full")
-    ROBOTS.append("crocodile-full")
-except Exception:  # the full crocodile URDF may not be there yet
-    pass
+ROBOTS = ["solo12", "go2", "crocodile-full"]
 
 
 def _load(name):
@@ -71,13 +68,26 @@ def test_leg_torques_by_virtual_work(robot):
             assert tau[j] == pytest.approx(-forces[i] @ dp, abs=1e-6)
 
 
-def test_allocator_reports_leg_torques(robot):
-    _, _, d = _state(robot)
-    for alloc in (QPAllocator(robot, legs=True), WeightedPseudoInverse(robot, legs=True)):
-        a = alloc.allocate(d, d.gravity)
-        assert a.status in (AllocationStatus.SOLVED, AllocationStatus.UNCONSTRAINED)
-        assert a.legs is not None and a.legs_ok
-        assert set(a.legs.torques) == set(d.stance)
+def test_control_step_reports_leg_torques(robot):
+    """ControlStep's leg layer: τ_leg balances the allocated foot force by virtual work."""
+    q, _, d = _state(robot)
+    step = vffasa.ControlStep(robot, VFFASA(robot), QPAllocator(robot), legs=MasslessLegs(robot))
+    state = vffasa.MeasuredState.from_arrays(q, np.zeros(robot.nv), robot.torso_joints)
+    contacts = vffasa.Contacts.flat(d.stance, d.foot_positions)
+    out = step(state, contacts, Reference.hold(paper_configuration(q)))
+    assert out.status in (AllocationStatus.SOLVED, AllocationStatus.RELAXED)
+    res = step.legs.last
+    assert res is not None and res.ok
+    lk, h, col = step.legs.kinematics, 1e-6, 0
+    for i, foot in enumerate(out.stance):
+        for iq in lk.leg(foot).idx_q:
+            qp, qm = res.q.copy(), res.q.copy()
+            qp[iq] += h
+            qm[iq] -= h
+            dp = (lk.foot_position(qp, foot) - lk.foot_position(qm, foot)) / (2 * h)
+            assert out.joint_torques[col] == pytest.approx(-out.forces[i] @ dp, abs=1e-6)
+            col += 1
+    assert col == len(out.joint_names) == len(out.joint_torques)
 
 
 def test_effort_and_reach_violations_are_flagged():

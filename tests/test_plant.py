@@ -167,20 +167,21 @@ def test_noise_is_seeded_and_scaled(croc):
 def test_paper_timeline(croc):
     sc = make_scenario("paper", croc)
     assert sc.duration == 4.0
-    assert sc.reference(0.0, croc).q[5] == pytest.approx(0.2)  # the step at t = 0
+    assert sc.reference(0.0, croc).q_d[5] == pytest.approx(0.2)  # the step at t = 0
     assert sc.start_height == 0.0
     assert [p.force for p in sc.pushes_at(1.2)] == [(0.0, 100.0, 0.0)]
     assert sc.pushes_at(0.99) == [] and sc.pushes_at(1.5) == []
     r2 = sc.reference(2.5, croc)  # a quarter period of the 0.5 Hz sine
-    assert r2.q[3] == pytest.approx(0.020)
-    assert r2.v[3] == pytest.approx(0.0, abs=1e-12)
-    assert r2.a[3] == pytest.approx(-0.020 * (2 * math.pi * 0.5) ** 2)
-    # Finite differences of the reference are its rates.
+    assert r2.q_d[3] == pytest.approx(0.020)
+    assert r2.v_d[3] == pytest.approx(0.0, abs=1e-12)
+    assert r2.a_d[3] == pytest.approx(-0.020 * (2 * math.pi * 0.5) ** 2)
+    # Finite differences of the positions and torso angles are their rates (the angular part,
+    # the world angular velocity, is checked on SO(3) in test_reference.py).
     h = 1e-6
     r_a, r_b = sc.reference(2.3, croc), sc.reference(2.3 + h, croc)
-    np.testing.assert_allclose((r_b.q - r_a.q) / h, r_a.v, atol=1e-4)
-    np.testing.assert_allclose((r_b.v - r_a.v) / h, r_a.a, atol=1e-3)
-    assert sc.reference(4.0 + 1e-9, croc).q[3] == 0.0
+    np.testing.assert_allclose((r_b.q_d - r_a.q_d)[3:] / h, r_a.v_d[3:], atol=1e-4)
+    np.testing.assert_allclose((r_b.v_d - r_a.v_d)[3:] / h, r_a.a_d[3:], atol=1e-3)
+    assert sc.reference(4.0 + 1e-9, croc).q_d[3] == 0.0
 
 
 def test_fault_scenarios_ramp_weights_and_shift(croc):
@@ -196,7 +197,7 @@ def test_fault_scenarios_ramp_weights_and_shift(croc):
 
 def test_scenarios_scale_to_other_robots(solo, croc):
     sc = make_scenario("push", solo)
-    assert sc.reference(0.5, solo).q[5] == pytest.approx(solo.standing_height)
+    assert sc.reference(0.5, solo).q_d[5] == pytest.approx(solo.standing_height)
     (push,) = sc.pushes_at(1.2)
 
     # Same tipping ratio push * height / (weight * half spread) as the crocodile's.

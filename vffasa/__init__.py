@@ -10,6 +10,7 @@ over any URDF, on Pinocchio and ProxSuite.
 * :mod:`vffasa.robot` / :mod:`vffasa.robots` — the reduced model of any URDF, built-in robots;
 * :mod:`vffasa.fasa`, :mod:`vffasa.controllers` — FASA design, VF-FASA and the baselines;
 * :mod:`vffasa.allocation` — the mapping matrix, the weighted pseudoinverse, the QP;
+* :class:`vffasa.ControlStep` — one real-time step (measured state in, forces and torques out);
 * :mod:`vffasa.sim`, :mod:`vffasa.metrics`, :mod:`vffasa.experiment` — simulation and metrics;
 * :mod:`vffasa.reproduce`, :mod:`vffasa.sweep`, :mod:`vffasa.tune`, :mod:`vffasa.bench` — studies;
 * :mod:`vffasa.viz` — the meshcat viewer and the figures (imported on first use).
@@ -28,15 +29,21 @@ from vffasa import (
     srdf,
     state,
 )
+from vffasa.control_step import ControlStep, StepResult
 from vffasa.errors import VFFASAError
+from vffasa.measurement import Contacts, MeasuredState
 from vffasa.robot import Dynamics, Foot, Robot
 
 __version__ = "0.1.0.dev0"
 
 __all__ = [
+    "Contacts",
+    "ControlStep",
     "Dynamics",
     "Foot",
+    "MeasuredState",
     "Robot",
+    "StepResult",
     "VFFASAError",
     "__version__",
     "allocation",

@@ -64,7 +64,7 @@ class Foot:
     hip_frame: str | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Dynamics:
     """Rigid-body terms of the reduced model at one state (eq. 7 and 22–24).
 
@@ -611,22 +611,19 @@ class Robot:
         jac = x @ (_POINT_MAP @ J).reshape(4, -1)
         jac *= mask
         jac.shape = (k, 3, self._nv)
-        out = Dynamics.__new__(Dynamics)
-        # Frozen dataclass: fill its fields directly (its __init__ costs microseconds per step).
-        out.__dict__.update(
-            q=q,
-            v=v,
-            M=M.copy(),
-            nle=nle.copy(),
-            gravity=g.copy(),
-            damping_force=self._neg_damping * v,
-            rotation=J[:3, :3].copy(),  # the free flyer's linear block is ^wR_b
-            stance=names,
-            foot_positions=pos,
-            foot_jacobians=jac,
-            n_torso=self._n_torso,
+        return Dynamics(
+            q,
+            v,
+            M.copy(),
+            nle.copy(),
+            g.copy(),
+            self._neg_damping * v,
+            J[:3, :3].copy(),  # the free flyer's linear block is ^wR_b
+            names,
+            pos,
+            jac,
+            self._n_torso,
         )
-        return out
 
     def _bind_views(self) -> None:
         """Keep numpy views of data.M, nle, g, J (live: Pinocchio writes them in place)."""

@@ -11,7 +11,13 @@ from __future__ import annotations
 from typing import Any
 
 from vffasa.allocation.base import Allocation, AllocationStatus, Allocator, Weights
-from vffasa.allocation.friction import CONE_KINDS, FrictionCone, check_normal, tangent_basis
+from vffasa.allocation.friction import (
+    CONE_KINDS,
+    ConeKind,
+    FrictionCone,
+    check_normal,
+    tangent_basis,
+)
 from vffasa.allocation.mapping import (
     MappingWorkspace,
     assemble_input,
@@ -31,6 +37,7 @@ __all__ = [
     "Allocation",
     "AllocationStatus",
     "Allocator",
+    "ConeKind",
     "FrictionCone",
     "MappingWorkspace",
     "QPAllocator",

@@ -9,16 +9,13 @@ from __future__ import annotations
 import enum
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
 from vffasa.errors import AllocationError, UnknownNameError
 from vffasa.robot import Dynamics, Robot
-
-if TYPE_CHECKING:
-    from vffasa.legs import LegTorques
 
 __all__ = ["Allocation", "AllocationStatus", "Allocator", "Weights"]
 
@@ -39,37 +36,78 @@ class AllocationStatus(enum.Enum):
     DAMPED = "damped"
 
 
-@dataclass
 class Weights:
     """Diagonal weights W_n of the allocation (eq. 31, 37): one per force component and torso joint.
 
     Raising a foot's weights unloads it (fault tolerance, gait transitions); raising the torso
     weights lowers the torso torques (section V.C).
 
+    Weights are immutable: :meth:`with_foot` and :meth:`with_torso` return new weights, which an
+    allocator takes through :meth:`Allocator.set_weights` (or its ``weights`` attribute, or the
+    ``weights`` argument of :class:`vffasa.ControlStep`). Their arrays are read-only, so a change
+    made in place (``weights.feet["rf"][:] = 100``) raises instead of being silently ignored by
+    an allocator's cache.
+
     Args:
         foot_names: Names of all feet of the robot.
         n_torso: Number of torso joints.
+        feet: Per-foot weights: one value for x, y, z or three (default 1).
+        torso: Torso weights: one value or one per joint (default 1).
+
+    Raises:
+        UnknownNameError: A weight for a foot the robot does not have.
+        AllocationError: A weight that is not finite and positive, or the wrong count.
     """
+
+    __slots__ = ("feet", "foot_names", "n_torso", "torso")
 
     foot_names: tuple[str, ...]
     n_torso: int
-    feet: dict[str, np.ndarray] = field(default_factory=dict)
-    torso: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    feet: Mapping[str, np.ndarray]
+    torso: np.ndarray
 
-    def __post_init__(self) -> None:
-        self.foot_names = tuple(self.foot_names)
-        for name in self.foot_names:
-            self.feet.setdefault(name, np.ones(3))
-        if self.torso.shape != (self.n_torso,):
-            self.torso = np.ones(self.n_torso)
+    def __init__(
+        self,
+        foot_names: Sequence[str],
+        n_torso: int,
+        feet: Mapping[str, float | Sequence[float] | np.ndarray] | None = None,
+        torso: float | Sequence[float] | np.ndarray | None = None,
+    ) -> None:
+        names = tuple(foot_names)
+        given = dict(feet or {})
+        for name in given:
+            if name not in names:
+                raise UnknownNameError("foot", name, names)
+        table = {
+            name: _frozen(_foot_vector(name, given[name]) if name in given else np.ones(3))
+            for name in names
+        }
+        tq = np.ones(n_torso) if torso is None else _torso_vector(torso, n_torso)
+        object.__setattr__(self, "foot_names", names)
+        object.__setattr__(self, "n_torso", int(n_torso))
+        object.__setattr__(self, "feet", MappingProxyType(table))
+        object.__setattr__(self, "torso", _frozen(tq))
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError(f"Weights are immutable; use with_foot/with_torso (tried {name!r})")
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Weights):
+            return NotImplemented
+        return self.as_dict() == other.as_dict() and self.foot_names == other.foot_names
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"Weights({self.as_dict()})"
 
     @classmethod
     def for_robot(cls, robot: Robot) -> Weights:
         """Unit weights (W = I) for every foot and torso joint of ``robot``."""
         return cls(robot.foot_names, robot.n_torso)
 
-    def set_foot(self, name: str, weight: float | Sequence[float]) -> None:
-        """Set the weights of foot ``name``: one value for x, y, z, or three.
+    def with_foot(self, name: str, weight: float | Sequence[float] | np.ndarray) -> Weights:
+        """New weights with foot ``name`` set: one value for x, y, z, or three.
 
         Raises:
             UnknownNameError: No such foot.
@@ -77,24 +115,15 @@ class Weights:
         """
         if name not in self.feet:
             raise UnknownNameError("foot", name, self.foot_names)
-        w = np.broadcast_to(np.asarray(weight, dtype=float), (3,)).copy()
-        _check_positive(w, f"weights of foot {name!r}")
-        self.feet[name] = w
+        return Weights(self.foot_names, self.n_torso, {**self.feet, name: weight}, self.torso)
 
-    def set_torso(self, weight: float | Sequence[float]) -> None:
-        """Set the torso joint weights: one value for all joints, or one per joint.
+    def with_torso(self, weight: float | Sequence[float] | np.ndarray) -> Weights:
+        """New weights with the torso joints set: one value for all joints, or one per joint.
 
         Raises:
             AllocationError: A weight that is not finite and positive, or the wrong count.
         """
-        try:
-            w = np.broadcast_to(np.asarray(weight, dtype=float), (self.n_torso,)).copy()
-        except ValueError:
-            raise AllocationError(
-                f"torso weights {weight!r}: expected one value or {self.n_torso}"
-            ) from None
-        _check_positive(w, "torso weights")
-        self.torso = w
+        return Weights(self.foot_names, self.n_torso, self.feet, weight)
 
     def vector(self, stance: Sequence[str]) -> np.ndarray:
         """The diagonal of W_n for the given stance feet, in the order of u (eq. 28)."""
@@ -108,14 +137,33 @@ class Weights:
         out["torso"] = self.torso.tolist()
         return out
 
-    def copy(self) -> Weights:
-        """An independent copy."""
-        return Weights(
-            self.foot_names,
-            self.n_torso,
-            {k: v.copy() for k, v in self.feet.items()},
-            self.torso.copy(),
-        )
+
+def _frozen(w: np.ndarray) -> np.ndarray:
+    w = np.array(w, dtype=float)
+    w.setflags(write=False)
+    return w
+
+
+def _foot_vector(name: str, weight: object) -> np.ndarray:
+    try:
+        w = np.broadcast_to(np.asarray(weight, dtype=float), (3,)).copy()
+    except (TypeError, ValueError):
+        raise AllocationError(
+            f"weights of foot {name!r}: {weight!r}; expected one value or three (x, y, z)"
+        ) from None
+    _check_positive(w, f"weights of foot {name!r}")
+    return w
+
+
+def _torso_vector(weight: object, n_torso: int) -> np.ndarray:
+    try:
+        w = np.broadcast_to(np.asarray(weight, dtype=float), (n_torso,)).copy()
+    except (TypeError, ValueError):
+        raise AllocationError(
+            f"torso weights {weight!r}: expected one value or {n_torso}"
+        ) from None
+    _check_positive(w, "torso weights")
+    return w
 
 
 def _check_positive(w: np.ndarray, what: str) -> None:
@@ -123,7 +171,7 @@ def _check_positive(w: np.ndarray, what: str) -> None:
         raise AllocationError(f"{what} must be finite and > 0 (W_n positive definite); got {w}")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Allocation:
     """The result of one allocation.
 
@@ -140,9 +188,6 @@ class Allocation:
         active: Names of the active inequality constraints (e.g. "rf:friction", "lh:f_max",
             "q_f1:tau_max").
         message: Human-readable detail on a non-SOLVED status.
-        legs: Joint torques of the stance legs, when the allocator was asked for them
-            (``legs=True``); check :attr:`legs_ok` — a leg over its effort limit or reach is
-            flagged there, never clipped.
     """
 
     u: np.ndarray
@@ -156,12 +201,6 @@ class Allocation:
     solve_time: float = 0.0
     active: tuple[str, ...] = ()
     message: str = ""
-    legs: LegTorques | None = None
-
-    @property
-    def legs_ok(self) -> bool:
-        """False when a stance leg exceeds an effort limit or its reach, or its IK failed."""
-        return self.legs is None or self.legs.ok
 
     def force(self, foot: str) -> np.ndarray:
         """Force [N] of a stance foot; zero for a foot in swing."""
@@ -186,16 +225,25 @@ class Allocator(ABC):
 
     def __init__(self, robot: Robot, weights: Weights | None = None) -> None:
         self.robot = robot
-        self.weights = weights.copy() if weights is not None else Weights.for_robot(robot)
+        self.weights: Weights = Weights.for_robot(robot) if weights is None else weights
 
     def set_weights(
-        self, feet: Mapping[str, float | Sequence[float]] | None = None, torso=None
-    ) -> None:
-        """Change weights between steps: ``feet={"rf": 100}``, ``torso=100``."""
-        for name, w in (feet or {}).items():
-            self.weights.set_foot(name, w)
+        self,
+        feet: Mapping[str, float | Sequence[float]] | None = None,
+        torso: float | Sequence[float] | None = None,
+    ) -> Weights:
+        """Change weights between steps: ``feet={"rf": 100}``, ``torso=100``.
+
+        Returns:
+            The new weights (also the allocator's :attr:`weights` from now on).
+        """
+        w = self.weights
+        for name, value in (feet or {}).items():
+            w = w.with_foot(name, value)
         if torso is not None:
-            self.weights.set_torso(torso)
+            w = w.with_torso(torso)
+        self.weights = w
+        return w
 
     @abstractmethod
     def allocate(

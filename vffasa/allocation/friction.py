@@ -23,11 +23,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from vffasa.errors import AllocationError
+from vffasa.option import Option, OptionError
 
-__all__ = ["CONE_KINDS", "FrictionCone", "check_normal", "tangent_basis"]
+__all__ = ["CONE_KINDS", "ConeKind", "FrictionCone", "check_normal", "tangent_basis"]
 
-#: The pyramid shapes :class:`FrictionCone` offers.
-CONE_KINDS = ("inscribed", "pyramid")
+
+class ConeKind(Option):
+    """Friction cone kind: how the Coulomb cone is made linear."""
+
+    #: n facets whose edges touch the true cone: inside it everywhere (the default).
+    INSCRIBED = "inscribed"
+    #: The paper's 4-sided box |f_t1|, |f_t2| ≤ μ f_n (reaches √2 μ at its corners).
+    PYRAMID = "pyramid"
+
+
+#: The cone kinds' string values.
+CONE_KINDS = tuple(ConeKind.values())
 
 
 def check_normal(normal: np.ndarray) -> np.ndarray:
@@ -79,35 +90,39 @@ class FrictionCone:
     """
 
     mu: float = 0.5
-    kind: str = "inscribed"
+    kind: ConeKind = ConeKind.INSCRIBED
     n_facets: int = 8
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.mu) and self.mu > 0.0):
             raise AllocationError(f"friction coefficient mu = {self.mu}; expected finite and > 0")
-        if self.kind not in CONE_KINDS:
-            raise AllocationError(f"friction cone kind {self.kind!r}; expected one of {CONE_KINDS}")
-        if self.kind == "inscribed" and int(self.n_facets) < 3:
+        try:
+            object.__setattr__(self, "kind", ConeKind.parse(self.kind))
+        except OptionError as exc:
+            raise AllocationError(str(exc)) from None
+        if self.kind is ConeKind.INSCRIBED and int(self.n_facets) < 3:
             raise AllocationError(f"n_facets = {self.n_facets}; a pyramid needs at least 3")
 
     @property
     def n_rows(self) -> int:
         """Number of linear rows (facets)."""
-        return 4 if self.kind == "pyramid" else int(self.n_facets)
+        return 4 if self.kind is ConeKind.PYRAMID else int(self.n_facets)
 
     @property
     def effective_mu(self) -> float:
         """Largest μ' such that ‖f_t‖ ≤ μ' f_n lies inside the pyramid (its inscribed circle)."""
-        return self.mu if self.kind == "pyramid" else self.mu * math.cos(math.pi / self.n_facets)
+        if self.kind is ConeKind.PYRAMID:
+            return self.mu
+        return self.mu * math.cos(math.pi / self.n_facets)
 
     @property
     def max_mu(self) -> float:
         """Largest tangential-to-normal ratio the pyramid admits (at its edges)."""
-        return self.mu * math.sqrt(2.0) if self.kind == "pyramid" else self.mu
+        return self.mu * math.sqrt(2.0) if self.kind is ConeKind.PYRAMID else self.mu
 
     def _planar(self) -> tuple[np.ndarray, float]:
         """Facet directions (rows, 2) in the tangent plane and the offset per unit f_n."""
-        if self.kind == "pyramid":
+        if self.kind is ConeKind.PYRAMID:
             d = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
             return d, self.mu
         n = int(self.n_facets)
@@ -132,7 +147,7 @@ class FrictionCone:
         """Unit edge rays (n_rows, 3) of the pyramid about ``normal`` (its generators)."""
         n = np.array([0.0, 0.0, 1.0]) if normal is None else check_normal(normal)
         t1, t2 = tangent_basis(n)
-        if self.kind == "pyramid":
+        if self.kind is ConeKind.PYRAMID:
             a = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]]) * self.mu
         else:
             th = np.arange(int(self.n_facets)) * (2.0 * math.pi / self.n_facets)

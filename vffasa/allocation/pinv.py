@@ -21,7 +21,6 @@ from scipy.linalg import lapack
 from vffasa.allocation.base import Allocation, AllocationStatus, Allocator, Weights
 from vffasa.allocation.mapping import MappingWorkspace
 from vffasa.errors import AllocationError, SingularMappingError
-from vffasa.legs import LegKinematics, make_leg_kinematics
 from vffasa.robot import Dynamics, Robot
 
 __all__ = [
@@ -29,8 +28,6 @@ __all__ = [
     "check_demand",
     "finish",
     "weighted_pinv",
-    "weights_key",
-    "weights_unchanged",
 ]
 
 _F64 = np.dtype(float)
@@ -138,8 +135,6 @@ class WeightedPseudoInverse(Allocator):
             singular, with status DAMPED. Default None: a near singular mapping raises.
         rcond: Threshold on the reciprocal condition estimate of B̂ W⁻¹ B̂ᵀ below which the mapping
             counts as singular.
-        legs: Also compute the stance legs' joint torques: True or a
-            :class:`vffasa.legs.LegKinematics` (robots whose URDF has legs).
 
     Raises:
         AllocationError: Bad damping or rcond.
@@ -153,7 +148,6 @@ class WeightedPseudoInverse(Allocator):
         weights: Weights | None = None,
         damping: float | None = None,
         rcond: float = 1e-12,
-        legs: bool | LegKinematics | None = None,
     ) -> None:
         super().__init__(robot, weights)
         if damping is not None and not (math.isfinite(damping) and damping > 0.0):
@@ -162,9 +156,8 @@ class WeightedPseudoInverse(Allocator):
             raise AllocationError(f"rcond = {rcond}; expected 0 <= rcond < 1")
         self.damping = damping
         self.rcond = float(rcond)
-        self.legs = make_leg_kinematics(robot, legs)
         self._ws: dict[tuple[str, ...], tuple[MappingWorkspace, np.ndarray]] = {}
-        self._w_cache: dict[tuple[str, ...], tuple[tuple[object, ...], np.ndarray | None]] = {}
+        self._w_cache: dict[tuple[str, ...], tuple[Weights, np.ndarray | None]] = {}
 
     def _workspace(self, stance: tuple[str, ...], nv: int) -> tuple[MappingWorkspace, np.ndarray]:
         ws = self._ws.get(stance)
@@ -174,12 +167,13 @@ class WeightedPseudoInverse(Allocator):
         return ws
 
     def _w_inv(self, stance: tuple[str, ...]) -> np.ndarray | None:
-        key, w_inv = self._w_cache.get(stance, ((), None))
-        if not key or not weights_unchanged(self.weights, stance, key):
-            key = weights_key(self.weights, stance)
-            w = self.weights.vector(stance)
-            w_inv = None if bool(np.all(w == 1.0)) else (1.0 / w).reshape(-1, 1)
-            self._w_cache[stance] = (key, w_inv)
+        # Weights are immutable: the object the inverse was computed from identifies it.
+        cached = self._w_cache.get(stance)
+        if cached is not None and cached[0] is self.weights:
+            return cached[1]
+        w = self.weights.vector(stance)
+        w_inv = None if bool(np.all(w == 1.0)) else (1.0 / w).reshape(-1, 1)
+        self._w_cache[stance] = (self.weights, w_inv)
         return w_inv
 
     def allocate(
@@ -211,7 +205,6 @@ class WeightedPseudoInverse(Allocator):
         w_inv = self._w_inv(stance)
         u, rc, damped = weighted_pinv(Bt, w_inv, u_hat, self.rcond, self.damping, BtW)
         return finish(
-            self.legs,
             dynamics,
             u,
             Bt,
@@ -224,35 +217,11 @@ class WeightedPseudoInverse(Allocator):
     def parameters(self) -> dict[str, object]:
         """The allocator's parameters, JSON-serializable."""
         out = super().parameters()
-        out.update(damping=self.damping, rcond=self.rcond, legs=self.legs is not None)
+        out.update(damping=self.damping, rcond=self.rcond)
         return out
 
 
-def weights_key(weights: Weights, stance: Sequence[str]) -> tuple[object, ...]:
-    """The weight arrays of a stance, whose identity changes when ``set_foot``/``set_torso`` runs.
-
-    Weights are meant to be changed through :meth:`Weights.set_foot`, :meth:`Weights.set_torso`
-    or :meth:`Allocator.set_weights`, which replace the arrays; allocators cache W_n⁻¹ by identity.
-    """
-    feet = weights.feet
-    return (weights, weights.torso, *[feet[n] for n in stance])
-
-
-def weights_unchanged(weights: Weights, stance: Sequence[str], key: tuple[object, ...]) -> bool:
-    """Whether ``key`` (from :func:`weights_key`) still describes ``weights`` for ``stance``."""
-    if len(key) != len(stance) + 2 or key[0] is not weights or key[1] is not weights.torso:
-        return False
-    feet = weights.feet
-    i = 2
-    for n in stance:
-        if feet[n] is not key[i]:
-            return False
-        i += 1
-    return True
-
-
 def finish(
-    legs: LegKinematics | None,
     dynamics: Dynamics,
     u: np.ndarray,
     Bt: np.ndarray,
@@ -263,27 +232,19 @@ def finish(
     active: Sequence[str] = (),
     message: str = "",
 ) -> Allocation:
-    """Build the :class:`Allocation` of ``u`` (and the leg torques when ``legs`` is set)."""
-    stance = dynamics.stance
-    k = len(stance)
+    """Build the :class:`Allocation` of ``u``: its forces, torques, B̂ u and residual."""
+    k = len(dynamics.stance)
     gf = Bt.T @ u
-    leg_result = None
-    if legs is not None:
-        leg_result = legs.evaluate(dynamics, u[: 3 * k].reshape(k, 3))
-    out = Allocation.__new__(Allocation)
-    # Frozen dataclass: fill its fields directly (its __init__ costs microseconds per step).
-    out.__dict__.update(
-        u=u,
-        stance=stance,
-        forces=u[: 3 * k].reshape(k, 3),
-        torques=u[3 * k :],
-        generalized_force=gf,
-        residual=gf - u_hat,
-        status=status,
-        iterations=iterations,
-        solve_time=time.perf_counter() - t0,
-        active=tuple(active),
-        message=message,
-        legs=leg_result,
+    return Allocation(
+        u,
+        dynamics.stance,
+        u[: 3 * k].reshape(k, 3),
+        u[3 * k :],
+        gf,
+        gf - u_hat,
+        status,
+        iterations,
+        time.perf_counter() - t0,
+        tuple(active),
+        message,
     )
-    return out

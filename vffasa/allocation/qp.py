@@ -42,17 +42,14 @@ import numpy as np
 
 from vffasa._proxsuite import proxsuite
 from vffasa.allocation.base import Allocation, AllocationStatus, Allocator, Weights
-from vffasa.allocation.friction import FrictionCone, check_normal
+from vffasa.allocation.friction import ConeKind, FrictionCone, check_normal
 from vffasa.allocation.mapping import MappingWorkspace
 from vffasa.allocation.pinv import (
     check_demand,
     finish,
     weighted_pinv,
-    weights_key,
-    weights_unchanged,
 )
 from vffasa.errors import AllocationError, SingularMappingError
-from vffasa.legs import LegKinematics, make_leg_kinematics
 from vffasa.robot import Dynamics, Robot
 
 __all__ = ["QPAllocator"]
@@ -163,7 +160,7 @@ class _Problem:
         self._normals_key = b""
         self.set_normals(None)
         self.H = np.zeros((m, m))
-        self.w_key: tuple[object, ...] = ()
+        self.w_key: Weights | None = None
         self.w = np.ones(m)
         self.w_inv: np.ndarray | None = None
         self.new_H = True
@@ -231,7 +228,7 @@ class _Problem:
         b = float(y @ u_hat)
         return h < b - 1e-9 * (abs(b) + abs(h)) - 1e-9
 
-    def set_weights(self, w: np.ndarray, key: tuple[object, ...]) -> None:
+    def set_weights(self, w: np.ndarray, key: Weights) -> None:
         self.H.flat[:: self.m + 1] = w
         self.w = w
         self.w_inv = None if bool(np.all(w == 1.0)) else (1.0 / w).reshape(-1, 1)
@@ -268,8 +265,6 @@ class QPAllocator(Allocator):
         shortcut: Return the closed form when it already satisfies every limit (exact; see the
             module docstring). False always calls ProxSuite.
         rcond: Rank threshold of the closed form (see :class:`WeightedPseudoInverse`).
-        legs: Also compute the stance legs' joint torques: True or a
-            :class:`vffasa.legs.LegKinematics`.
 
     Raises:
         AllocationError: A limit that is not finite, f_min < 0, f_min > f_max, τ_max ≤ 0, a bad
@@ -285,7 +280,7 @@ class QPAllocator(Allocator):
         f_min: float = 1.0,
         f_max: float = 300.0,
         tau_max: float | Sequence[float] = 100.0,
-        cone: str = "inscribed",
+        cone: ConeKind | str = ConeKind.INSCRIBED,
         n_facets: int = 8,
         weights: Weights | None = None,
         eps_abs: float = 1e-7,
@@ -294,7 +289,6 @@ class QPAllocator(Allocator):
         slack_weight: float = 1e4,
         shortcut: bool = True,
         rcond: float = 1e-12,
-        legs: bool | LegKinematics | None = None,
     ) -> None:
         super().__init__(robot, weights)
         f_min, f_max = float(f_min), float(f_max)
@@ -322,7 +316,7 @@ class QPAllocator(Allocator):
             )
         if not (math.isfinite(slack_weight) and slack_weight > 0.0):
             raise AllocationError(f"slack_weight = {slack_weight}; expected finite and > 0")
-        self.cone = FrictionCone(float(mu), cone, int(n_facets))
+        self.cone = FrictionCone(float(mu), cone, int(n_facets))  # type: ignore[arg-type]
         self.mu = float(mu)
         self.f_min, self.f_max, self.tau_max = f_min, f_max, tau
         self.eps_abs = float(eps_abs)
@@ -331,14 +325,11 @@ class QPAllocator(Allocator):
         self.shortcut = bool(shortcut)
         self.rcond = float(rcond)
         self.active_tol = max(1e-6, 10.0 * self.eps_abs)
-        self.legs = make_leg_kinematics(robot, legs)
         self._problems: dict[tuple[str, ...], _Problem] = {}
 
     def reset(self) -> None:
         """Drop every workspace (the next step starts cold)."""
         self._problems.clear()
-        if self.legs is not None:
-            self.legs.reset()
 
     def problem_rows(
         self, stance: Sequence[str], nv: int, normals: np.ndarray | None = None
@@ -385,8 +376,8 @@ class QPAllocator(Allocator):
         p = self._problem(stance, nv)
         p.set_normals(normals)
         Bt = p.mw.update(dynamics)
-        if not weights_unchanged(self.weights, stance, p.w_key):
-            p.set_weights(self.weights.vector(stance), weights_key(self.weights, stance))
+        if p.w_key is not self.weights:  # immutable weights: identity is the version
+            p.set_weights(self.weights.vector(stance), self.weights)
         tol = self.active_tol
         if self.shortcut and p.k > 0:
             try:
@@ -398,9 +389,7 @@ class QPAllocator(Allocator):
                 slack = min((p.D @ u - p.e).tolist())  # every row of l ≤ C u ≤ u_bound
                 if slack >= 0.0:
                     active = p.active(p.C @ u, tol) if slack <= tol else ()
-                    return finish(
-                        self.legs, dynamics, u, Bt, u_hat, AllocationStatus.SOLVED, t0, 0, active
-                    )
+                    return finish(dynamics, u, Bt, u_hat, AllocationStatus.SOLVED, t0, 0, active)
         if not math.isfinite(float(Bt.sum())):
             raise AllocationError("foot Jacobians of the dynamics have non-finite entries")
         # Infeasible demands come in runs (a push, a noisy stretch). After a relaxed step, the
@@ -426,7 +415,6 @@ class QPAllocator(Allocator):
             if x is not None:
                 p.y_prev = None
                 return finish(
-                    self.legs,
                     dynamics,
                     x,
                     Bt,
@@ -446,7 +434,6 @@ class QPAllocator(Allocator):
             res = B @ u - u_hat
             p.y_prev = -res  # the unmet demand: next step's infeasibility test direction
             return finish(
-                self.legs,
                 dynamics,
                 u,
                 Bt,
@@ -463,7 +450,6 @@ class QPAllocator(Allocator):
         p.y_prev = None
         u = self._fallback(p, Bt, u_hat)
         return finish(
-            self.legs,
             dynamics,
             u,
             Bt,
@@ -526,13 +512,12 @@ class QPAllocator(Allocator):
             f_min=self.f_min,
             f_max=self.f_max,
             tau_max=self.tau_max.tolist(),
-            cone=self.cone.kind,
+            cone=self.cone.kind.value,
             n_facets=self.cone.n_facets,
             eps_abs=self.eps_abs,
             max_iter=self.max_iter,
             max_iter_in=self.max_iter_in,
             slack_weight=self.slack_weight,
             shortcut=self.shortcut,
-            legs=self.legs is not None,
         )
         return out

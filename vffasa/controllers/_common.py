@@ -95,15 +95,12 @@ class PaperFrameController(Controller):
         self.coordinate_names: tuple[str, ...] = state_names(robot.torso_joints)
         self._m = m
         self._shape = (m,)
-        # T maps Pinocchio velocities / forces to paper coordinates; its two R blocks are
-        # written at once through a strided view (T[0:3, 3:6] and T[3:6, 0:3]).
+        # T maps Pinocchio velocities / forces to paper coordinates: T[0:3, 3:6] and T[3:6, 0:3]
+        # hold ^wR_b (angular first in the paper's order), the torso block is the identity.
         T = np.zeros((nv, nv))
         T[6:, 6:] = np.eye(nv - 6)
         self._T = T
         self._TT = T.T
-        self._Tblocks = np.lib.stride_tricks.as_strided(
-            T.reshape(-1)[3:], shape=(2, 3, 3), strides=((3 * nv - 3) * 8, nv * 8, 8)
-        )
         # e = q[_qidx] - q_d, then its first three entries replaced by the SO(3) error.
         self._qidx = np.array([0, 0, 0, 0, 1, 2, *range(7, 7 + robot.n_torso)])
         self._rd_key: list[float] | None = None
@@ -134,7 +131,9 @@ class PaperFrameController(Controller):
         ``e = [log3(R R_dᵀ), p - p_d, q_t - q_td]`` and ``ė = T v - q̇_d``.
         """
         R = dynamics.rotation
-        self._Tblocks[...] = R
+        T = self._T
+        T[0:3, 3:6] = R
+        T[3:6, 0:3] = R
         key = rq.tolist()[:3]
         if key != self._rd_key:
             self._rd_t = np.asarray(pin.rpy.rpyToMatrix(*key)).T.copy()
@@ -170,17 +169,7 @@ class PaperFrameController(Controller):
                 "dynamics terms (M, nle, damping) and reference"
             )
         w = self._T.dot(u)
-        out = VirtualForce.__new__(VirtualForce)
-        # Frozen dataclass: fill its fields directly (its __init__ costs ~2 µs per call).
-        out.__dict__.update(
-            u_hat=u,
-            base_moment=w[0:3],
-            base_force=w[3:6],
-            torso_torques=w[6:],
-            error=e,
-            error_rate=ed,
-        )
-        return out
+        return VirtualForce(u, w[0:3], w[3:6], w[6:], e, ed)
 
     def _check_dynamics(self, dynamics: Dynamics) -> None:
         if dynamics.nv != self._m:

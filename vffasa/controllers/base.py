@@ -81,7 +81,7 @@ class Reference:
         return np.asarray(pin.rpy.rpyToMatrix(self.q_d[0], self.q_d[1], self.q_d[2]))
 
     def check(self, size: int) -> None:
-        """Raise :class:`ReferenceTrajectoryError` unless q_d, v_d, a_d have ``size`` finite entries."""
+        """Raise :class:`ReferenceTrajectoryError` unless q_d, v_d, a_d are finite of ``size``."""
         for label, x in (("q_d", self.q_d), ("v_d", self.v_d), ("a_d", self.a_d)):
             x = np.asarray(x)
             if x.shape != (size,):
@@ -93,7 +93,7 @@ class Reference:
                 raise ReferenceTrajectoryError(f"reference {label} has non-finite entries: {x}")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class VirtualForce:
     """A controller's output: the virtual generalized force û and its parts (eq. 6).
 
@@ -164,6 +164,14 @@ class Controller(ABC):
 
         Returns:
             û and its parts.
+        """
+
+    def feedback(self, dynamics: Dynamics, delivered: np.ndarray) -> None:
+        """Take the generalized force B̂ u the allocation delivered at this tick [N, N m].
+
+        :class:`vffasa.ControlStep` calls it after every allocation. A controller with a
+        disturbance observer updates its estimate from it (never from the demanded û, which
+        differs from B̂ u whenever the allocation is relaxed); the others ignore it.
         """
 
     def reset(self) -> None:

@@ -64,7 +64,7 @@ DEFAULT_SLEW_STEPS = 10.0
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class MPCVirtualForce(VirtualForce):
     """VF-MPC output: û and its parts, plus the QP's outcome.
 

@@ -37,8 +37,20 @@ import numpy as np
 import pinocchio as pin
 
 from vffasa.errors import ScenarioError
+from vffasa.measurement import MeasuredState
+from vffasa.option import Option
 
-__all__ = ["NOISE_LEVELS", "PAPER_NOISE_STD", "NoiseModel", "VelocityFilter"]
+__all__ = ["NOISE_LEVELS", "PAPER_NOISE_STD", "NoiseModel", "VelocityFilter", "VelocitySource"]
+
+
+class VelocitySource(Option):
+    """Velocity source: where the controller's velocity comes from."""
+
+    #: The plant's true velocity (the paper names no velocity noise; the default).
+    TRUE = "true"
+    #: A backward difference of the noisy measured configuration, low-pass filtered.
+    FILTERED = "filtered"
+
 
 #: Multipliers of the paper's standard deviations.
 NOISE_LEVELS: dict[str, float] = {"none": 0.0, "low": 0.1, "high": 1.0}
@@ -101,6 +113,26 @@ class NoiseModel:
         qm[3:7] = pin.Quaternion(pin.exp3(d[3:6]) @ R).coeffs()
         qm[7:] += d[6:]
         return qm
+
+    def measure(self, state: MeasuredState) -> MeasuredState:
+        """A noisy measurement of ``state``: base position and attitude, joint angles.
+
+        The draws are those of :meth:`measure_configuration` on ``[p, quaternion, joints]``
+        (joint angles take the torso-angle σ); velocities are left to the velocity source.
+        """
+        if not self.active:
+            return state
+        q = np.concatenate([state.base_position, state.base_quaternion, state.joint_positions])
+        qm = self.measure_configuration(q)
+        return MeasuredState(
+            qm[0:3],
+            qm[3:7],
+            state.base_linear_velocity,
+            state.base_angular_velocity,
+            state.joint_names,
+            qm[7:],
+            state.joint_velocities,
+        )
 
     def _configuration_std(self, n: int) -> np.ndarray:
         """σ of each draw of :meth:`measure_configuration`: position ×3, attitude ×3, torso."""

@@ -30,9 +30,13 @@ import numpy as np
 import pinocchio as pin
 
 from vffasa.errors import ScenarioError
+from vffasa.measurement import Contacts, MeasuredState
+from vffasa.option import OptionError
 from vffasa.robot import Robot, point_jacobians
+from vffasa.sim.integrator import Integrator
+from vffasa.sim.terrain import Terrain
 
-__all__ = ["ExternalForce", "Plant", "PlantStep"]
+__all__ = ["ExternalForce", "Plant", "PlantStep", "RigidPlant"]
 
 try:  # the ufunc np.clip dispatches to (NumPy >= 2, then 1.x)
     from numpy._core.umath import clip as _clip  # type: ignore[attr-defined]
@@ -72,8 +76,13 @@ class PlantStep:
     saturated: np.ndarray
 
 
-class Plant:
+class RigidPlant:
     """Forward dynamics of a robot standing on point feet.
+
+    The plant decides nothing about contact by itself: a contact schedule (the gait) changes its
+    stance set through :meth:`lift_off`, :meth:`move_swing_foot` and :meth:`touch_down`, and it
+    reports the stance set it then has through :meth:`contacts`. A foot slips by the rule above;
+    on a terrain a sliding foot stays on the surface and takes its normal.
 
     Args:
         robot: The plant's model.
@@ -82,8 +91,13 @@ class Plant:
         torque_limit: Torso torque limits [N m] (default: the URDF's effort limits).
         gravity: Whether gravity acts (switch off for conservation tests).
         damping: Whether joint damping acts.
-        integrator: "semi-implicit" (default) or "rk4".
+        integrator: Semi-implicit Euler (default) or RK4 (:class:`vffasa.sim.Integrator`, or
+            its value "semi-implicit" / "rk4").
+        terrain: The ground a sliding foot stays on (default: the plane z = 0).
     """
+
+    #: The plant's name in run logs and on the command line (``--plant rigid``).
+    name = "rigid"
 
     def __init__(
         self,
@@ -93,15 +107,19 @@ class Plant:
         torque_limit: float | Sequence[float] | None = None,
         gravity: bool = True,
         damping: bool = True,
-        integrator: str = "semi-implicit",
+        integrator: Integrator | str = Integrator.SEMI_IMPLICIT,
+        terrain: Terrain | None = None,
     ) -> None:
         if not (np.isfinite(mu) and mu > 0):
             raise ScenarioError(f"friction coefficient mu must be > 0, got {mu}")
         if not (np.isfinite(dt) and dt > 0):
             raise ScenarioError(f"time step dt must be > 0, got {dt}")
-        if integrator not in ("semi-implicit", "rk4"):
-            raise ScenarioError(f"unknown integrator {integrator!r}; expected semi-implicit, rk4")
+        try:
+            integrator = Integrator.parse(integrator)
+        except OptionError as exc:
+            raise ScenarioError(str(exc)) from None
         self.robot = robot
+        self.terrain = terrain
         self.model = robot.model.copy()
         if not gravity:
             self.model.gravity = pin.Motion.Zero()
@@ -138,6 +156,33 @@ class Plant:
         )
         if normals is not None:
             self.normals = np.array(normals, dtype=float).reshape(self.n_feet, 3)
+
+    # ------------------------------------------------------------------ measurement
+    def measure(self) -> MeasuredState:
+        """The true joint state, as a perfect sensor would give it to a driver."""
+        return MeasuredState.from_arrays(self.q, self.v, self.robot.torso_joints)
+
+    def contacts(self) -> Contacts:
+        """The stance feet the plant has now, with their true world points and normals."""
+        mask = self.stance
+        names = tuple(f for f, s in zip(self.robot.foot_names, mask.tolist(), strict=True) if s)
+        return Contacts(names, self.anchors[mask], self.normals[mask])
+
+    # ------------------------------------------------------------------ contact changes
+    def lift_off(self, foot: int) -> None:
+        """Foot ``foot`` (index into the robot's feet) leaves the ground."""
+        self.stance[foot] = False
+
+    def move_swing_foot(self, foot: int, position: np.ndarray) -> None:
+        """Where a swing foot is now [m] (logged and shown; it carries no force)."""
+        self.anchors[foot] = position
+
+    def touch_down(self, foot: int, point: np.ndarray, normal: np.ndarray | None = None) -> None:
+        """Foot ``foot`` lands on the world point ``point`` with surface normal ``normal``."""
+        self.anchors[foot] = point
+        if normal is not None:
+            self.normals[foot] = normal
+        self.stance[foot] = True
 
     def link_points(self, q: np.ndarray | None = None) -> np.ndarray:
         """World positions (n_feet, 3) of the link points that carry the feet in the reference."""
@@ -242,7 +287,7 @@ class Plant:
         tq = _clip(tq, -limit, limit)  # np.clip's ufunc, without its Python dispatch
         q, v, dt = self.q, self.v, self.dt
         tau, jac = self._generalized_force(q, v, applied, tq, external)
-        if self.integrator == "semi-implicit":
+        if self.integrator is Integrator.SEMI_IMPLICIT:
             a = self._acceleration(q, v, tau)
             v_next = v + a * dt
             q_next = pin.integrate(self.model, q, v_next * dt)
@@ -254,6 +299,11 @@ class Plant:
             n = self.normals
             tangential = point_vel - np.einsum("ki,ki->k", point_vel, n)[:, None] * n
             self.anchors = self.anchors + np.where(slipping[:, None], tangential * dt, 0.0)
+            if self.terrain is not None:
+                # A sliding foot stays on the ground and takes the normal of where it is.
+                for i in np.nonzero(slipping)[0]:
+                    self.anchors[i] = self.terrain.on_surface(self.anchors[i][:2])
+                    self.normals[i] = self.terrain.normal(*self.anchors[i][:2])
         self.q, self.v = q_next, v_next
         return PlantStep(applied, tq, slipping, saturated)
 
@@ -300,3 +350,7 @@ class Plant:
         lin = np.asarray(h.linear, dtype=float)
         ang = np.asarray(h.angular, dtype=float) + np.cross(com, lin)
         return np.concatenate([lin, ang])
+
+
+#: The rigid plant's former name.
+Plant = RigidPlant

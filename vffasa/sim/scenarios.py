@@ -55,6 +55,7 @@ __all__ = [
     "SineTracking",
     "WeightRamp",
     "make_scenario",
+    "push_scale",
 ]
 
 #: The paper's crocodile: standing height [m] and mass [kg] the scenarios are written for.
@@ -163,7 +164,8 @@ class Scenario:
         start_height: Initial base height [m] (0: level with its feet on the ground).
         phases: Named time windows [s] used by the metrics and plots.
         scale_length: Multiplier applied to lengths (robot standing height / 0.2 m).
-        scale_force: Multiplier applied to forces (robot weight / crocodile weight).
+        scale_force: Multiplier applied to the pushes' forces (1 for literal pushes; see
+            :func:`push_scale`).
         gait: A planned crawl: when given, it supplies the reference, the stance schedule, the
             swing feet and the foot weights (other reference components are then ignored).
         terrain: The ground (heights, normals, μ); None: flat ground z = 0 with normal +z.
@@ -270,6 +272,10 @@ class Scenario:
                 out.append(replace(p, force=tuple(np.asarray(p.force) * self.scale_force)))
         return out
 
+    def push_forces(self) -> list[tuple[float, ...]]:
+        """The world force [N] each push applies (after any scaling to the robot)."""
+        return [tuple(float(x) * self.scale_force for x in p.force) for p in self.of(Push)]
+
     def weights_at(self, t: float) -> dict[str, float]:
         """The allocation weight of each ramped target at ``t`` (targets not ramped: absent)."""
         out: dict[str, float] = {} if self.gait is None else self.gait.weights_at(t)
@@ -292,6 +298,7 @@ class Scenario:
             "start_height": self.start_height,
             "scale_length": self.scale_length,
             "scale_force": self.scale_force,
+            "push_forces_applied": self.push_forces(),
             "phases": {k: list(v) for k, v in self.phases.items()},
             "components": [comp(c) for c in self.components],
         }
@@ -325,12 +332,25 @@ _DEFS: dict[str, tuple[float, tuple[Component, ...], dict[str, tuple[float, floa
 SCENARIOS: tuple[str, ...] = (*_DEFS, "crawl")
 
 
+def push_scale(robot: Robot) -> float:
+    """The factor that carries the paper's push to ``robot``: weight times tipping ratio.
+
+    A push of F on the crocodile becomes F · (m / 20.6 kg) · min(1, a₀ / a) on ``robot``, with
+    a = standing height over half the lateral foot spread (a₀ the crocodile's): a heavier robot
+    takes a proportionally larger push, a taller-and-narrower one a smaller push.
+    """
+    half_width = float(np.mean(np.abs(robot.nominal_foot_positions()[:, 1])))
+    aspect = robot.standing_height / max(half_width, 1e-6)
+    return robot.mass / NOMINAL_MASS * min(1.0, NOMINAL_ASPECT / aspect)
+
+
 def make_scenario(
     name: str,
     robot: Robot | None = None,
     duration: float | None = None,
     push_force: Sequence[float] | None = None,
     *,
+    scale_push: bool | None = None,
     terrain: str | Terrain = "flat",
     slope_deg: float = 20.0,
     slope_direction: str = "up",
@@ -345,7 +365,12 @@ def make_scenario(
         name: One of :data:`SCENARIOS`.
         robot: The robot (default: the crocodile's dimensions; ``crawl``: the crocodile).
         duration: Override the duration [s] (e.g. a short test run).
-        push_force: Override the push force [N] (world, before scaling to the robot).
+        push_force: The push force [N] in {w}, applied as given (literal newtons). Without it,
+            each scenario keeps its per-robot default: the paper's 100 N lateral push scaled to
+            ``robot`` by its weight and tipping ratio (:attr:`Scenario.scale_force`; 100 N on
+            the crocodile).
+        scale_push: Scale the push to the robot (default: only when ``push_force`` is not
+            given); ``True`` with ``push_force`` scales the given force the same way.
         terrain: ``crawl`` only: "flat", "rugged", "slope" or a :class:`Terrain`.
         slope_deg: ``crawl`` on a slope: its angle [deg].
         slope_direction: ``crawl`` on a slope: "up", "down" or "across" (walking direction
@@ -374,11 +399,12 @@ def make_scenario(
         comps = tuple(replace(c, force=f) if isinstance(c, Push) else c for c in comps)
     scale_length = 1.0
     scale_force = 1.0
+    if scale_push is None:
+        scale_push = push_force is None
     if robot is not None:
         scale_length = robot.standing_height / NOMINAL_HEIGHT
-        half_width = float(np.mean(np.abs(robot.nominal_foot_positions()[:, 1])))
-        aspect = robot.standing_height / max(half_width, 1e-6)
-        scale_force = robot.mass / NOMINAL_MASS * min(1.0, NOMINAL_ASPECT / aspect)
+        if scale_push:
+            scale_force = push_scale(robot)
     return Scenario(
         name=name,
         duration=dur if duration is None else float(duration),

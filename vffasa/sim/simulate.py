@@ -6,9 +6,16 @@ measurement of the state (with the noise of :mod:`vffasa.sim.noise`), the refere
 scenario, the current weights; it returns û, the allocator maps û to foot forces and torso
 torques, and the actuation noise is added. Metrics use the true state.
 
+The loop is the one a robot driver runs — measure, :class:`vffasa.ControlStep`, apply — with the
+simulator's named parts around it: the plant (:class:`vffasa.sim.plant.RigidPlant`), the noise
+(:mod:`vffasa.sim.noise`), the contact schedule (gait and terrain,
+:mod:`vffasa.sim.contact_schedule`), the pushes and weight ramps (:mod:`vffasa.sim.schedules`),
+the log recorder (:mod:`vffasa.sim.recorder`) and the fall detector (:mod:`vffasa.sim.falls`).
+
 The run stops cleanly, with the log kept up to that point, when the robot falls (tilt beyond 45°,
 or the base below a quarter of its standing height — 50 mm for the crocodile — once it has stood
-up), when the state diverges (non-finite), or when allocation fails; the status says which.
+up), when the state diverges (non-finite), or when the step fails on its inputs; the status says
+which.
 
 A scenario with a terrain (:mod:`vffasa.sim.terrain`) sets the plant's μ, puts the feet on its
 surface, gives the plant and the allocator each stance foot's terrain normal, measures the fall
@@ -16,36 +23,40 @@ height from the ground under the base and writes ``metadata["terrain"]`` in the 
 A scenario with a gait (:mod:`vffasa.sim.gait`) also sets the start pose, the stance set at each
 step (a swing foot leaves it, its anchor follows the swing trajectory from where it lifted off,
 and it touches down on its planned foothold) and the foot weights; its logs add ``com`` (N, 3),
-the plant's true centre of mass [m].
+the plant's true centre of mass [m]. The controller always sees the stance set the plant
+*reports* (:meth:`vffasa.sim.plant.RigidPlant.contacts`), not the plan.
+
+One ground friction μ feeds both sides: the plant's true cone, and — unless the allocator was
+built with its own μ — nothing else: the allocator keeps the μ it was built with (the paper's
+runs build it with μ = 0.5; :func:`vffasa.experiment.build_allocator` puts its cone inside the
+ground's by a stated margin).
 """
 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from vffasa.allocation.base import AllocationStatus, Allocator
+from vffasa.allocation.base import Allocator
+from vffasa.control_step import ControlStep
 from vffasa.controllers.base import Controller
 from vffasa.errors import ScenarioError, VFFASAError
+from vffasa.measurement import Contacts, MeasuredState
+from vffasa.option import OptionError
 from vffasa.robot import Robot
-from vffasa.sim.gait import CrawlPlan
+from vffasa.sim.contact_schedule import ContactSchedule
+from vffasa.sim.falls import FALL_TILT, FallDetector
 from vffasa.sim.log import Run, package_versions
-from vffasa.sim.noise import NoiseModel, VelocityFilter
-from vffasa.sim.plant import ExternalForce, Plant
-from vffasa.sim.scenarios import Push, Scenario, WeightRamp
-from vffasa.sim.terrain import Terrain
-from vffasa.state import base_rotation, paper_configuration, paper_from_pinocchio, state_names
+from vffasa.sim.noise import NoiseModel, VelocityFilter, VelocitySource
+from vffasa.sim.plant import RigidPlant
+from vffasa.sim.recorder import STATUS_CODES, RunRecorder
+from vffasa.sim.scenarios import Scenario
+from vffasa.sim.schedules import PushSchedule, WeightSchedule
+from vffasa.state import state_names
 
-__all__ = ["STATUS_CODES", "simulate"]
-
-#: Allocation status ↔ the integer code stored in logs (-1: no control tick at that sample).
-STATUS_CODES: tuple[str, ...] = tuple(s.value for s in AllocationStatus)
-
-#: Tilt of the base [rad] beyond which the robot has fallen.
-FALL_TILT = math.radians(45.0)
+__all__ = ["FALL_TILT", "STATUS_CODES", "control_period", "simulate"]
 
 
 def simulate(
@@ -58,7 +69,7 @@ def simulate(
     plant_robot: Robot | None = None,
     dt: float = 0.002,
     control_rate: float = 500.0,
-    velocity: str = "true",
+    velocity: VelocitySource | str = VelocitySource.TRUE,
     velocity_cutoff: float = 20.0,
     mu: float = 0.5,
     progress: Callable[[float], None] | None = None,
@@ -76,266 +87,185 @@ def simulate(
         plant_robot: The plant's model (default: ``robot``, a perfect model).
         dt: Plant step [s].
         control_rate: Controller rate [Hz]; must divide 1/dt into whole steps.
-        velocity: Where the controller's velocity comes from: "true" (the plant's velocity) or
-            "filtered" (backward difference of noisy positions, first-order low-pass).
-        velocity_cutoff: Cut-off of the "filtered" velocity [Hz].
-        mu: Ground friction coefficient of the plant (true circular cone).
+        velocity: Where the controller's velocity comes from (:class:`VelocitySource`).
+        velocity_cutoff: Cut-off of the filtered velocity [Hz].
+        mu: Ground friction coefficient of the plant (true circular cone); a scenario's terrain
+            brings its own.
         progress: Called with the completed fraction in [0, 1].
         observers: Called as ``observer(k, partial_run)`` every control tick (live viewers).
 
     Returns:
         The run log (status "ok", "fell", "diverged" or "failed").
     """
-    if velocity not in ("true", "filtered"):
-        raise ScenarioError(f"velocity source {velocity!r}: expected 'true' or 'filtered'")
+    period = control_period(control_rate, dt)
+    try:
+        velocity = VelocitySource.parse(velocity)
+    except OptionError as exc:
+        raise ScenarioError(str(exc)) from None
+    plant_robot = plant_robot or robot
+    mu = scenario.terrain.mu if scenario.terrain is not None else mu
+    plant = RigidPlant(plant_robot, mu=mu, dt=dt, terrain=scenario.terrain)
+    step = ControlStep(robot, controller, allocator)
+    step.reset()
+    noise_model = NoiseModel(noise, seed)
+    vfilter = VelocityFilter(robot.model, dt * period, velocity_cutoff)
+    schedule = ContactSchedule(robot, scenario)
+    schedule.start(plant)
+    vfilter.reset(plant.q, plant.v)
+    n_steps = round(scenario.duration / dt)
+    recorder = RunRecorder(robot, n_steps, plant_robot if scenario.gait is not None else None)
+    falls = FallDetector(robot.standing_height, scenario.terrain)
+    reference, pushes = scenario.reference_function(robot), PushSchedule(scenario, plant_robot)
+    weights = WeightSchedule(allocator.weights, scenario)
+    feet, nj = robot.foot_names, robot.n_torso
+    command = (np.zeros(robot.nv), np.zeros(6 + nj), np.zeros((len(feet), 3)), np.zeros(nj))
+    actuated = command[2], command[3]
+    end_status, message = "ok", ""
+    report_every = max(1, n_steps // 100)
+    for k in range(n_steps):
+        t = k * dt
+        q, v = plant.q, plant.v
+        if not (math.isfinite(sum(q.tolist())) and math.isfinite(sum(v.tolist()))):
+            end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
+            break
+        ref = reference(t)
+        schedule.update(plant, t)
+        w = weights.at(t)
+        if k % period == 0:
+            state = noise_model.measure(plant.measure())
+            if velocity is VelocitySource.FILTERED:
+                state = _with_velocity(state, vfilter.update(_configuration(state)))
+            true_contacts = plant.contacts()
+            contacts = Contacts(
+                true_contacts.stance,
+                noise_model.measure_feet(true_contacts.positions),
+                true_contacts.normals,
+            )
+            try:
+                out = step(state, contacts, ref, w)
+            except VFFASAError as exc:
+                end_status, message = "failed", f"t = {t:.3f} s: {exc}"
+                break
+            forces = out.force_map(feet)
+            command = (out.u_hat, out.virtual_force.paper, forces, out.torso_torques)
+            actuated = noise_model.actuate(forces, out.torso_torques)
+            recorder.control_tick(k, out.status, out.compute_time)
+        applied = plant.step(actuated[0], actuated[1], pushes.at(t))
+        R = recorder.record(
+            k,
+            t,
+            q,
+            v,
+            ref,
+            command,
+            (applied.forces, applied.torques, applied.slipping),
+            (plant.stance, plant.anchors),
+            w,
+        )
+        message = falls.check(q, R, t)
+        if message:
+            end_status = "fell"
+            break
+        if progress is not None and k % report_every == 0:
+            progress(k / n_steps)
+        if observers and k % period == 0:
+            for obs in observers:
+                obs(k, recorder.run())
+    if progress is not None:
+        progress(1.0)
+    return recorder.run(
+        _metadata(
+            robot,
+            plant_robot,
+            step,
+            scenario,
+            noise,
+            seed,
+            dt,
+            control_rate,
+            velocity,
+            velocity_cutoff,
+            mu,
+            end_status,
+            message,
+        )
+    )
+
+
+def control_period(control_rate: float, dt: float) -> int:
+    """Plant steps per control tick, ``1 / (control_rate dt)``.
+
+    Raises:
+        ScenarioError: The control rate does not divide the plant rate into whole steps.
+    """
     ratio = 1.0 / (control_rate * dt)
     period = round(ratio)
     if period < 1 or abs(ratio - period) > 1e-9:
         raise ScenarioError(
             f"control rate {control_rate} Hz is not a whole divisor of the plant rate {1 / dt} Hz"
         )
-    plant_robot = plant_robot or robot
-    terrain, gait = scenario.terrain, scenario.gait
-    if terrain is not None:
-        mu = terrain.mu
-    plant = Plant(plant_robot, mu=mu, dt=dt)
-    noise_model = NoiseModel(noise, seed)
-    vfilter = VelocityFilter(robot.model, dt * period, velocity_cutoff)
-    controller.reset()
-    allocator.reset()
-    base_weights = allocator.weights.copy()
+    return period
 
-    n_steps = round(scenario.duration / dt)
-    n_feet, nj, nv = len(robot.feet), robot.n_torso, robot.nv
-    n = 6 + nj
-    feet = robot.foot_names
 
-    q0 = robot.standing_configuration(scenario.start_height)
-    anchors0 = robot.nominal_foot_positions()  # on the ground plane z = 0
-    normals0 = None
-    if gait is not None:
-        q0 = gait.initial_configuration()
-        anchors0 = gait.initial_anchors.copy()
-    if terrain is not None:
-        anchors0 = np.array([terrain.on_surface(a[:2]) for a in anchors0])
-        normals0 = terrain.normals(anchors0)
-    plant.reset(q0, np.zeros(nv), anchors0, normals=normals0)
-    liftoff_anchor = anchors0.copy()
-    vfilter.reset(q0, np.zeros(nv))
+def _configuration(state: MeasuredState) -> np.ndarray:
+    return np.concatenate([state.base_position, state.base_quaternion, state.joint_positions])
 
-    push_targets: dict[str | None, tuple[int, np.ndarray]] = {}
 
-    def push_forces(t: float) -> list[ExternalForce]:
-        out = []
-        for p in scenario.pushes_at(t):
-            key = p.link
-            if key not in push_targets:
-                link = p.link or plant_robot.model.frames[2].name
-                joint, com = plant_robot.link_com(link)
-                push_targets[key] = (joint, com)
-            joint, com = push_targets[key]
-            point = com if p.point is None else np.asarray(p.point, dtype=float)
-            out.append(ExternalForce(joint, point, np.asarray(p.force, dtype=float)))
-        return out
+def _with_velocity(state: MeasuredState, v: np.ndarray) -> MeasuredState:
+    return MeasuredState(
+        state.base_position,
+        state.base_quaternion,
+        v[0:3],
+        v[3:6],
+        state.joint_names,
+        state.joint_positions,
+        v[6:],
+    )
 
-    logs: dict[str, np.ndarray] = {
-        "t": np.zeros(n_steps),
-        "q": np.zeros((n_steps, robot.nq)),
-        "v": np.zeros((n_steps, nv)),
-        "x": np.zeros((n_steps, n)),
-        "xd": np.zeros((n_steps, n)),
-        "x_ref": np.zeros((n_steps, n)),
-        "xd_ref": np.zeros((n_steps, n)),
-        "u_hat": np.zeros((n_steps, nv)),
-        "u_hat_paper": np.zeros((n_steps, n)),
-        "forces_cmd": np.zeros((n_steps, n_feet, 3)),
-        "torques_cmd": np.zeros((n_steps, nj)),
-        "forces": np.zeros((n_steps, n_feet, 3)),
-        "torques": np.zeros((n_steps, nj)),
-        "status": np.full(n_steps, -1, dtype=np.int8),
-        "slip": np.zeros((n_steps, n_feet), dtype=bool),
-        "stance": np.ones((n_steps, n_feet), dtype=bool),
-        "anchors": np.zeros((n_steps, n_feet, 3)),
-        "weights": np.ones((n_steps, n_feet + nj)),
-        "step_time": np.full(n_steps, np.nan),
-    }
-    if gait is not None:
-        logs["com"] = np.zeros((n_steps, 3))
-    forces_cmd = np.zeros((n_feet, 3))
-    torques_cmd = np.zeros(nj)
-    forces_act, torques_act = forces_cmd, torques_cmd
-    u_hat = np.zeros(nv)
-    u_paper = np.zeros(n)
-    status_code = -1
-    end_status, message = "ok", ""
-    stood = False
-    h_nominal = robot.standing_height
-    steps_done = 0
-    report_every = max(1, n_steps // 100)
-    run = Run(logs, {})
 
-    # Per-run constants, hoisted out of the loop (the loop is Python-overhead bound).
-    reference = scenario.reference_function(robot)
-    weight_schedule = gait is not None or bool(scenario.of(WeightRamp))
-    push_windows = [(p.start, p.end) for p in scenario.of(Push)]
-    status_index = {code: i for i, code in enumerate(STATUS_CODES)}
-    cos_fall = math.cos(FALL_TILT)
-    stand_height, fall_height = 0.5 * h_nominal, 0.25 * h_nominal
-    filtered = velocity == "filtered"
-    weights_row = np.ones(n_feet + nj)
-    log_t, log_q, log_v, log_x, log_xd = logs["t"], logs["q"], logs["v"], logs["x"], logs["xd"]
-    log_x_ref, log_xd_ref = logs["x_ref"], logs["xd_ref"]
-    log_u_hat, log_u_paper = logs["u_hat"], logs["u_hat_paper"]
-    log_forces_cmd, log_torques_cmd = logs["forces_cmd"], logs["torques_cmd"]
-    log_forces, log_torques = logs["forces"], logs["torques"]
-    log_status, log_slip, log_stance = logs["status"], logs["slip"], logs["stance"]
-    log_anchors, log_weights, log_step_time = logs["anchors"], logs["weights"], logs["step_time"]
-    log_com = logs.get("com")
-
-    for k in range(n_steps):
-        t = k * dt
-        q, v = plant.q, plant.v
-        if not (np.isfinite(q).all() and np.isfinite(v).all()):
-            end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
-            break
-        ref = reference(t)
-        if gait is not None:
-            _gait_contacts(plant, gait, terrain, t, liftoff_anchor)
-        control = k % period == 0
-        if control:
-            if weight_schedule:
-                for target, w in scenario.weights_at(t).items():
-                    if target == "torso":
-                        allocator.weights.set_torso((base_weights.torso * w).tolist())
-                    else:
-                        allocator.weights.set_foot(target, (base_weights.feet[target] * w).tolist())
-            q_meas = noise_model.measure_configuration(q)
-            v_meas = vfilter.update(q_meas) if filtered else v
-            stance_mask = plant.stance
-            stance = [f for f, s in zip(feet, stance_mask.tolist(), strict=True) if s]
-            foot_meas = noise_model.measure_feet(plant.anchors[stance_mask])
-            t0 = time.perf_counter()
-            try:
-                dyn = robot.dynamics(q_meas, v_meas, stance=stance, foot_positions=foot_meas)
-                vf = controller.virtual_force(dyn, ref)
-                if terrain is None:
-                    alloc = allocator.allocate(dyn, vf.u_hat)
-                else:
-                    alloc = allocator.allocate(dyn, vf.u_hat, normals=plant.normals[stance_mask])
-            except VFFASAError as exc:
-                end_status, message = "failed", f"t = {t:.3f} s: {exc}"
-                break
-            elapsed = time.perf_counter() - t0
-            u_hat, u_paper = vf.u_hat, vf.paper
-            forces_cmd = alloc.force_map(feet)
-            torques_cmd = alloc.torques
-            status_code = status_index[alloc.status.value]
-            forces_act, torques_act = noise_model.actuate(forces_cmd, torques_cmd)
-            log_step_time[k] = elapsed
-            # The weights change only here (the ramps above, or the allocator itself).
-            w_all = allocator.weights
-            weights_row[:n_feet] = [w_all.feet[f][2] for f in feet]
-            weights_row[n_feet:] = w_all.torso
-        pushes: Sequence[ExternalForce] = ()
-        for start, end in push_windows:
-            if start <= t < end:
-                pushes = push_forces(t)
-                break
-        step = plant.step(forces_act, torques_act, pushes)
-        if terrain is not None and step.slipping.any():
-            # A sliding foot stays on the ground and takes the normal of where it is.
-            for i in np.nonzero(step.slipping)[0]:
-                plant.anchors[i] = terrain.on_surface(plant.anchors[i][:2])
-                plant.normals[i] = terrain.normal(*plant.anchors[i][:2])
-
-        R = base_rotation(q)  # once per step: the logged state, its rate and the fall check
-        log_t[k] = t
-        log_q[k] = q
-        log_v[k] = v
-        log_x[k] = paper_configuration(q, R)
-        log_xd[k] = paper_from_pinocchio(R, v)
-        log_x_ref[k] = ref.q_d
-        log_xd_ref[k] = ref.v_d
-        log_u_hat[k] = u_hat
-        log_u_paper[k] = u_paper
-        log_forces_cmd[k] = forces_cmd
-        log_torques_cmd[k] = torques_cmd
-        log_forces[k] = step.forces
-        log_torques[k] = step.torques
-        log_status[k] = status_code
-        log_slip[k] = step.slipping
-        log_stance[k] = plant.stance
-        log_anchors[k] = plant.anchors
-        if log_com is not None:
-            log_com[k] = plant_robot.center_of_mass(q)
-        log_weights[k] = weights_row
-        steps_done = k + 1
-
-        if R[2, 2] < cos_fall:
-            end_status, message = "fell", f"base tilted beyond 45° at t = {t:.3f} s"
-            break
-        height = q[2] if terrain is None else q[2] - terrain.height(q[0], q[1])
-        if height > stand_height:
-            stood = True
-        elif stood and height < fall_height:
-            end_status = "fell"
-            message = f"base dropped below {0.25 * h_nominal * 1e3:.0f} mm at t = {t:.3f} s"
-            break
-        if progress is not None and k % report_every == 0:
-            progress(k / n_steps)
-        if observers and control:
-            run.arrays = {name: arr[: k + 1] for name, arr in logs.items()}
-            for obs in observers:
-                obs(k, run)
-
-    if progress is not None:
-        progress(1.0)
-    arrays = {name: arr[:steps_done] for name, arr in logs.items()}
+def _metadata(
+    robot: Robot,
+    plant_robot: Robot,
+    step: ControlStep,
+    scenario: Scenario,
+    noise: str | float,
+    seed: int,
+    dt: float,
+    control_rate: float,
+    velocity: VelocitySource,
+    velocity_cutoff: float,
+    mu: float,
+    status: str,
+    message: str,
+) -> dict[str, object]:
+    """The run's metadata: models, parameters, scenario, settings, end status, versions."""
     metadata: dict[str, object] = {
         "robot": robot.name,
         "urdf": str(robot.urdf_path),
         "plant_robot": plant_robot.name,
+        "plant": RigidPlant.name,
         "torso_joints": list(robot.torso_joints),
-        "foot_names": list(feet),
+        "foot_names": list(robot.foot_names),
         "feet": {f.name: f.frame for f in robot.feet},
         "reference_q": robot.reference_configuration[7:].tolist(),
         "state_names": list(state_names(robot.torso_joints)),
-        "standing_height": h_nominal,
+        "standing_height": robot.standing_height,
         "mass": robot.mass,
-        "controller": controller.parameters(),
-        "allocator": allocator.parameters(),
+        "controller": step.controller.parameters(),
+        "allocator": step.allocator.parameters(),
         "scenario": scenario.describe(),
         "noise": noise,
         "seed": seed,
         "dt": dt,
         "control_rate": control_rate,
-        "velocity": velocity,
-        "velocity_cutoff": velocity_cutoff if velocity == "filtered" else None,
+        "velocity": velocity.value,
+        "velocity_cutoff": velocity_cutoff if velocity is VelocitySource.FILTERED else None,
         "mu": mu,
-        "status": end_status,
+        "status": status,
         "message": message,
         "status_codes": list(STATUS_CODES),
         "versions": package_versions(),
     }
-    if terrain is not None:
-        metadata["terrain"] = terrain.describe()
-    allocator.weights = base_weights
-    return Run(arrays, metadata)
-
-
-def _gait_contacts(
-    plant: Plant, gait: CrawlPlan, terrain: Terrain | None, t: float, liftoff: np.ndarray
-) -> None:
-    """Set the plant's stance set, swing anchors and touchdown points from the gait at ``t``."""
-    stance = gait.stance_at(t)
-    for i in range(plant.n_feet):
-        was = bool(plant.stance[i])
-        if was and not stance[i]:
-            liftoff[i] = plant.anchors[i]
-        if not stance[i]:
-            plant.anchors[i] = gait.swing_position(i, t, start=liftoff[i])
-        elif not was:
-            plant.anchors[i] = gait.ground_point(i, t)
-            if terrain is not None:
-                plant.normals[i] = terrain.normal(*plant.anchors[i][:2])
-    plant.stance = stance
+    if scenario.terrain is not None:
+        metadata["terrain"] = scenario.terrain.describe()
+    return metadata

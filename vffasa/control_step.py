@@ -1,0 +1,246 @@
+"""One control step: measured state in, foot forces, torso torques and leg torques out (Fig. 2).
+
+:class:`ControlStep` is the object a real-time loop calls every tick — the simulator, the MuJoCo
+plant or a robot driver::
+
+    step = vffasa.ControlStep(robot, VFFASA(robot), QPAllocator(robot))
+    while running:
+        state, contacts = driver.measure()            # MeasuredState, Contacts
+        out = step(state, contacts, reference)        # StepResult
+        driver.apply(out.forces, out.torso_torques, out.joint_torques)
+
+Each call runs the paper's pipeline once:
+
+1. reduce the measured joint state to the controller's model (the base and the torso joints,
+   picked by name; other joints are locked in the reduced model) and validate it;
+2. :meth:`vffasa.Robot.dynamics` — M, C q̇ + G, f_r and the stance feet's point Jacobians at the
+   measured foot positions (eq. 7, 22–24);
+3. the controller's virtual force û (eq. 18–21, or a baseline's);
+4. the allocator's u = [f_1 … f_k, τ_torso] with B̂ u = û (eq. 37–38, or the QP of eq. 31);
+5. the controller's feedback hook with the generalized force the allocation *delivers*, B̂ u
+   (what a disturbance observer must see — never the demanded û);
+6. optionally the leg joint torques of the stance legs (``legs``, :mod:`vffasa.legs`).
+
+The step owns the workspaces of its parts (Pinocchio data of the robot, the allocator's mapping
+and QP workspaces per stance set, the leg solver's warm starts); results are fresh arrays.
+Inputs are validated at this boundary with the library's errors (:mod:`vffasa.errors`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from vffasa.allocation.base import Allocation, AllocationStatus, Allocator, Weights
+from vffasa.controllers.base import Controller, Reference, VirtualForce
+from vffasa.errors import ConfigurationError, ControllerError, UnknownNameError
+from vffasa.measurement import Contacts, MeasuredState
+from vffasa.robot import Dynamics, Robot
+
+__all__ = ["ControlStep", "LegMapping", "StepResult"]
+
+
+class LegMapping(Protocol):
+    """What :class:`ControlStep` needs of a leg layer: foot forces to leg joint torques."""
+
+    def joint_torques(
+        self, state: MeasuredState, dynamics: Dynamics, forces: np.ndarray
+    ) -> tuple[tuple[str, ...], np.ndarray]:
+        """Leg joint names and torques [N m] that make the stance feet exert ``forces``."""
+        ...
+
+    def reset(self) -> None:
+        """Forget warm starts before a new run."""
+        ...
+
+
+@dataclass(slots=True)
+class StepResult:
+    """What one control step commands, and how it got there.
+
+    Attributes:
+        stance: Stance feet, in the order of :attr:`forces`.
+        forces: Commanded world foot forces (k, 3) [N] — the ground's force on each foot.
+        torso_torques: Commanded torso joint torques (n_torso,) [N m].
+        joint_names: Leg joints of :attr:`joint_torques` (empty without a leg layer).
+        joint_torques: Leg joint torques [N m] (empty without a leg layer).
+        u_hat: The virtual force û (nv,) in Pinocchio's coordinates [N, N m].
+        delivered: The generalized force B̂ u the allocation delivers (nv,) [N, N m].
+        status: How the allocation ended (``solved``, ``relaxed``, ...).
+        virtual_force: The controller's full output (û in the paper's frames, errors).
+        allocation: The allocator's full output (residual, active constraints, iterations).
+        dynamics: The reduced model's terms at the measured state.
+        compute_time: Wall-clock time of the whole step [s].
+    """
+
+    stance: tuple[str, ...]
+    forces: np.ndarray
+    torso_torques: np.ndarray
+    joint_names: tuple[str, ...]
+    joint_torques: np.ndarray
+    u_hat: np.ndarray
+    delivered: np.ndarray
+    status: AllocationStatus
+    virtual_force: VirtualForce
+    allocation: Allocation
+    dynamics: Dynamics
+    compute_time: float
+
+    def force_map(self, foot_names: Sequence[str]) -> np.ndarray:
+        """Forces (len(foot_names), 3) [N] of the named feet, zero for feet not in stance."""
+        out = np.zeros((len(foot_names), 3))
+        index = {name: i for i, name in enumerate(foot_names)}
+        for row, name in enumerate(self.stance):
+            out[index[name]] = self.forces[row]
+        return out
+
+
+class ControlStep:
+    """The real-time step of VF-FASA (or a baseline): measure → û → allocate → legs.
+
+    Args:
+        robot: The controller's reduced model (:meth:`vffasa.Robot.from_urdf`).
+        controller: Produces û (eq. 6): :class:`vffasa.controllers.VFFASA` or a baseline.
+        allocator: Maps û to foot forces and torso torques (eq. 37–38 or 31).
+        legs: Optional leg layer mapping the stance feet's forces to leg joint torques.
+
+    Raises:
+        ControllerError: Parts built for different robots.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        controller: Controller,
+        allocator: Allocator,
+        legs: LegMapping | None = None,
+    ) -> None:
+        for part, name in ((controller, "controller"), (allocator, "allocator")):
+            if part.robot.nv != robot.nv or part.robot.foot_names != robot.foot_names:
+                raise ControllerError(
+                    f"the {name} was built for robot {part.robot.name!r} (nv = {part.robot.nv}, "
+                    f"feet {part.robot.foot_names}); expected {robot.name!r} (nv = {robot.nv}, "
+                    f"feet {robot.foot_names})"
+                )
+        self.robot = robot
+        self.controller = controller
+        self.allocator = allocator
+        self.legs = legs
+        self._torso = robot.torso_joints
+        self._joint_maps: dict[tuple[str, ...], np.ndarray] = {}
+        self._q = np.zeros(robot.nq)
+        self._v = np.zeros(robot.nv)
+
+    def reset(self) -> None:
+        """Forget every warm start (controller, allocator, legs) before a new run."""
+        self.controller.reset()
+        self.allocator.reset()
+        if self.legs is not None:
+            self.legs.reset()
+
+    def __call__(
+        self,
+        state: MeasuredState,
+        contacts: Contacts,
+        reference: Reference,
+        weights: Weights | None = None,
+    ) -> StepResult:
+        """Run one control step.
+
+        Args:
+            state: The measured joint state (base pose and twist, every joint by name).
+            contacts: The stance feet with their measured world positions and normals.
+            reference: Desired q_d, v_d, a_d in the paper's order.
+            weights: Allocation weights W_n from now on (default: the allocator's current ones).
+
+        Returns:
+            The commanded forces and torques, û, B̂ u and the allocation status.
+
+        Raises:
+            ConfigurationError: A non-finite or malformed state.
+            UnknownNameError: A missing torso joint or an unknown foot.
+            VFFASAError: Any other invalid input (reference, contacts, weights).
+        """
+        t0 = time.perf_counter()
+        q, v = self.reduce(state)
+        stance = contacts.stance
+        positions = contacts.positions
+        dyn = self.robot.dynamics(q, v, stance=stance, foot_positions=positions)
+        vf = self.controller.virtual_force(dyn, reference)
+        allocator = self.allocator
+        if weights is not None and weights is not allocator.weights:
+            allocator.weights = weights
+        normals = contacts.normals
+        flat = normals.shape[0] == 0 or bool((normals[:, 2] == 1.0).all())
+        alloc = allocator.allocate(dyn, vf.u_hat, normals=None if flat else normals)
+        self.controller.feedback(dyn, alloc.generalized_force)
+        names: tuple[str, ...] = ()
+        torques = np.zeros(0)
+        if self.legs is not None:
+            names, torques = self.legs.joint_torques(state, dyn, alloc.forces)
+        return StepResult(
+            alloc.stance,
+            alloc.forces,
+            alloc.torques,
+            names,
+            torques,
+            vf.u_hat,
+            alloc.generalized_force,
+            alloc.status,
+            vf,
+            alloc,
+            dyn,
+            time.perf_counter() - t0,
+        )
+
+    def reduce(self, state: MeasuredState) -> tuple[np.ndarray, np.ndarray]:
+        """The reduced model's (q, v) of a measured state: the base and the torso joints.
+
+        Raises:
+            ConfigurationError: Wrong sizes or non-finite entries.
+            UnknownNameError: A torso joint the measurement does not have.
+        """
+        index = self._joint_maps.get(state.joint_names)
+        if index is None:
+            index = self._joint_index(state.joint_names)
+        q, v = self._q, self._v
+        try:
+            q[0:3] = state.base_position
+            q[3:7] = state.base_quaternion
+            v[0:3] = state.base_linear_velocity
+            v[3:6] = state.base_angular_velocity
+            q[7:] = state.joint_positions[index]
+            v[6:] = state.joint_velocities[index]
+        except (ValueError, IndexError, TypeError) as exc:
+            raise ConfigurationError(
+                f"measured state does not fit the robot: {exc}; expected base position (3), "
+                f"quaternion xyzw (4), linear and angular velocity (3 each) and one position and "
+                f"velocity per name in joint_names ({len(state.joint_names)})"
+            ) from None
+        if not (math.isfinite(sum(q.tolist())) and math.isfinite(sum(v.tolist()))):
+            bad = [
+                n for n, x in zip(self._names(state), [*q, *v], strict=True) if not math.isfinite(x)
+            ]
+            raise ConfigurationError(f"measured state has non-finite entries: {bad}")
+        return q.copy(), v.copy()
+
+    def _joint_index(self, names: tuple[str, ...]) -> np.ndarray:
+        position = {name: i for i, name in enumerate(names)}
+        if len(position) != len(names):
+            raise ConfigurationError(f"measured joint names repeat a joint: {names}")
+        missing = [j for j in self._torso if j not in position]
+        if missing:
+            raise UnknownNameError("measured joint", missing[0], names)
+        index = np.array([position[j] for j in self._torso], dtype=int)
+        self._joint_maps[names] = index
+        return index
+
+    def _names(self, state: MeasuredState) -> list[str]:
+        base_q = ["p_x", "p_y", "p_z", "quat_x", "quat_y", "quat_z", "quat_w"]
+        base_v = ["v_x", "v_y", "v_z", "omega_x", "omega_y", "omega_z"]
+        return [*base_q, *self._torso, *base_v, *(f"{j} rate" for j in self._torso)]

@@ -1,0 +1,123 @@
+"""The run log recorder: one row of every logged signal per plant step.
+
+:class:`RunRecorder` preallocates the arrays of a :class:`vffasa.sim.log.Run` for the whole run
+and fills one row per plant step; :meth:`RunRecorder.run` returns the log cut to the steps done.
+The arrays are those :class:`vffasa.sim.log.Run` documents (true state, reference, û, commanded
+and applied foot forces and torques, allocation status, slip, stance, foot points, weights, step
+times; ``com`` when asked for).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vffasa.allocation.base import AllocationStatus, Weights
+from vffasa.controllers.base import Reference
+from vffasa.robot import Robot
+from vffasa.sim.log import Run
+from vffasa.state import base_rotation, paper_configuration, paper_from_pinocchio
+
+__all__ = ["STATUS_CODES", "RunRecorder"]
+
+#: Allocation status ↔ the integer code stored in logs (-1: no control tick at that sample).
+STATUS_CODES: tuple[str, ...] = tuple(s.value for s in AllocationStatus)
+_STATUS_INDEX = {status: i for i, status in enumerate(AllocationStatus)}
+
+
+class RunRecorder:
+    """Preallocated arrays of one run, filled a plant step at a time.
+
+    Args:
+        robot: The controller's model (sizes).
+        n_steps: Number of plant steps of the run.
+        com_of: When given, the robot whose whole-body CoM is logged as ``com`` (N, 3) [m].
+    """
+
+    def __init__(self, robot: Robot, n_steps: int, com_of: Robot | None = None) -> None:
+        n_feet, nj, nv = len(robot.feet), robot.n_torso, robot.nv
+        n = 6 + nj
+        self.feet = robot.foot_names
+        self.com_of = com_of
+        self.arrays: dict[str, np.ndarray] = {
+            "t": np.zeros(n_steps),
+            "q": np.zeros((n_steps, robot.nq)),
+            "v": np.zeros((n_steps, nv)),
+            "x": np.zeros((n_steps, n)),
+            "xd": np.zeros((n_steps, n)),
+            "x_ref": np.zeros((n_steps, n)),
+            "xd_ref": np.zeros((n_steps, n)),
+            "u_hat": np.zeros((n_steps, nv)),
+            "u_hat_paper": np.zeros((n_steps, n)),
+            "forces_cmd": np.zeros((n_steps, n_feet, 3)),
+            "torques_cmd": np.zeros((n_steps, nj)),
+            "forces": np.zeros((n_steps, n_feet, 3)),
+            "torques": np.zeros((n_steps, nj)),
+            "status": np.full(n_steps, -1, dtype=np.int8),
+            "slip": np.zeros((n_steps, n_feet), dtype=bool),
+            "stance": np.ones((n_steps, n_feet), dtype=bool),
+            "anchors": np.zeros((n_steps, n_feet, 3)),
+            "weights": np.ones((n_steps, n_feet + nj)),
+            "step_time": np.full(n_steps, np.nan),
+        }
+        if com_of is not None:
+            self.arrays["com"] = np.zeros((n_steps, 3))
+        self.steps = 0
+        self._weights_row = np.ones(n_feet + nj)
+        self._weights_of: Weights | None = None
+
+    def control_tick(self, k: int, status: AllocationStatus, compute_time: float) -> None:
+        """Log the allocation status and the step's compute time [s] at plant step ``k``."""
+        self.arrays["status"][k] = _STATUS_INDEX[status]
+        self.arrays["step_time"][k] = compute_time
+
+    def record(
+        self,
+        k: int,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        reference: Reference,
+        command: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        applied: tuple[np.ndarray, np.ndarray, np.ndarray],
+        contacts: tuple[np.ndarray, np.ndarray],
+        weights: Weights,
+    ) -> np.ndarray:
+        """Log plant step ``k`` and return the base rotation ^wR_b at q (for the fall check).
+
+        Args:
+            k: Plant step index.
+            t: Time [s].
+            q: True configuration (nq,) at the start of the step.
+            v: True velocity (nv,).
+            reference: The reference at t.
+            command: û (nv,), û in paper order, commanded foot forces (n_feet, 3), torques.
+            applied: Applied foot forces (n_feet, 3), applied torques, slip mask (n_feet,).
+            contacts: Stance mask (n_feet,) and foot points (n_feet, 3) after the step.
+            weights: The allocation weights in force.
+        """
+        a = self.arrays
+        R = base_rotation(q)
+        a["t"][k] = t
+        a["q"][k] = q
+        a["v"][k] = v
+        a["x"][k] = paper_configuration(q, R)
+        a["xd"][k] = paper_from_pinocchio(R, v)
+        a["x_ref"][k] = reference.q_d
+        a["xd_ref"][k] = reference.v_d
+        a["u_hat"][k], a["u_hat_paper"][k], a["forces_cmd"][k], a["torques_cmd"][k] = command
+        a["forces"][k], a["torques"][k], a["slip"][k] = applied
+        a["stance"][k], a["anchors"][k] = contacts
+        if self.com_of is not None:
+            a["com"][k] = self.com_of.center_of_mass(q)
+        if weights is not self._weights_of:  # weights are immutable: identity is the version
+            n_feet = len(self.feet)
+            self._weights_row[:n_feet] = [weights.feet[f][2] for f in self.feet]
+            self._weights_row[n_feet:] = weights.torso
+            self._weights_of = weights
+        a["weights"][k] = self._weights_row
+        self.steps = k + 1
+        return R
+
+    def run(self, metadata: dict[str, object] | None = None) -> Run:
+        """The log of the steps recorded so far (views of the preallocated arrays)."""
+        return Run({name: arr[: self.steps] for name, arr in self.arrays.items()}, metadata or {})
