@@ -39,8 +39,8 @@ class MasslessLegs:
         res = self.kinematics.evaluate(dynamics, forces)
         self.last = res
         names = tuple(n for foot in res.stance for n in res.joint_names[foot])
-        torques = np.concatenate([res.torques[foot] for foot in res.stance]) if res.stance else []
-        return names, np.asarray(torques, dtype=float)
+        parts = [res.torques[foot] for foot in res.stance]
+        return names, np.concatenate(parts) if parts else np.zeros(0)
 
     def reset(self) -> None:
         """Forget the IK warm starts."""
