@@ -8,7 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from vffasa.bench import CONTROLLER_ORDER, SCALING_SIZES, fit_exponent, main, register
+from vffasa.bench import CONTROLLER_ORDER, SCALING_SIZES, fit_exponent
+from vffasa.cli.bench import main, register
 
 
 def test_fit_exponent_recovers_a_power_law() -> None:

@@ -402,7 +402,7 @@ def test_dask_gives_the_same_rows_as_local(local_sweep, tmp_path, dask_backend):
 
 
 def test_cli_sweep(tmp_path, capsys):
-    from vffasa.sweep import main
+    from vffasa.cli.sweep import main
 
     args = ["--out", str(tmp_path / "cli"), "--scenario", "standing", "--duration", "0.3"]
     args += ["--controllers", "vf-fasa,mf-pd", "--seeds", "0-1", "--param", "mu=0.4,0.6"]
@@ -426,7 +426,7 @@ def test_cli_sweep(tmp_path, capsys):
     ],
 )
 def test_cli_bad_input_is_one_line_and_status_2(tmp_path, capsys, args, message):
-    from vffasa.sweep import main
+    from vffasa.cli.sweep import main
 
     if "dask" in args and not HAS_DASK:
         pytest.skip('dask not installed: pip install "vffasa[dask]"')
@@ -436,7 +436,7 @@ def test_cli_bad_input_is_one_line_and_status_2(tmp_path, capsys, args, message)
 
 
 def test_cli_dry_run_lists_the_grid(tmp_path, capsys):
-    from vffasa.sweep import main
+    from vffasa.cli.sweep import main
 
     args = ["--out", str(tmp_path), "--controllers", "vf-fasa,mf-pd,dc-pd,vf-mpc"]
     args += ["--noise", "low,high", "--seeds", "0-24", "--push", "50,100,150", "--dry-run"]

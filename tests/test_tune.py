@@ -10,6 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from vffasa.cli.tune import main
 from vffasa.errors import UnknownNameError
 from vffasa.experiment import RunSpec, execute
 from vffasa.fasa import PAPER_POLES, paper_design
@@ -21,7 +22,6 @@ from vffasa.tune import (
     TuneError,
     default_base,
     load_poles,
-    main,
     tune,
     write_poles,
 )
@@ -157,14 +157,14 @@ def test_tiny_budget_lowers_the_training_cost_and_keeps_poles_valid(tiny):
 
 
 def test_poles_file_is_read_by_simulate_and_the_api(tiny, tmp_path, croc, capsys):
-    from vffasa.cli import _load_poles
     from vffasa.cli import main as cli_main
+    from vffasa.cli._common import load_poles_option
     from vffasa.controllers import VFFASA
 
     path = write_poles(tmp_path / "poles.json", tiny)
     data = json.loads(path.read_text())
     assert data["poles"] == tiny.poles and data["heldout_cost"] == tiny.heldout_cost
-    assert load_poles(path) == tiny.poles == _load_poles(str(path))
+    assert load_poles(path) == tiny.poles == load_poles_option(str(path))
     ctrl = VFFASA(croc, poles=load_poles(path), diagonal_inertia=True)
     assert ctrl is not None
     args = ["simulate", "--controller-model", "diagonal", "--poles", str(path)]

@@ -20,10 +20,10 @@ from vffasa.sim.log import Run
 meshcat = pytest.importorskip("meshcat")
 pytest.importorskip("matplotlib")
 
+from vffasa.cli.view import register  # noqa: E402
 from vffasa.viz import frames as vf  # noqa: E402
 from vffasa.viz import meshcat_viewer as mv  # noqa: E402
 from vffasa.viz import plots  # noqa: E402
-from vffasa.viz.commands import register  # noqa: E402
 
 
 def _simulate(name: str, scenario: str, duration: float) -> Run:
@@ -59,7 +59,7 @@ def html_export(full_run: Run, tmp_path_factory: pytest.TempPathFactory) -> Path
 # ----------------------------------------------------------------------------- imports
 def test_importing_viz_loads_neither_meshcat_nor_matplotlib() -> None:
     code = (
-        "import sys, vffasa.viz, vffasa.viz.commands\n"
+        "import sys, vffasa.viz, vffasa.cli.view\n"
         "bad = [m for m in ('meshcat', 'matplotlib') if m in sys.modules]\n"
         "assert not bad, bad\n"
     )

@@ -27,12 +27,9 @@ The scripts in ``benchmarks/`` call :func:`run_bench`.
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import os
 import platform
-import sys
 import time
 import warnings
 from collections.abc import Callable
@@ -40,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from vffasa.errors import PhysicalInertiaWarning, VFFASAError
+from vffasa.errors import PhysicalInertiaWarning
 
 __all__ = [
     "CONTROLLER_ORDER",
@@ -48,7 +45,6 @@ __all__ = [
     "SCALING_SIZES",
     "fit_exponent",
     "machine_info",
-    "register",
     "run_bench",
 ]
 
@@ -414,51 +410,3 @@ def format_table(res: dict[str, Any]) -> str:
         f"Python {m['python']}, " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()),
     ]
     return "\n".join(lines)
-
-
-def _cmd_bench(args: argparse.Namespace) -> int:
-    from vffasa.progress import ProgressBar
-
-    total = 2 * len(CONTROLLER_ORDER) + len(SCALING_SIZES)
-    bar = ProgressBar(total, "bench", enabled=not args.no_progress)
-    try:
-        res = run_bench(
-            quick=args.quick, noise=args.noise, seed=args.seed, progress=lambda s: bar.update(1, s)
-        )
-    except KeyError as exc:  # a run that produced no step times
-        raise VFFASAError(f"bench: a run produced no control steps ({exc})") from None
-    if args.json:
-        json.dump(res, sys.stdout, indent=2, default=float)
-        sys.stdout.write("\n")
-    else:
-        print(format_table(res))
-    return 0
-
-
-def register(subparsers: Any) -> None:
-    """Add the ``bench`` sub-command to the ``vffasa`` command's subparsers."""
-    p = subparsers.add_parser(
-        "bench", help="time the control step of every controller (the paper's Table III)"
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--quick", action="store_true", help="short runs (well under 30 s)")
-    p.add_argument("--noise", default="low", choices=("none", "low", "high"))
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=_cmd_bench)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run ``bench`` on its own (``python -m vffasa.bench``)."""
-    parser = argparse.ArgumentParser(prog="vffasa")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return int(args.func(args))
-    except VFFASAError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

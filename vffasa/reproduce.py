@@ -278,7 +278,7 @@ def reproduce(
     def log_path(spec: RunSpec) -> Path:
         return out / "runs" / (spec.key.replace("/", "_") + ".npz")
 
-    from vffasa.sim.crawl_cli import crawl_reproduction
+    from vffasa.reproduce_crawl import crawl_reproduction
 
     crawl: dict[str, Any] = {}
     if workers > 1:

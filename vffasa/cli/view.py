@@ -1,8 +1,9 @@
-"""The ``vffasa view`` and ``vffasa plot`` sub-commands, and the live view of ``simulate --view``.
+"""The ``vffasa view`` and ``vffasa plot`` sub-commands (:mod:`vffasa.viz`).
 
 The main command calls :func:`register` with its sub-parser object; each sub-command's ``func``
 returns an exit status and raises :class:`~vffasa.errors.VFFASAError` on bad input (a missing or
 corrupt log raises :class:`~vffasa.errors.LogError`), which the main command prints on one line.
+meshcat and matplotlib are imported only when a command needs them.
 """
 
 from __future__ import annotations
@@ -14,8 +15,9 @@ from pathlib import Path
 from typing import Any
 
 from vffasa.errors import VFFASAError
+from vffasa.sim.log import Run
 
-__all__ = ["cmd_plot", "cmd_view", "live_observer", "register"]
+__all__ = ["cmd_plot", "cmd_view", "register"]
 
 
 def register(subparsers: Any) -> None:
@@ -51,10 +53,8 @@ def register(subparsers: Any) -> None:
 
 def cmd_view(args: argparse.Namespace) -> int:
     """``vffasa view RUN.npz [--html OUT.html] [--port PORT]``."""
-    from vffasa.sim.log import Run
-
     run = Run.load(args.run)
-    from vffasa.viz import meshcat_viewer as mv
+    from vffasa.viz import meshcat_viewer as mv  # meshcat: only for this command
 
     if args.fps <= 0:
         raise VFFASAError(f"--fps {args.fps}: expected a frame rate > 0 [Hz]")
@@ -94,22 +94,9 @@ def _report_reach(rep: Any) -> None:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     """``vffasa plot RUN.npz [RUN2.npz ...] --out DIR [--labels ...]``."""
-    from vffasa.sim.log import Run
-
     runs = [Run.load(p) for p in args.runs]
-    from vffasa.viz.plots import plot_runs
+    from vffasa.viz.plots import plot_runs  # matplotlib: only for this command
 
     for path in plot_runs(runs, args.out, args.labels):
         print(path)
     return 0
-
-
-def live_observer(robot: Any, realtime: bool = True, port: int | None = None) -> Any:
-    """A live view for ``vffasa simulate --view``; pass its ``observer`` to ``simulate``.
-
-    Returns:
-        A :class:`vffasa.viz.meshcat_viewer.LiveView` (call ``close()`` when the run ends).
-    """
-    from vffasa.viz.meshcat_viewer import live_observer as make
-
-    return make(robot, realtime=realtime, port=port)

@@ -1,64 +1,21 @@
-"""The crawl's command-line options and its part of ``vffasa reproduce`` (section V.C, Fig. 7(e)).
+"""The crawl's part of ``vffasa reproduce`` (section V.C, Fig. 7(e)).
 
-:func:`register_simulate_options` adds ``--terrain``, ``--slope-deg``, ``--slope-direction``,
-``--mu`` (when the parser lacks it) and ``--cycles`` to a ``simulate`` parser;
-:func:`spec_fields` maps the parsed arguments to :class:`vffasa.experiment.RunSpec` fields.
 :func:`crawl_reproduction` runs the crawl of ``reproduce`` (VF-FASA + QP on flat ground), writes
-the Fig. 7(e) analogue and returns its metrics.
+the Fig. 7(e) analogue (:func:`plot_crawl_forces`) and returns its metrics.
 """
 
 from __future__ import annotations
 
-import argparse
 import io
 import time
 import warnings
 from pathlib import Path
 from typing import Any
 
-from vffasa.sim.terrain import SLOPE_DIRECTIONS, TERRAINS
+from vffasa.experiment import RunSpec, execute
+from vffasa.sim.log import atomic_write
 
-__all__ = ["crawl_reproduction", "plot_crawl_forces", "register_simulate_options", "spec_fields"]
-
-
-def register_simulate_options(parser: argparse.ArgumentParser) -> None:
-    """Add the crawl's options to a ``simulate`` parser (used with ``--scenario crawl``).
-
-    Adds ``--terrain {flat,rugged,slope}``, ``--slope-deg``, ``--slope-direction
-    {up,down,across}``, ``--cycles`` and, unless the parser already has it, ``--mu``.
-    """
-    g = parser.add_argument_group("crawl (--scenario crawl)")
-    g.add_argument("--terrain", choices=TERRAINS, default="flat", help="ground (default flat)")
-    g.add_argument("--slope-deg", type=float, default=20.0, help="slope angle [deg] (default 20)")
-    g.add_argument(
-        "--slope-direction",
-        choices=SLOPE_DIRECTIONS,
-        default="up",
-        help="walking direction relative to the slope (default up)",
-    )
-    g.add_argument("--cycles", type=int, default=3, help="gait cycles (default 3)")
-    if not any("--mu" in a.option_strings for a in parser._actions):
-        g.add_argument(
-            "--mu", type=float, default=0.5, help="ground friction coefficient (default 0.5)"
-        )
-
-
-def spec_fields(args: argparse.Namespace) -> dict[str, Any]:
-    """RunSpec fields of the parsed crawl options (empty unless ``--scenario crawl``).
-
-    Returns:
-        ``terrain``, ``slope_deg``, ``slope_direction``, ``cycles`` and ``mu``, to pass as
-        ``RunSpec(..., **spec_fields(args))``.
-    """
-    if getattr(args, "scenario", None) != "crawl":
-        return {}
-    return {
-        "terrain": args.terrain,
-        "slope_deg": float(args.slope_deg),
-        "slope_direction": args.slope_direction,
-        "cycles": int(args.cycles),
-        "mu": float(args.mu),
-    }
+__all__ = ["crawl_reproduction", "plot_crawl_forces"]
 
 
 def plot_crawl_forces(run: Any, path: str | Path) -> Path:
@@ -70,8 +27,6 @@ def plot_crawl_forces(run: Any, path: str | Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from vffasa.sim.log import atomic_write
 
     t = run["t"]
     feet = run.foot_names
@@ -123,8 +78,6 @@ def crawl_reproduction(out_dir: str | Path, quick: bool = False) -> dict[str, An
         The crawl metrics (:func:`vffasa.metrics.crawl_metrics`) plus ``figure`` (its file name),
         ``cycles`` and ``wall_time_s``.
     """
-    from vffasa.experiment import RunSpec, execute
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     cycles = 1 if quick else 3

@@ -1,0 +1,52 @@
+"""``vffasa bench``: the paper's Table III on this machine (:mod:`vffasa.bench`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from vffasa.bench import CONTROLLER_ORDER, SCALING_SIZES, format_table, run_bench
+from vffasa.cli._common import run_standalone
+from vffasa.errors import VFFASAError
+from vffasa.progress import ProgressBar
+
+__all__ = ["cmd_bench", "main", "register"]
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``bench`` sub-command to the ``vffasa`` command's subparsers."""
+    p = subparsers.add_parser(
+        "bench", help="time the control step of every controller (the paper's Table III)"
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quick", action="store_true", help="short runs (well under 30 s)")
+    p.add_argument("--noise", default="low", choices=("none", "low", "high"))
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_bench)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """``vffasa bench [--quick] [--json]``: time every controller, print the table."""
+    total = 2 * len(CONTROLLER_ORDER) + len(SCALING_SIZES)
+    bar = ProgressBar(total, "bench", enabled=not args.no_progress)
+    try:
+        res = run_bench(
+            quick=args.quick, noise=args.noise, seed=args.seed, progress=lambda s: bar.update(1, s)
+        )
+    except KeyError as exc:  # a run that produced no step times
+        raise VFFASAError(f"bench: a run produced no control steps ({exc})") from None
+    if args.json:
+        json.dump(res, sys.stdout, indent=2, default=float)
+        sys.stdout.write("\n")
+    else:
+        print(format_table(res))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The ``bench`` sub-command on its own: ``main(ARGS)`` is ``vffasa bench ARGS``."""
+    return run_standalone("bench", register, argv)

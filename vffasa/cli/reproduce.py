@@ -1,0 +1,54 @@
+"""``vffasa reproduce``: the paper's experiments and a report (:mod:`vffasa.reproduce`)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from vffasa.cli._common import load_poles_option
+from vffasa.reproduce import reproduce
+
+__all__ = ["cmd_reproduce", "register"]
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``reproduce`` sub-command to an argparse sub-parser object."""
+    p = subparsers.add_parser(
+        "reproduce", help="reproduce the paper's experiments and write a report"
+    )
+    p.add_argument("--out", default="vffasa-reproduction", help="output directory")
+    p.add_argument("--quick", action="store_true", help="a short version for smoke tests")
+    p.add_argument("--workers", type=int, default=None, help="worker processes")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_reproduce)
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """``vffasa reproduce [--quick] [--out DIR] ...``: run, write and summarize the claims."""
+    result = reproduce(
+        args.out,
+        quick=args.quick,
+        workers=args.workers,
+        seed=args.seed,
+        poles=load_poles_option(args.poles),
+        progress=not args.no_progress,
+    )
+    m = result.metrics
+    print(f"wrote {len(result.files)} files to {result.out} in {result.wall_time_s:.1f} s")
+    print(f"report           {result.out / 'report.md'}")
+    for label, claims in (
+        ("claims (pinv, the paper's setting)", m["claims"]),
+        ("claims (qp)", m["claims_qp"]),
+        ("claims (pinv, full M)", m.get("claims_full_m") or {}),
+        ("claims (qp, full M)", m.get("claims_full_m_qp") or {}),
+    ):
+        if not claims:
+            continue
+        held = sum(1 for v in claims.values() if v)
+        print(
+            f"{label:<35} {held}/{len(claims)} of the paper's claims hold: "
+            + ", ".join(f"{k}={'yes' if v else 'no'}" for k, v in claims.items())
+        )
+    return 0
