@@ -27,6 +27,7 @@ The scripts in ``benchmarks/`` call :func:`run_bench`.
 
 from __future__ import annotations
 
+import importlib.metadata as md
 import math
 import os
 import platform
@@ -36,8 +37,17 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
+from scipy.linalg import lapack
 
+from vffasa import robots
+from vffasa._proxsuite import proxsuite
+from vffasa.allocation import make_allocator, mapping_matrix
+from vffasa.controllers import make_controller
 from vffasa.errors import PhysicalInertiaWarning
+from vffasa.metrics import step_time_stats
+from vffasa.segmented import segmented
+from vffasa.sim import make_scenario, simulate
 
 __all__ = [
     "CONTROLLER_ORDER",
@@ -74,7 +84,6 @@ def machine_info() -> dict[str, Any]:
     except OSError:
         pass
     versions: dict[str, str] = {}
-    import importlib.metadata as md
 
     for dist in ("pin", "proxsuite", "numpy", "scipy", "vffasa"):
         try:
@@ -103,16 +112,10 @@ def fit_exponent(sizes: list[int] | np.ndarray, times: list[float] | np.ndarray)
 
 
 def _stats(step_time: np.ndarray) -> dict[str, float]:
-    from vffasa.metrics import step_time_stats
-
     return step_time_stats(step_time, warmup=WARMUP)
 
 
 def _run(robot: Any, controller: str, allocator: str, scenario: Any, noise: str, seed: int):
-    from vffasa.allocation import make_allocator
-    from vffasa.controllers import make_controller
-    from vffasa.sim import simulate
-
     ctrl = make_controller(controller, robot)
     alloc = make_allocator(allocator, robot)
     t0 = time.perf_counter()
@@ -130,12 +133,6 @@ def _floor(robot: Any, run: Any, alloc: Any) -> dict[str, float]:
     workspace. Infeasible steps are left out: warm-starting a bare workspace through them costs
     milliseconds (a known ProxSuite trap), which would flatter the ratio.
     """
-    import pinocchio as pin
-    from scipy.linalg import lapack
-
-    from vffasa._proxsuite import proxsuite
-    from vffasa.allocation import mapping_matrix
-
     a = run.arrays
     solved = run.metadata["status_codes"].index("solved")
     ticks = np.flatnonzero(np.isfinite(a["step_time"]) & (a["status"] == solved))[WARMUP:]
@@ -210,9 +207,6 @@ def _replay(robot: Any, run: Any, scenario: Any) -> dict[str, float]:
     (another process got the core: with 4 ms scheduler ticks a preempted step shows ~4 ms). The
     CPU-time tail is what this code costs; the wall-time tail includes the machine's other load.
     """
-    from vffasa.allocation import make_allocator
-    from vffasa.controllers import make_controller
-
     a = run.arrays
     ctrl = make_controller("vf-fasa", robot)
     alloc = make_allocator("qp", robot)
@@ -263,9 +257,6 @@ def run_bench(
     Returns:
         A JSON-serializable dict (see the module docstring and ``vffasa bench --json``).
     """
-    from vffasa import robots
-    from vffasa.sim import make_scenario
-
     note = progress or (lambda _label: None)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalInertiaWarning)
@@ -334,9 +325,6 @@ def scaling(
     note: Callable[[str], None],
 ) -> dict[str, Any]:
     """VF-FASA + QP step time on segmented robots of each size, and the fitted exponent."""
-    from vffasa.segmented import segmented
-    from vffasa.sim import make_scenario
-
     points = []
     for n in sizes:
         robot = segmented(n)

@@ -16,8 +16,14 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vffasa.errors import PhysicalInertiaWarning, UnknownNameError
+from vffasa import robots
+from vffasa.allocation import make_allocator
+from vffasa.controllers import make_controller
+from vffasa.errors import PhysicalInertiaWarning, UnknownNameError, VFFASAError
+from vffasa.metrics import run_metrics
 from vffasa.robot import Robot
+from vffasa.sim import make_scenario, simulate
+from vffasa.srdf import reference_configuration
 
 __all__ = ["RunSpec", "build_robot", "execute"]
 
@@ -103,10 +109,6 @@ def build_robot(
         UnknownNameError: Neither a built-in robot nor a ``.urdf`` path.
         VFFASAError: Options that apply to a URDF path given with a built-in name.
     """
-    from vffasa import robots
-    from vffasa.errors import VFFASAError
-    from vffasa.srdf import reference_configuration
-
     torso = tuple(torso_joints) if torso_joints is not None else None
     key = (name, torso, tuple(sorted(feet.items())) if feet else None, srdf, srdf_state)
     if key not in _ROBOTS:
@@ -148,11 +150,6 @@ def execute(
     Returns:
         The :class:`vffasa.sim.log.Run` and its metrics (:func:`vffasa.metrics.run_metrics`).
     """
-    from vffasa.allocation import make_allocator
-    from vffasa.controllers import make_controller
-    from vffasa.metrics import run_metrics
-    from vffasa.sim import make_scenario, simulate
-
     robot = build_robot(spec.robot, spec.torso_joints, spec.feet, spec.srdf, spec.srdf_state)
     controller = make_controller(spec.controller, robot, **spec.controller_params)
     if spec.scenario == "crawl":

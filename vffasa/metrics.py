@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from vffasa.sim.gait import FORCE_STEP_BOUND, support_margin
+
 __all__ = [
     "crawl_metrics",
     "fault_reduction",
@@ -225,8 +227,6 @@ def crawl_metrics(run) -> dict[str, object]:
     * ``relaxed_pct``: control ticks whose allocation was RELAXED or FALLBACK [%], and
       ``infeasible``: more than 1 % of them — the demand could not be met inside the cones.
     """
-    from vffasa.sim.gait import FORCE_STEP_BOUND, support_margin
-
     meta = run.metadata
     gait = meta["scenario"]["gait"]
     t = run["t"]

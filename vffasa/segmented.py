@@ -32,6 +32,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import yourdfpy
 
 from vffasa.errors import ConfigurationError, PhysicalInertiaWarning
 from vffasa.robot import Robot
@@ -86,8 +87,6 @@ def segmented_urdf(
     Raises:
         ConfigurationError: A non-integer or non-positive ``n_torso``, or a non-positive size.
     """
-    import yourdfpy
-
     if int(n_torso) != n_torso or n_torso < 1:
         raise ConfigurationError(f"n_torso = {n_torso}; expected an integer >= 1")
     for label, val in (("mass", mass), ("length", length), ("half_width", half_width)):

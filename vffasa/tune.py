@@ -46,12 +46,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import scipy.optimize
 
 from vffasa.errors import VFFASAError
-from vffasa.experiment import RunSpec
+from vffasa.experiment import RunSpec, build_robot, execute
+from vffasa.fasa import default_poles, paper_design
 from vffasa.progress import ProgressBar
 from vffasa.sim.log import atomic_write
-from vffasa.sweep import Backend, make_backend
+from vffasa.sweep import Backend, make_backend, validate_spec
 
 __all__ = [
     "METHODS",
@@ -141,8 +143,6 @@ class CostRunner:
 
     def __call__(self, spec: RunSpec) -> dict[str, Any]:
         """Run ``spec``; returns ``status``, ``message``, ``cost``, ``tracking``, ``effort``."""
-        from vffasa.experiment import execute
-
         run, _ = execute(spec)
         return {
             "status": run.status,
@@ -439,12 +439,6 @@ def tune(
     Raises:
         TuneError: A non-VF-FASA base, a bad budget, overlapping or empty seeds, bad start poles.
     """
-    import scipy.optimize
-
-    from vffasa.experiment import build_robot
-    from vffasa.fasa import default_poles, paper_design
-    from vffasa.sweep import validate_spec
-
     t0 = time.perf_counter()
     base = base or default_base()
     if base.controller != "vf-fasa":

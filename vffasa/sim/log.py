@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import importlib.metadata as md
 import io
 import json
 import os
@@ -58,8 +59,6 @@ def package_versions() -> dict[str, str]:
 
 @functools.cache
 def _package_versions() -> dict[str, str]:
-    import importlib.metadata as md
-
     out = {}
     for name in ("vffasa", "pin", "proxsuite", "numpy", "scipy"):
         try:

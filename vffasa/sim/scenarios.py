@@ -40,6 +40,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from vffasa import robots
 from vffasa.controllers.base import Reference
 from vffasa.errors import ScenarioError, UnknownNameError
 from vffasa.robot import Robot
@@ -403,8 +404,6 @@ def _crawl(
 ) -> Scenario:
     """The crawl scenario of section V.C (see :mod:`vffasa.sim.gait`)."""
     if robot is None:
-        from vffasa import robots
-
         robot = robots.load("crocodile")
     scale = robot.standing_height / NOMINAL_HEIGHT
     if params is None:

@@ -19,7 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from vffasa import robots
 from vffasa.errors import LogError, URDFError, VFFASAError
+from vffasa.legs import LegKinematics
 from vffasa.robot import Robot
 from vffasa.sim.log import Run
 from vffasa.state import configuration_from_paper
@@ -57,8 +59,6 @@ def robot_for_run(run: Run, robot: Robot | str | None = None) -> Robot:
     Raises:
         LogError: The robot cannot be rebuilt from the log, or does not match its configuration.
     """
-    from vffasa import robots
-
     if isinstance(robot, Robot):
         out = robot
     else:
@@ -200,8 +200,6 @@ class LegPoser:
     """
 
     def __init__(self, robot: Robot, tol: float = 1e-6, max_iter: int = 100) -> None:
-        from vffasa.legs import LegKinematics
-
         self.robot = robot
         self.model = robot.full_model
         try:
