@@ -46,6 +46,7 @@ from vffasa.allocation import make_allocator, mapping_matrix
 from vffasa.controllers import make_controller
 from vffasa.errors import PhysicalInertiaWarning
 from vffasa.metrics import step_time_stats
+from vffasa.paper import STEP_MEAN_MS, VFFASA_WITHIN_4MS_PCT
 from vffasa.segmented import segmented
 from vffasa.sim import make_scenario, simulate
 
@@ -58,15 +59,10 @@ __all__ = [
     "run_bench",
 ]
 
-#: Table III of the paper: mean step time [ms] (MATLAB, i7-9700).
-PAPER_MEAN_MS: dict[str, float] = {
-    "mf-pd": 0.207,
-    "dc-pd": 3.135,
-    "vf-mpc": 808.5,
-    "vf-fasa": 3.143,
-}
-#: Share of the paper's VF-FASA cycles within 250 Hz (4 ms) [%].
-PAPER_VFFASA_WITHIN_4MS = 92.7
+#: Table III (:mod:`vffasa.paper`): mean step time [ms] (MATLAB, i7-9700), and the share of
+#: VF-FASA's cycles within 250 Hz (4 ms) [%].
+PAPER_MEAN_MS = STEP_MEAN_MS
+PAPER_VFFASA_WITHIN_4MS = VFFASA_WITHIN_4MS_PCT
 CONTROLLER_ORDER: tuple[str, ...] = ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc")
 SCALING_SIZES: tuple[int, ...] = (2, 4, 8, 16, 32)
 WARMUP = 10

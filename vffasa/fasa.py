@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vffasa.errors import PoleError
+from vffasa.paper import POLES
 
 __all__ = [
     "PAPER_POLES",
@@ -35,16 +36,8 @@ __all__ = [
     "split_gains",
 ]
 
-#: The paper's 16 poles [1/s] (section IV): ``F = diag(PAPER_POLES)``. Coordinate i of the
-#: paper order ``[roll, pitch, yaw, px, py, pz, q_f1, q_h1]`` gets the pair
-#: (PAPER_POLES[i], PAPER_POLES[i + 8]).
-PAPER_POLES: np.ndarray = -np.array(
-    [
-        *(41.13, 20.80, 32.58, 15.51, 15.21, 15.42, 30.57, 25.30),
-        *(33.19, 27.79, 31.63, 32.13, 32.12, 32.13, 35.70, 34.82),
-    ]
-)
-PAPER_POLES.setflags(write=False)
+#: The paper's 16 poles [1/s] (:data:`vffasa.paper.POLES`): ``F = diag(PAPER_POLES)``.
+PAPER_POLES: np.ndarray = POLES
 
 #: Largest condition number of V(Z, F) accepted as nonsingular (eq. 15).
 V_CONDITION_LIMIT = 1e12

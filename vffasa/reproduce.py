@@ -31,6 +31,7 @@ from typing import Any
 
 from vffasa.experiment import RunSpec, execute
 from vffasa.metrics import fault_reduction, step_time_stats
+from vffasa.paper import CONTROLLER_PARAMS, FAULT_RESULTS, RESULTS
 from vffasa.progress import ProgressBar
 from vffasa.sim.log import atomic_write, package_versions
 
@@ -50,27 +51,9 @@ LABELS = {
 }
 REPORT_ROWS = ("vf-fasa", FULL_M, "mf-pd", "dc-pd", "vf-mpc")
 
-#: The paper's numbers (section V, Table III). None where the paper gives no number.
-PAPER: dict[str, dict[str, float | None]] = {
-    "rise_time_s": {"vf-fasa": 0.436, "mf-pd": None, "dc-pd": None, "vf-mpc": 0.942},
-    "settling_time_s": {"vf-fasa": 0.436, "mf-pd": 0.832, "dc-pd": None, "vf-mpc": 0.942},
-    "final_pz_mm": {"vf-fasa": 200.0, "mf-pd": 167.0, "dc-pd": None, "vf-mpc": 185.0},
-    "peak_py_mm": {"vf-fasa": 54.2, "mf-pd": 87.7, "dc-pd": 89.2, "vf-mpc": None},
-    "recovery_s": {"vf-fasa": 0.3, "mf-pd": 0.33, "dc-pd": 0.32, "vf-mpc": None},
-    "roll_overshoot_deg": {"vf-fasa": 15.8, "mf-pd": 11.3, "dc-pd": 15.1, "vf-mpc": 7.7},
-    "roll_recovery_s": {"vf-fasa": 0.2, "mf-pd": 0.26, "dc-pd": 0.37, "vf-mpc": 0.26},
-    "step_mean_ms": {"vf-fasa": 3.143, "mf-pd": 0.207, "dc-pd": 3.135, "vf-mpc": 808.509},
-    "step_std_ms": {"vf-fasa": 0.539, "mf-pd": 0.038, "dc-pd": 0.531, "vf-mpc": 560.166},
-    "within_4ms_pct": {"vf-fasa": 92.7, "mf-pd": 100.0, "dc-pd": 92.9, "vf-mpc": 0.0},
-}
-PAPER_FAULT = {
-    "rf_fz_nominal_n": 175.0,
-    "rf_fz_weighted_n": 2.45,
-    "rf_fz_reduction_pct": 98.6,
-    "tau_f1_peak_nominal_nm": 12.1,
-    "tau_f1_peak_weighted_nm": 4.6,
-    "tau_f1_peak_reduction_pct": 62.0,
-}
+#: The paper's numbers (section V, Table III; :mod:`vffasa.paper`).
+PAPER = RESULTS
+PAPER_FAULT = FAULT_RESULTS
 
 #: The paper's claims and how each is judged.
 CLAIMS = {
@@ -88,14 +71,8 @@ CLAIMS = {
     "torso_torque_reduction": "raising the torso weights to 100 lowers the peak |τ_f1|",
 }
 
-#: Controller parameters of the reproduction: the paper's diagonal-M model for the model-based
-#: controllers (section IV), default gains and poles.
-PAPER_CONTROLLER_PARAMS: dict[str, dict[str, Any]] = {
-    "vf-fasa": {"diagonal_inertia": True},
-    "mf-pd": {},
-    "dc-pd": {"diagonal_inertia": True},
-    "vf-mpc": {"diagonal_inertia": True},
-}
+#: Controller parameters of the reproduction (:data:`vffasa.paper.CONTROLLER_PARAMS`).
+PAPER_CONTROLLER_PARAMS = CONTROLLER_PARAMS
 
 
 @dataclass

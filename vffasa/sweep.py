@@ -375,7 +375,7 @@ def grid(
         SweepError: An unknown field, an empty axis or a bad value.
         UnknownNameError: An unknown controller, allocator, scenario or noise level.
     """
-    from vffasa.reproduce import PAPER_CONTROLLER_PARAMS
+    from vffasa.paper import CONTROLLER_PARAMS as PAPER_CONTROLLER_PARAMS
 
     base = base or RunSpec()
     if controller_model not in ("full", "diagonal"):

@@ -13,7 +13,7 @@ from vffasa.cli.crawl import register_simulate_options, spec_fields
 from vffasa.controllers import CONTROLLERS
 from vffasa.errors import VFFASAError
 from vffasa.experiment import RunSpec, build_robot, execute
-from vffasa.reproduce import PAPER_CONTROLLER_PARAMS
+from vffasa.paper import CONTROLLER_PARAMS
 from vffasa.sim.noise import NOISE_LEVELS
 from vffasa.sim.scenarios import SCENARIOS
 
@@ -116,7 +116,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     robot_name = getattr(args, "urdf", None) or args.robot or "crocodile"
     params: dict[str, object] = {}
     if args.controller_model == "diagonal":
-        params.update(PAPER_CONTROLLER_PARAMS.get(args.controller, {}))
+        params.update(CONTROLLER_PARAMS.get(args.controller, {}))
     poles = load_poles_option(args.poles)
     if poles is not None:
         if args.controller != "vf-fasa":

@@ -8,7 +8,7 @@ from typing import Any
 
 from vffasa.cli._common import add_backend_arguments, run_standalone
 from vffasa.experiment import RunSpec
-from vffasa.reproduce import PAPER_CONTROLLER_PARAMS
+from vffasa.paper import CONTROLLER_PARAMS
 from vffasa.sweep import parse_ints
 from vffasa.tune import METHODS, Cost, TuneError, load_poles, tune, write_poles
 
@@ -58,7 +58,7 @@ def register(subparsers: Any) -> None:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     """``vffasa tune --out POLES.json ...``: tune, write the poles file, print the costs."""
-    params = dict(PAPER_CONTROLLER_PARAMS["vf-fasa"]) if args.controller_model == "diagonal" else {}
+    params = dict(CONTROLLER_PARAMS["vf-fasa"]) if args.controller_model == "diagonal" else {}
     base = RunSpec(
         controller="vf-fasa",
         allocator=args.allocator,

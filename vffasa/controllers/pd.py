@@ -22,6 +22,7 @@ import numpy as np
 
 from vffasa.controllers._common import PaperFrameController, torso_repeat, validate_gains
 from vffasa.controllers.base import Reference, VirtualForce
+from vffasa.paper import DCPD_KD, MFPD_KD, PD_KP
 from vffasa.robot import Dynamics, Robot
 
 __all__ = [
@@ -33,12 +34,8 @@ __all__ = [
     "paper_pd_gains",
 ]
 
-#: The paper's proportional gains, both PDs: [N m/rad ×3, N/m ×3, N m/rad ×2].
-PAPER_KP = (120.0, 120.0, 140.0, 3000.0, 2800.0, 5200.0, 110.0, 110.0)
-#: The paper's MF-PD derivative gains: [N m s/rad ×3, N s/m ×3, N m s/rad ×2].
-MFPD_KD = (10.0, 10.0, 10.0, 300.0, 300.0, 800.0, 10.0, 10.0)
-#: The paper's DC-PD derivative gains (pz differs from MF-PD).
-DCPD_KD = (10.0, 10.0, 10.0, 300.0, 300.0, 400.0, 10.0, 10.0)
+#: The paper's gains (:mod:`vffasa.paper`): kp of both PDs, kd of MF-PD and of DC-PD.
+PAPER_KP = PD_KP
 
 _UNITS_KP = "N m/rad for angles, N/m for positions"
 _UNITS_KD = "N m s/rad for angles, N s/m for positions"

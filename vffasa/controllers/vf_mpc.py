@@ -46,13 +46,14 @@ from vffasa._proxsuite import proxsuite
 from vffasa.controllers._common import PaperFrameController, torso_repeat, validate_gains
 from vffasa.controllers.base import Reference, VirtualForce
 from vffasa.errors import ControllerError
+from vffasa.paper import FOOT_FORCE_MAX, MPC_CONTROL_HORIZON, MPC_HORIZON, TORSO_TORQUE_MAX
 from vffasa.robot import Dynamics, Robot
 
 __all__ = ["VFMPC", "MPCVirtualForce"]
 
 #: The paper's foot-force and torso-torque limits (section IV) [N], [N m].
-PAPER_FOOT_FORCE_MAX = 300.0
-PAPER_TORSO_TORQUE_MAX = 100.0
+PAPER_FOOT_FORCE_MAX = FOOT_FORCE_MAX
+PAPER_TORSO_TORQUE_MAX = TORSO_TORQUE_MAX
 #: Bryson maxima of the default weights: attitude/torso error [rad], position error [m], and the
 #: time [s] in which such an error is to be undone (sets ė_max), and the number of control steps
 #: for a full-range change of û (sets δ_max).
@@ -133,8 +134,8 @@ class VFMPC(PaperFrameController):
     def __init__(
         self,
         robot: Robot,
-        horizon: int = 8,
-        control_horizon: int = 3,
+        horizon: int = MPC_HORIZON,
+        control_horizon: int = MPC_CONTROL_HORIZON,
         dt: float = 0.002,
         max_error: Sequence[float] | np.ndarray | float | None = None,
         max_error_rate: Sequence[float] | np.ndarray | float | None = None,

@@ -60,6 +60,7 @@ from scipy.interpolate import CubicSpline
 from vffasa._proxsuite import proxsuite
 from vffasa.controllers.base import Reference
 from vffasa.errors import ScenarioError
+from vffasa.paper import CRAWL_PERIOD, CRAWL_STRIDE
 from vffasa.robot import Robot
 from vffasa.sim.terrain import Flat, Slope, Terrain
 
@@ -211,8 +212,8 @@ class CrawlParams:
         settle_time: Duration of the final CoM move and hold [s].
     """
 
-    period: float = 2.4
-    stride: float = 0.22
+    period: float = CRAWL_PERIOD
+    stride: float = CRAWL_STRIDE
     duty_factor: float = 0.9
     order: tuple[str, ...] | None = None
     margin: float = 0.030

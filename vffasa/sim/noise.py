@@ -37,21 +37,13 @@ import numpy as np
 import pinocchio as pin
 
 from vffasa.errors import ScenarioError
+from vffasa.paper import NOISE_LEVELS, NOISE_STD
 
 __all__ = ["NOISE_LEVELS", "PAPER_NOISE_STD", "NoiseModel", "VelocityFilter"]
 
-#: Multipliers of the paper's standard deviations.
-NOISE_LEVELS: dict[str, float] = {"none": 0.0, "low": 0.1, "high": 1.0}
-
-#: Standard deviations at the "high" level (section IV), SI units.
-PAPER_NOISE_STD: dict[str, float] = {
-    "foot_position": 0.005,  # [m]
-    "contact_force": 2.0,  # [N]
-    "joint_torque": 1.0,  # [N m]
-    "base_attitude": math.radians(1.0),  # [rad]
-    "base_position": 0.010,  # [m]
-    "torso_angle": math.radians(0.1),  # [rad]
-}
+#: Multipliers of the paper's standard deviations, and those at the "high" level (section IV,
+#: SI units): :data:`vffasa.paper.NOISE_LEVELS`, :data:`vffasa.paper.NOISE_STD`.
+PAPER_NOISE_STD = NOISE_STD
 
 
 @dataclass
