@@ -10,6 +10,7 @@ its metrics. Everything in a spec is JSON-serializable.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -19,13 +20,18 @@ from typing import Any
 from vffasa import robots
 from vffasa.allocation import make_allocator
 from vffasa.controllers import make_controller
-from vffasa.errors import PhysicalInertiaWarning, UnknownNameError, VFFASAError
+from vffasa.errors import PhysicalInertiaWarning, ScenarioError, UnknownNameError, VFFASAError
 from vffasa.metrics import run_metrics
 from vffasa.robot import Robot
 from vffasa.sim import make_scenario, simulate
 from vffasa.srdf import reference_configuration
 
-__all__ = ["RunSpec", "build_robot", "execute"]
+__all__ = ["DEFAULT_CONE_MARGIN", "RunSpec", "allocator_mu", "build_robot", "execute"]
+
+#: The QP allocator's friction coefficient as a fraction of the ground's: commanded forces stay
+#: inside the true cone by this margin (10 %), so a soft-contact plant (MuJoCo) does not creep at
+#: the cone's edge. The paper's runs use the paper's μ = 0.5 in the allocator (margin 1) instead.
+DEFAULT_CONE_MARGIN = 0.9
 
 
 @dataclass(frozen=True)
@@ -46,8 +52,12 @@ class RunSpec:
         controller_params: Keyword arguments of the controller.
         allocator_params: Keyword arguments of the allocator.
         duration: Override of the scenario duration [s].
-        push_force: Override of the push force [N] (world, before scaling to the robot).
-        mu: Ground friction coefficient of the plant.
+        push_force: The push force [N] in {w}, applied as given (default: the scenario's
+            per-robot push, :func:`vffasa.sim.scenarios.make_scenario`).
+        scale_push: Scale ``push_force`` to the robot as the default push is.
+        mu: Ground friction coefficient μ: the plant's true cone, and — times
+            ``cone_margin`` — the QP allocator's, unless ``allocator_params`` sets its own μ.
+        cone_margin: The QP allocator's μ as a fraction of the ground's (0 < margin ≤ 1).
         velocity: Controller velocity source ("true" or "filtered").
         label: Free text identifying the run in reports.
         terrain: ``crawl`` only: "flat", "rugged" or "slope" (its μ is ``mu``; with the QP
@@ -71,7 +81,9 @@ class RunSpec:
     allocator_params: dict[str, Any] = field(default_factory=dict)
     duration: float | None = None
     push_force: tuple[float, float, float] | None = None
+    scale_push: bool = False
     mu: float = 0.5
+    cone_margin: float = DEFAULT_CONE_MARGIN
     velocity: str = "true"
     label: str = ""
     terrain: str = "flat"
@@ -135,6 +147,21 @@ def build_robot(
     return _ROBOTS[key]
 
 
+def allocator_mu(mu: float, cone_margin: float = DEFAULT_CONE_MARGIN) -> float:
+    """The QP allocator's μ for ground friction ``mu``: ``cone_margin × mu``.
+
+    Raises:
+        ScenarioError: μ not finite and positive, or a margin outside (0, 1].
+    """
+    if not (math.isfinite(mu) and mu > 0.0):
+        raise ScenarioError(f"ground friction mu = {mu}; expected finite and > 0")
+    if not (math.isfinite(cone_margin) and 0.0 < cone_margin <= 1.0):
+        raise ScenarioError(
+            f"cone margin {cone_margin}; expected 0 < margin <= 1 (a fraction of the ground's mu)"
+        )
+    return cone_margin * mu
+
+
 def execute(
     spec: RunSpec,
     log_path: str | Path | None = None,
@@ -152,11 +179,11 @@ def execute(
     """
     robot = build_robot(spec.robot, spec.torso_joints, spec.feet, spec.srdf, spec.srdf_state)
     controller = make_controller(spec.controller, robot, **spec.controller_params)
+    params = dict(spec.allocator_params)
+    if spec.allocator == "qp":
+        params.setdefault("mu", allocator_mu(spec.mu, spec.cone_margin))
+    allocator = make_allocator(spec.allocator, robot, **params)
     if spec.scenario == "crawl":
-        params = dict(spec.allocator_params)
-        if spec.allocator == "qp":
-            params.setdefault("mu", spec.mu)
-        allocator = make_allocator(spec.allocator, robot, **params)
         scenario = make_scenario(
             "crawl",
             robot,
@@ -169,8 +196,9 @@ def execute(
             terrain_seed=spec.seed,
         )
     else:
-        allocator = make_allocator(spec.allocator, robot, **spec.allocator_params)
-        scenario = make_scenario(spec.scenario, robot, spec.duration, spec.push_force)
+        scenario = make_scenario(
+            spec.scenario, robot, spec.duration, spec.push_force, scale_push=spec.scale_push
+        )
     run = simulate(
         robot,
         controller,

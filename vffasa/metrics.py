@@ -175,7 +175,9 @@ def run_metrics(run) -> dict[str, object]:
         er = np.degrees(x[:, iroll] - xr[:, iroll])
         peak, _ = peak_deviation(t, ey, push[0], push[1])
         roll_peak, _ = peak_deviation(t, er, push[0], push[1])
+        applied = run.metadata.get("scenario", {}).get("push_forces_applied")
         out["push"] = {
+            "force_N": [float(f) for f in applied[0]] if applied else None,
             "peak_py_mm": peak * 1e3,
             "recovery_s": recovery_time(t, ey, 0.002, p_end, push[1]),
             "roll_overshoot_deg": roll_peak,

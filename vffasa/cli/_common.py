@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
 from vffasa.errors import VFFASAError
-from vffasa.experiment import build_robot
+from vffasa.experiment import DEFAULT_CONE_MARGIN, build_robot
 from vffasa.robot import Robot
 from vffasa.sweep import BACKENDS
 from vffasa.tune import load_poles
@@ -92,6 +92,37 @@ def robot_from_args(args: argparse.Namespace) -> Robot:
     """Build the robot the arguments name (inertia warnings are reported by ``info``)."""
     target = getattr(args, "urdf", None) or args.robot or "crocodile"
     return build_robot(target, args.torso_joints, args.feet, args.srdf, args.srdf_state)
+
+
+def add_ground_arguments(p: argparse.ArgumentParser, push: bool = True) -> None:
+    """``--mu`` and ``--cone-margin`` (one ground μ for plant and allocator); ``--push``."""
+    p.add_argument(
+        "--mu",
+        type=float,
+        default=0.5,
+        help="ground friction coefficient μ (default 0.5): the plant's true cone; the QP "
+        "allocator's cone is --cone-margin × μ",
+    )
+    p.add_argument(
+        "--cone-margin",
+        type=float,
+        default=DEFAULT_CONE_MARGIN,
+        help=f"the QP allocator's μ as a fraction of the ground's (default {DEFAULT_CONE_MARGIN}: "
+        "commanded forces stay inside the true cone by that margin)",
+    )
+    if push:
+        p.add_argument(
+            "--push",
+            type=float,
+            default=None,
+            help="lateral push force [N], applied as given (default: the scenario's per-robot "
+            "push, 100 N on the crocodile, scaled to other robots by weight and tipping ratio)",
+        )
+        p.add_argument(
+            "--scale-push",
+            action="store_true",
+            help="scale --push to the robot as the default push is (weight × tipping ratio)",
+        )
 
 
 def add_backend_arguments(p: argparse.ArgumentParser) -> None:

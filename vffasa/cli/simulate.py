@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from typing import Any
 
 from vffasa.allocation import ALLOCATORS
-from vffasa.cli._common import add_robot_arguments, load_poles_option
+from vffasa.cli._common import add_ground_arguments, add_robot_arguments, load_poles_option
 from vffasa.cli.crawl import register_simulate_options, spec_fields
 from vffasa.controllers import CONTROLLERS
 from vffasa.errors import VFFASAError
@@ -37,8 +38,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
     p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
-    p.add_argument("--push", type=float, default=None, help="lateral push force [N] (default 100)")
-    p.add_argument("--mu", type=float, default=0.5, help="ground friction coefficient")
+    add_ground_arguments(p)
     p.add_argument("--velocity", choices=["true", "filtered"], default="true")
     register_simulate_options(p)
     p.add_argument("--out", default=None, help="write the run log (.npz)")
@@ -73,8 +73,10 @@ def print_metrics(metrics: dict[str, Any], stream: Any = None) -> None:
         def f(x: object, unit: str) -> str:
             return f"{x:.3f} {unit}" if isinstance(x, float) else "not recovered"
 
+        force = pu.get("force_N")
+        applied = f"{math.hypot(*force):.1f} N applied; " if force else ""
         print(
-            f"push             peak p_y {pu['peak_py_mm']:.1f} mm, back within 2 mm in "
+            f"push             {applied}peak p_y {pu['peak_py_mm']:.1f} mm, back within 2 mm in "
             f"{f(pu['recovery_s'], 's')}; roll overshoot {pu['roll_overshoot_deg']:.2f}°, "
             f"back within 0.5° in {f(pu['roll_recovery_s'], 's')}",
             file=out,
@@ -139,7 +141,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         controller_params=params,
         duration=args.duration,
         push_force=(0.0, args.push, 0.0) if args.push is not None else None,
+        scale_push=args.scale_push,
         mu=args.mu,
+        cone_margin=args.cone_margin,
         velocity=args.velocity,
     )
     observers = []

@@ -6,7 +6,7 @@ import argparse
 from collections.abc import Sequence
 from typing import Any
 
-from vffasa.cli._common import add_backend_arguments, run_standalone
+from vffasa.cli._common import add_backend_arguments, add_ground_arguments, run_standalone
 from vffasa.experiment import RunSpec
 from vffasa.paper import CONTROLLER_PARAMS
 from vffasa.sweep import parse_ints
@@ -28,10 +28,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--out", required=True, help="poles file to write (JSON)")
     p.add_argument("--scenario", default="paper", help="scenario (default paper)")
     p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
-    p.add_argument("--push", type=float, default=None, help="lateral push force [N]")
     p.add_argument("--noise", default="low", help="noise level (none, low, high)")
     p.add_argument("--allocator", default="qp", help="allocator (pinv, qp)")
-    p.add_argument("--mu", type=float, default=0.5, help="ground friction coefficient")
+    add_ground_arguments(p)
     p.add_argument("--robot", default=None, help="built-in robot or URDF path")
     p.add_argument(
         "--controller-model",
@@ -69,6 +68,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
         duration=args.duration,
         push_force=(0.0, args.push, 0.0) if args.push is not None else None,
         mu=args.mu,
+        cone_margin=args.cone_margin,
+        scale_push=args.scale_push,
     )
     weights = None
     if args.state_weights:
