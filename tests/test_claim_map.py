@@ -6,6 +6,7 @@ import pytest
 
 from vffasa import claim_map as cm
 from vffasa.errors import VFFASAError
+from vffasa.experiment import allocator_mu
 from vffasa.sweep import flatten_metrics, run_id
 
 
@@ -29,7 +30,7 @@ def test_full_grid_is_the_issue_s_grid() -> None:
     for key, spec in runs.items():
         assert key == spec.key
         assert spec.push_force == (0.0, 75.0, 0.0) and spec.seed == 3 and spec.noise == "low"
-        assert spec.ideal_contacts and spec.allocator_params == {"mu": 0.5}
+        assert spec.ideal_contacts and spec.allocator_params == {"mu": allocator_mu(0.5)}
         model_based = spec.controller != "mf-pd"
         assert spec.controller_params == ({"diagonal_inertia": True} if model_based else {})
     pinv = cm.cell_specs(cm.Condition(0.7, 100.0, "pinv", "full"), 0)["vf-fasa/pinv/low"]

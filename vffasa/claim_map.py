@@ -8,10 +8,11 @@ friction μ = 0.5 with a 100-N push that is 99 % of μ m g. This study maps the 
 × allocator {pinv, qp} × controller model {diagonal, full} × seeds 0–4, low noise. "Ideal" is
 the rigid plant with ``ideal_contacts`` (:class:`vffasa.sim.Plant` ``ideal=True``): every
 commanded foot force applied exactly — no slip, a foot may pull. The QP allocator keeps the
-paper's μ = 0.5 in every cell (the plant's friction is the swept quantity, the controller's
-design is not), and so does the pseudoinverse, which ignores friction anyway. The controller
-model applies to every model-based controller of the cell alike (VF-FASA, DC-PD, VF-MPC); MF-PD
-has no model. VF-MPC is the library's default (with its Riccati terminal cost).
+paper's μ = 0.5 in every cell — its cone at the reproduction's margin,
+:func:`vffasa.experiment.allocator_mu` (0.9 × 0.5) — since the plant's friction is the swept
+quantity and the controller's design is not; the pseudoinverse ignores friction anyway. The
+controller model applies to every model-based controller of the cell alike (VF-FASA, DC-PD,
+VF-MPC); MF-PD has no model. VF-MPC is the library's default (with its Riccati terminal cost).
 
 **A cell and a seed** run what the claims need: the ``paper`` scenario with VF-FASA, MF-PD,
 DC-PD and VF-MPC, and VF-FASA's three fault runs (``fault-nominal``, ``fault-leg``,
@@ -36,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from vffasa.errors import VFFASAError
-from vffasa.experiment import RunSpec
+from vffasa.experiment import RunSpec, allocator_mu
 from vffasa.metrics import fault_reduction
 
 __all__ = [
@@ -186,7 +187,7 @@ def cell_specs(condition: Condition, seed: int) -> dict[str, RunSpec]:
     a = condition.allocator
     ideal = condition.mu == IDEAL
     mu = PAPER_MU if ideal else float(condition.mu)
-    allocator_params = {"mu": PAPER_MU} if a == "qp" else {}
+    allocator_params = {"mu": allocator_mu(PAPER_MU)} if a == "qp" else {}
     diagonal = condition.model == "diagonal"
 
     def spec(controller: str, scenario: str) -> RunSpec:
@@ -473,7 +474,8 @@ def render_markdown(result: ClaimMapResult, heading: str = "##") -> str:
         f" claim holds in a cell (✓) when it holds in at least {need} of the {n} seeds (the"
         " count is the number of seeds in which it held). 'ideal' is the rigid plant that"
         " applies every commanded foot force exactly (no slip, a foot may pull); the QP keeps"
-        f" μ = {PAPER_MU} in every cell. The controller model is that of VF-FASA, DC-PD and"
+        f" the paper's μ = {PAPER_MU} in every cell (its cone at {allocator_mu(PAPER_MU):g}, as in"
+        " the tables above). The controller model is that of VF-FASA, DC-PD and"
         " VF-MPC alike; VF-MPC is the default one (Riccati terminal cost). Claims are judged by"
         " `vffasa.reproduce.judge_claims`, as in the tables above.",
         "",
