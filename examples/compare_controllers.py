@@ -1,4 +1,4 @@
-"""Run VF-FASA, MF-PD, DC-PD and VF-MPC on the paper's 4-s scenario and tabulate the results."""
+"""Run VF-FASA, MF-PD, DC-PD and VF-MPC (ours and the paper's) on the 4-s scenario, one table."""
 
 import argparse
 
@@ -6,11 +6,15 @@ from vffasa.experiment import RunSpec, execute
 
 
 def main(duration: float = 4.0) -> dict:
-    """Run the four controllers and return their metrics."""
+    """Run the four controllers, and VF-MPC as the paper states it, and return their metrics.
+
+    ``vf-mpc`` has a Riccati terminal cost; ``vf-mpc-paper`` is the paper's statement of it (its
+    8-step horizon, no terminal cost), which stands up slowly.
+    """
     rows = {}
     header = ("controller", "status", "rise [s]", "peak p_y [mm]", "roll RMSE [deg]")
-    print(f"{header[0]:<10} {header[1]:<7} {header[2]:>9} {header[3]:>14} {header[4]:>16}")
-    for controller in ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc"):
+    print(f"{header[0]:<12} {header[1]:<7} {header[2]:>9} {header[3]:>14} {header[4]:>16}")
+    for controller in ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc", "vf-mpc-paper"):
         spec = RunSpec(controller, "qp", "paper", "low", seed=0, duration=duration)
         run, m = execute(spec)
         rows[controller] = m
@@ -22,7 +26,7 @@ def main(duration: float = 4.0) -> dict:
             return format(x, fmt) if isinstance(x, float) else "—"
 
         print(
-            f"{controller:<10} {run.status:<7} {f(rise, '9.3f'):>9} {f(peak, '14.1f'):>14} "
+            f"{controller:<12} {run.status:<7} {f(rise, '9.3f'):>9} {f(peak, '14.1f'):>14} "
             f"{f(roll, '16.3f'):>16}"
         )
     return rows
