@@ -39,6 +39,25 @@ def test_cli_push_is_literal_newtons(tmp_path):
     )
     assert res.returncode == 0, res.stderr
     assert Run.load(out).metadata["scenario"]["push_forces_applied"] == [[0.0, 100.0, 0.0]]
+    # Without --push, the scenario's per-robot push (100 N scaled to the robot) is applied.
+    res = _cli(
+        "simulate",
+        "--robot",
+        "crocodile-full",
+        "--scenario",
+        "push",
+        "--duration",
+        "0.02",
+        "--noise",
+        "none",
+        "--out",
+        str(out),
+    )
+    assert res.returncode == 0, res.stderr
+    full = robots.load("crocodile-full")
+    (force,) = Run.load(out).metadata["scenario"]["push_forces_applied"]
+    assert force == pytest.approx([0.0, 100.0 * push_scale(full), 0.0])
+    assert abs(force[1] - 100.0) > 1.0
 
 
 def test_default_push_is_scaled_per_robot_and_stated():
@@ -59,9 +78,9 @@ def test_default_push_is_scaled_per_robot_and_stated():
 def test_one_ground_mu_feeds_plant_and_allocator():
     run, _ = execute(RunSpec(scenario="standing", duration=0.02, noise="none", mu=0.8))
     assert run.metadata["mu"] == 0.8
-    assert run.metadata["allocator"]["mu"] == pytest.approx(DEFAULT_CONE_MARGIN * 0.8)
+    assert run.metadata["allocator"]["mu"] == pytest.approx((1 - DEFAULT_CONE_MARGIN) * 0.8)
     run, _ = execute(
-        RunSpec(scenario="standing", duration=0.02, noise="none", mu=0.8, cone_margin=1.0)
+        RunSpec(scenario="standing", duration=0.02, noise="none", mu=0.8, cone_margin=0.0)
     )
     assert run.metadata["allocator"]["mu"] == pytest.approx(0.8)
 
@@ -74,6 +93,6 @@ def test_cli_mu_reaches_the_allocator_and_bad_margin_is_one_line(tmp_path):
     assert res.returncode == 0, res.stderr
     meta = Run.load(out).metadata
     assert meta["mu"] == 0.7 and meta["allocator"]["mu"] == pytest.approx(0.63)
-    bad = _cli("simulate", "--scenario", "standing", "--duration", "0.02", "--cone-margin", "1.5")
+    bad = _cli("simulate", "--scenario", "standing", "--duration", "0.02", "--cone-margin", "1.0")
     assert bad.returncode == 2
     assert len(bad.stderr.strip().splitlines()) == 1 and "cone margin" in bad.stderr

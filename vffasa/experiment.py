@@ -28,10 +28,11 @@ from vffasa.srdf import reference_configuration
 
 __all__ = ["DEFAULT_CONE_MARGIN", "RunSpec", "allocator_mu", "build_robot", "execute"]
 
-#: The QP allocator's friction coefficient as a fraction of the ground's: commanded forces stay
-#: inside the true cone by this margin (10 %), so a soft-contact plant (MuJoCo) does not creep at
-#: the cone's edge. The paper's runs use the paper's μ = 0.5 in the allocator (margin 1) instead.
-DEFAULT_CONE_MARGIN = 0.9
+#: How far inside the ground's friction cone the QP allocator's cone is, as a fraction of μ: the
+#: allocator uses (1 − margin) μ, so commanded forces keep 10 % from the edge, where a
+#: soft-contact plant (MuJoCo) creeps or slips. The paper's runs use the paper's μ = 0.5 in the
+#: allocator (margin 0) instead.
+DEFAULT_CONE_MARGIN = 0.1
 
 
 @dataclass(frozen=True)
@@ -54,10 +55,12 @@ class RunSpec:
         duration: Override of the scenario duration [s].
         push_force: The push force [N] in {w}, applied as given (default: the scenario's
             per-robot push, :func:`vffasa.sim.scenarios.make_scenario`).
-        scale_push: Scale ``push_force`` to the robot as the default push is.
-        mu: Ground friction coefficient μ: the plant's true cone, and — times
+        scale_push: Scale the push to the robot (default: only the scenario's own push, not a
+            given ``push_force``).
+        mu: Ground friction coefficient μ: the plant's true cone, and — reduced by
             ``cone_margin`` — the QP allocator's, unless ``allocator_params`` sets its own μ.
-        cone_margin: The QP allocator's μ as a fraction of the ground's (0 < margin ≤ 1).
+        cone_margin: How far inside the ground's cone the QP allocator's is, as a fraction of
+            μ (0 ≤ margin < 1): the allocator uses (1 − margin) μ.
         velocity: Controller velocity source ("true" or "filtered").
         label: Free text identifying the run in reports.
         terrain: ``crawl`` only: "flat", "rugged" or "slope" (its μ is ``mu``; with the QP
@@ -81,7 +84,7 @@ class RunSpec:
     allocator_params: dict[str, Any] = field(default_factory=dict)
     duration: float | None = None
     push_force: tuple[float, float, float] | None = None
-    scale_push: bool = False
+    scale_push: bool | None = None
     mu: float = 0.5
     cone_margin: float = DEFAULT_CONE_MARGIN
     velocity: str = "true"
@@ -148,18 +151,18 @@ def build_robot(
 
 
 def allocator_mu(mu: float, cone_margin: float = DEFAULT_CONE_MARGIN) -> float:
-    """The QP allocator's μ for ground friction ``mu``: ``cone_margin × mu``.
+    """The QP allocator's μ for ground friction ``mu``: ``(1 − cone_margin) mu``.
 
     Raises:
-        ScenarioError: μ not finite and positive, or a margin outside (0, 1].
+        ScenarioError: μ not finite and positive, or a margin outside [0, 1).
     """
     if not (math.isfinite(mu) and mu > 0.0):
         raise ScenarioError(f"ground friction mu = {mu}; expected finite and > 0")
-    if not (math.isfinite(cone_margin) and 0.0 < cone_margin <= 1.0):
+    if not (math.isfinite(cone_margin) and 0.0 <= cone_margin < 1.0):
         raise ScenarioError(
-            f"cone margin {cone_margin}; expected 0 < margin <= 1 (a fraction of the ground's mu)"
+            f"cone margin {cone_margin}; expected 0 <= margin < 1 (a fraction of the ground's mu)"
         )
-    return cone_margin * mu
+    return (1.0 - cone_margin) * mu
 
 
 def execute(

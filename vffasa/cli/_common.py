@@ -101,14 +101,14 @@ def add_ground_arguments(p: argparse.ArgumentParser, push: bool = True) -> None:
         type=float,
         default=0.5,
         help="ground friction coefficient μ (default 0.5): the plant's true cone; the QP "
-        "allocator's cone is --cone-margin × μ",
+        "allocator's is (1 − --cone-margin) μ",
     )
     p.add_argument(
         "--cone-margin",
         type=float,
         default=DEFAULT_CONE_MARGIN,
-        help=f"the QP allocator's μ as a fraction of the ground's (default {DEFAULT_CONE_MARGIN}: "
-        "commanded forces stay inside the true cone by that margin)",
+        help="how far inside the ground's friction cone the QP allocator's is, a fraction of μ "
+        f"(default {DEFAULT_CONE_MARGIN}; 0: the ground's μ)",
     )
     if push:
         p.add_argument(

@@ -141,7 +141,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         controller_params=params,
         duration=args.duration,
         push_force=(0.0, args.push, 0.0) if args.push is not None else None,
-        scale_push=args.scale_push,
+        scale_push=True if args.scale_push else None,
         mu=args.mu,
         cone_margin=args.cone_margin,
         velocity=args.velocity,

@@ -69,7 +69,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         push_force=(0.0, args.push, 0.0) if args.push is not None else None,
         mu=args.mu,
         cone_margin=args.cone_margin,
-        scale_push=args.scale_push,
+        scale_push=True if args.scale_push else None,
     )
     weights = None
     if args.state_weights:

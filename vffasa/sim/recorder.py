@@ -15,6 +15,7 @@ from vffasa.allocation.base import AllocationStatus, Weights
 from vffasa.controllers.base import Reference
 from vffasa.robot import Robot
 from vffasa.sim.log import Run
+from vffasa.sim.plant import PlantStep, RigidPlant
 from vffasa.state import base_rotation, paper_configuration, paper_from_pinocchio
 
 __all__ = ["STATUS_CODES", "RunRecorder"]
@@ -78,8 +79,8 @@ class RunRecorder:
         v: np.ndarray,
         reference: Reference,
         command: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-        applied: tuple[np.ndarray, np.ndarray, np.ndarray],
-        contacts: tuple[np.ndarray, np.ndarray],
+        applied: PlantStep,
+        plant: RigidPlant,
         weights: Weights,
     ) -> np.ndarray:
         """Log plant step ``k`` and return the base rotation ^wR_b at q (for the fall check).
@@ -91,8 +92,8 @@ class RunRecorder:
             v: True velocity (nv,).
             reference: The reference at t.
             command: û (nv,), û in paper order, commanded foot forces (n_feet, 3), torques.
-            applied: Applied foot forces (n_feet, 3), applied torques, slip mask (n_feet,).
-            contacts: Stance mask (n_feet,) and foot points (n_feet, 3) after the step.
+            applied: What the plant applied (foot forces, torques, slip).
+            plant: The plant after the step (its stance set and foot points are logged).
             weights: The allocation weights in force.
         """
         a = self.arrays
@@ -105,8 +106,12 @@ class RunRecorder:
         a["x_ref"][k] = reference.q_d
         a["xd_ref"][k] = reference.v_d
         a["u_hat"][k], a["u_hat_paper"][k], a["forces_cmd"][k], a["torques_cmd"][k] = command
-        a["forces"][k], a["torques"][k], a["slip"][k] = applied
-        a["stance"][k], a["anchors"][k] = contacts
+        a["forces"][k], a["torques"][k], a["slip"][k] = (
+            applied.forces,
+            applied.torques,
+            applied.slipping,
+        )
+        a["stance"][k], a["anchors"][k] = plant.stance, plant.anchors
         if self.com_of is not None:
             a["com"][k] = self.com_of.center_of_mass(q)
         if weights is not self._weights_of:  # weights are immutable: identity is the version

@@ -43,17 +43,17 @@ from vffasa.allocation.base import Allocator
 from vffasa.control_step import ControlStep
 from vffasa.controllers.base import Controller
 from vffasa.errors import ScenarioError, VFFASAError
-from vffasa.measurement import Contacts, MeasuredState
 from vffasa.option import OptionError
 from vffasa.robot import Robot
 from vffasa.sim.contact_schedule import ContactSchedule
 from vffasa.sim.falls import FALL_TILT, FallDetector
 from vffasa.sim.log import Run, package_versions
-from vffasa.sim.noise import NoiseModel, VelocityFilter, VelocitySource
+from vffasa.sim.noise import NoiseModel, VelocitySource
 from vffasa.sim.plant import RigidPlant
 from vffasa.sim.recorder import STATUS_CODES, RunRecorder
 from vffasa.sim.scenarios import Scenario
 from vffasa.sim.schedules import PushSchedule, WeightSchedule
+from vffasa.sim.sensors import Sensors
 from vffasa.state import state_names
 
 __all__ = ["FALL_TILT", "STATUS_CODES", "control_period", "simulate"]
@@ -107,21 +107,19 @@ def simulate(
     plant = RigidPlant(plant_robot, mu=mu, dt=dt, terrain=scenario.terrain)
     step = ControlStep(robot, controller, allocator)
     step.reset()
-    noise_model = NoiseModel(noise, seed)
-    vfilter = VelocityFilter(robot.model, dt * period, velocity_cutoff)
+    sensors = Sensors(robot, NoiseModel(noise, seed), velocity, dt * period, velocity_cutoff)
     schedule = ContactSchedule(robot, scenario)
     schedule.start(plant)
-    vfilter.reset(plant.q, plant.v)
+    sensors.start(plant)
     n_steps = round(scenario.duration / dt)
     recorder = RunRecorder(robot, n_steps, plant_robot if scenario.gait is not None else None)
     falls = FallDetector(robot.standing_height, scenario.terrain)
     reference, pushes = scenario.reference_function(robot), PushSchedule(scenario, plant_robot)
     weights = WeightSchedule(allocator.weights, scenario)
-    feet, nj = robot.foot_names, robot.n_torso
-    command = (np.zeros(robot.nv), np.zeros(6 + nj), np.zeros((len(feet), 3)), np.zeros(nj))
+    nv, n_feet, nj = robot.nv, len(robot.feet), robot.n_torso
+    command = (np.zeros(nv), np.zeros(6 + nj), np.zeros((n_feet, 3)), np.zeros(nj))
     actuated = command[2], command[3]
     end_status, message = "ok", ""
-    report_every = max(1, n_steps // 100)
     for k in range(n_steps):
         t = k * dt
         q, v = plant.q, plant.v
@@ -132,60 +130,48 @@ def simulate(
         schedule.update(plant, t)
         w = weights.at(t)
         if k % period == 0:
-            state = noise_model.measure(plant.measure())
-            if velocity is VelocitySource.FILTERED:
-                state = _with_velocity(state, vfilter.update(_configuration(state)))
-            true_contacts = plant.contacts()
-            contacts = Contacts(
-                true_contacts.stance,
-                noise_model.measure_feet(true_contacts.positions),
-                true_contacts.normals,
-            )
             try:
-                out = step(state, contacts, ref, w)
+                out = step(*sensors.measure(plant), ref, w)
             except VFFASAError as exc:
                 end_status, message = "failed", f"t = {t:.3f} s: {exc}"
                 break
-            forces = out.force_map(feet)
-            command = (out.u_hat, out.virtual_force.paper, forces, out.torso_torques)
-            actuated = noise_model.actuate(forces, out.torso_torques)
+            actuated = sensors.actuate(out)
+            command = (
+                out.u_hat,
+                out.virtual_force.paper,
+                out.force_map(robot.foot_names),
+                out.torso_torques,
+            )
             recorder.control_tick(k, out.status, out.compute_time)
         applied = plant.step(actuated[0], actuated[1], pushes.at(t))
-        R = recorder.record(
-            k,
-            t,
-            q,
-            v,
-            ref,
-            command,
-            (applied.forces, applied.torques, applied.slipping),
-            (plant.stance, plant.anchors),
-            w,
-        )
+        R = recorder.record(k, t, q, v, ref, command, applied, plant, w)
         message = falls.check(q, R, t)
         if message:
             end_status = "fell"
             break
-        if progress is not None and k % report_every == 0:
+        if progress is not None and k % max(1, n_steps // 100) == 0:
             progress(k / n_steps)
         if observers and k % period == 0:
             for obs in observers:
                 obs(k, recorder.run())
     if progress is not None:
         progress(1.0)
+    settings: dict[str, object] = {
+        "noise": noise,
+        "seed": seed,
+        "dt": dt,
+        "control_rate": control_rate,
+        "mu": mu,
+    }
     return recorder.run(
         _metadata(
             robot,
             plant_robot,
             step,
             scenario,
-            noise,
-            seed,
-            dt,
-            control_rate,
+            settings,
             velocity,
             velocity_cutoff,
-            mu,
             end_status,
             message,
         )
@@ -207,34 +193,14 @@ def control_period(control_rate: float, dt: float) -> int:
     return period
 
 
-def _configuration(state: MeasuredState) -> np.ndarray:
-    return np.concatenate([state.base_position, state.base_quaternion, state.joint_positions])
-
-
-def _with_velocity(state: MeasuredState, v: np.ndarray) -> MeasuredState:
-    return MeasuredState(
-        state.base_position,
-        state.base_quaternion,
-        v[0:3],
-        v[3:6],
-        state.joint_names,
-        state.joint_positions,
-        v[6:],
-    )
-
-
 def _metadata(
     robot: Robot,
     plant_robot: Robot,
     step: ControlStep,
     scenario: Scenario,
-    noise: str | float,
-    seed: int,
-    dt: float,
-    control_rate: float,
+    settings: dict[str, object],
     velocity: VelocitySource,
     velocity_cutoff: float,
-    mu: float,
     status: str,
     message: str,
 ) -> dict[str, object]:
@@ -254,13 +220,13 @@ def _metadata(
         "controller": step.controller.parameters(),
         "allocator": step.allocator.parameters(),
         "scenario": scenario.describe(),
-        "noise": noise,
-        "seed": seed,
-        "dt": dt,
-        "control_rate": control_rate,
+        "noise": settings["noise"],
+        "seed": settings["seed"],
+        "dt": settings["dt"],
+        "control_rate": settings["control_rate"],
         "velocity": velocity.value,
         "velocity_cutoff": velocity_cutoff if velocity is VelocitySource.FILTERED else None,
-        "mu": mu,
+        "mu": settings["mu"],
         "status": status,
         "message": message,
         "status_codes": list(STATUS_CODES),

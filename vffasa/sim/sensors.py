@@ -1,0 +1,71 @@
+"""What the controller measures and what the actuators deliver: the plant's sensors and motors.
+
+:class:`Sensors` turns the plant's true state into what a driver would hand the control step — a
+:class:`vffasa.MeasuredState` and :class:`vffasa.Contacts` with the section IV noise
+(:class:`vffasa.sim.noise.NoiseModel`) and the chosen velocity source — and adds the actuation
+noise to the step's commands. The draws come in a fixed order per control tick (configuration,
+foot points, then forces and torques), so a seed gives a bit-identical run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vffasa.control_step import StepResult
+from vffasa.measurement import Contacts, MeasuredState
+from vffasa.robot import Robot
+from vffasa.sim.noise import NoiseModel, VelocityFilter, VelocitySource
+from vffasa.sim.plant import RigidPlant
+
+__all__ = ["Sensors"]
+
+
+class Sensors:
+    """Noisy measurement of a plant, and noisy actuation of a command.
+
+    Args:
+        robot: The controller's model (the velocity filter differences its configurations).
+        noise: The noise model (level and seed).
+        velocity: Where the controller's velocity comes from.
+        period: Control period [s] (the velocity filter's sampling time).
+        cutoff: Cut-off of the filtered velocity [Hz].
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        noise: NoiseModel,
+        velocity: VelocitySource,
+        period: float,
+        cutoff: float,
+    ) -> None:
+        self.noise = noise
+        self.velocity = velocity
+        self.filter = VelocityFilter(robot.model, period, cutoff)
+        self.feet = robot.foot_names
+
+    def start(self, plant: RigidPlant) -> None:
+        """Start the velocity filter from the plant's state."""
+        self.filter.reset(plant.q, plant.v)
+
+    def measure(self, plant: RigidPlant) -> tuple[MeasuredState, Contacts]:
+        """The measured joint state and the stance feet at their measured world points."""
+        state = self.noise.measure(plant.measure())
+        if self.velocity is VelocitySource.FILTERED:
+            q = np.concatenate([state.base_position, state.base_quaternion, state.joint_positions])
+            v = self.filter.update(q)
+            state = MeasuredState(
+                state.base_position,
+                state.base_quaternion,
+                v[0:3],
+                v[3:6],
+                state.joint_names,
+                state.joint_positions,
+                v[6:],
+            )
+        true = plant.contacts()
+        return state, Contacts(true.stance, self.noise.measure_feet(true.positions), true.normals)
+
+    def actuate(self, out: StepResult) -> tuple[np.ndarray, np.ndarray]:
+        """Foot forces (n_feet, 3) and torso torques with actuation noise (what the plant gets)."""
+        return self.noise.actuate(out.force_map(self.feet), out.torso_torques)
