@@ -36,7 +36,7 @@ class Recording(QPAllocator):
         return out
 
 
-def closest_feasible(alloc: QPAllocator, dynamics, u_hat: np.ndarray) -> np.ndarray:
+def closest_feasible(alloc: QPAllocator, dynamics, u_hat: np.ndarray) -> tuple[np.ndarray, str]:
     """ProxSuite's closest-feasible solution of the hard problem (eq. 31)."""
     k = len(dynamics.stance)
     Bt = np.concatenate(
@@ -50,10 +50,11 @@ def closest_feasible(alloc: QPAllocator, dynamics, u_hat: np.ndarray) -> np.ndar
     qp = proxsuite.proxqp.dense.QP(n, B.shape[0], C.shape[0])
     qp.settings.primal_infeasibility_solving = True
     qp.settings.eps_abs = 1e-9
-    qp.settings.max_iter = 10_000
+    qp.settings.max_iter = 1_000
+    qp.settings.max_iter_in = 200
     qp.init(H, np.zeros(n), B, u_hat, C, lo, hi)
     qp.solve()
-    return np.array(qp.results.x)
+    return np.array(qp.results.x), str(qp.results.info.status).split(".")[-1]
 
 
 def violation(alloc: QPAllocator, dynamics, u: np.ndarray) -> float:
@@ -66,14 +67,17 @@ def violation(alloc: QPAllocator, dynamics, u: np.ndarray) -> float:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--duration", type=float, default=4.0)
+    p.add_argument("--limit", type=int, default=None, help="compare only the first N steps")
     args = p.parse_args()
     robot = robots.load("crocodile")
     alloc = Recording(robot, mu=0.5)
     simulate(robot, VFFASA(robot), alloc, make_scenario("paper", robot, args.duration),
              noise="low", seed=0)
     diffs, ours, theirs, residual_ours, residual_theirs = [], [], [], [], []
-    for dyn, u_hat, out in alloc.relaxed_steps:
-        x = closest_feasible(alloc, dyn, u_hat)
+    statuses: dict[str, int] = {}
+    for dyn, u_hat, out in alloc.relaxed_steps[: args.limit]:
+        x, status = closest_feasible(alloc, dyn, u_hat)
+        statuses[status] = statuses.get(status, 0) + 1
         diffs.append(float(np.max(np.abs(x - out.u))))
         ours.append(violation(alloc, dyn, out.u))
         theirs.append(violation(alloc, dyn, x))
@@ -83,7 +87,7 @@ def main() -> None:
         gf[6:] += x[3 * k :]
         residual_theirs.append(float(np.linalg.norm(gf - u_hat)))
     n = len(diffs)
-    print(f"relaxed steps: {n}")
+    print(f"relaxed steps: {len(alloc.relaxed_steps)}, compared: {n}, ProxSuite status {statuses}")
     if n:
         print(f"max |u_proxsuite - u_ours|       {max(diffs):.3g} (median {np.median(diffs):.3g})")
         print(f"steps within 1e-3               {sum(d <= 1e-3 for d in diffs)} of {n}")
