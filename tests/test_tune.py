@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from vffasa.cli.tune import main
-from vffasa.errors import UnknownNameError
+from vffasa.errors import PoleError, UnknownNameError
 from vffasa.experiment import RunSpec, execute
 from vffasa.fasa import PAPER_POLES, paper_design
 from vffasa.sim.log import Run
@@ -189,9 +189,9 @@ def test_bad_tuning_problems():
 
 def test_load_poles_errors(tmp_path):
     (tmp_path / "a.json").write_text('{"poles": "fast"}')
-    with pytest.raises(TuneError, match="list of numbers"):
+    with pytest.raises(PoleError, match="list of numbers"):
         load_poles(tmp_path / "a.json")
-    with pytest.raises(TuneError, match="cannot read"):
+    with pytest.raises(PoleError, match="cannot read"):
         load_poles(tmp_path / "missing.json")
     (tmp_path / "b.json").write_text(json.dumps([-1.0, -2.0]))
     assert load_poles(tmp_path / "b.json") == [-1.0, -2.0]

@@ -32,12 +32,12 @@ default) is evaluated as one parallel batch.
 The result is reported on **held-out seeds** (default 100–104, disjoint from the training seeds
 0–2): the start poles' cost beside the tuned poles' cost. :func:`write_poles` writes the JSON file
 ``{"poles": [...], ...}`` that ``vffasa simulate --poles``, ``vffasa reproduce --poles``,
-``vffasa sweep --poles`` and :func:`load_poles` (for ``VFFASA(robot, poles=...)``) accept.
+``vffasa sweep --poles`` and :func:`vffasa.poles_io.read_poles` (``load_poles`` here, for
+``VFFASA(robot, poles=...)``) accept.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Mapping, Sequence
@@ -51,8 +51,9 @@ import scipy.optimize
 from vffasa.errors import VFFASAError
 from vffasa.experiment import RunSpec, build_robot, execute
 from vffasa.fasa import default_poles, paper_design
+from vffasa.poles_io import read_poles as load_poles
+from vffasa.poles_io import write_poles as _write_poles
 from vffasa.progress import ProgressBar
-from vffasa.sim.log import atomic_write
 from vffasa.sweep import Backend, make_backend, validate_spec
 
 __all__ = [
@@ -293,37 +294,14 @@ class TuneResult:
 
 
 def write_poles(path: str | Path, result: TuneResult | Sequence[float]) -> Path:
-    """Write a poles file (atomically): ``{"poles": [...], ...}`` with the tuning record."""
-    data = result.to_dict() if isinstance(result, TuneResult) else {"poles": list(result)}
-    data["poles"] = [float(p) for p in data["poles"]]
-    atomic_write(path, (json.dumps(data, indent=1, default=_jsonable) + "\n").encode())
-    return Path(path)
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, tuple):
-        return list(x)
-    if isinstance(x, np.generic):
-        return x.item()
-    raise TypeError(f"{type(x).__name__} is not JSON-serializable")
-
-
-def load_poles(path: str | Path) -> list[float]:
-    """Poles from a JSON file: a list of numbers or ``{"poles": [...]}`` (as :func:`write_poles`).
+    """Write a poles file (atomically, :func:`vffasa.poles_io.write_poles`) with the tuning record.
 
     Raises:
-        TuneError: An unreadable file or no list of numbers in it.
+        PoleError: Poles that are not a valid set (nothing is written).
     """
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise TuneError(f"cannot read poles file {path}: {exc}") from None
-    poles = data.get("poles") if isinstance(data, dict) else data
-    if not isinstance(poles, list) or not all(
-        isinstance(p, (int, float)) and not isinstance(p, bool) for p in poles
-    ):
-        raise TuneError(f"poles file {path}: expected a JSON list of numbers or {{'poles': [...]}}")
-    return [float(p) for p in poles]
+    if isinstance(result, TuneResult):
+        return _write_poles(path, result.poles, result.to_dict())
+    return _write_poles(path, result)
 
 
 class _Objective:

@@ -13,9 +13,9 @@ from typing import Any, NoReturn
 
 from vffasa.errors import VFFASAError
 from vffasa.experiment import build_robot
+from vffasa.poles_io import read_poles
 from vffasa.robot import Robot
 from vffasa.sweep import BACKENDS
-from vffasa.tune import load_poles
 
 __all__ = [
     "Parser",
@@ -105,7 +105,7 @@ def add_backend_arguments(p: argparse.ArgumentParser) -> None:
 
 def load_poles_option(path: str | None) -> list[float] | None:
     """The poles of a ``--poles FILE`` option, or None without one."""
-    return None if path is None else load_poles(path)
+    return None if path is None else read_poles(path)
 
 
 def run_parsed(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:

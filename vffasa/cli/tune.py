@@ -9,8 +9,9 @@ from typing import Any
 from vffasa.cli._common import add_backend_arguments, run_standalone
 from vffasa.experiment import RunSpec
 from vffasa.paper import CONTROLLER_PARAMS
+from vffasa.poles_io import read_poles
 from vffasa.sweep import parse_ints
-from vffasa.tune import METHODS, Cost, TuneError, load_poles, tune, write_poles
+from vffasa.tune import METHODS, Cost, TuneError, tune, write_poles
 
 __all__ = ["cmd_tune", "main", "register"]
 
@@ -84,7 +85,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     )
     result = tune(
         base,
-        start=load_poles(args.start) if args.start else None,
+        start=read_poles(args.start) if args.start else None,
         train_seeds=parse_ints(args.seeds),
         heldout_seeds=parse_ints(args.heldout_seeds) if args.heldout_seeds else (),
         budget=args.budget,
