@@ -8,12 +8,11 @@ MuJoCo refuse such a model, so vffasa checks every link it loads and warns, nami
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
-from vffasa.errors import URDFError
+from vffasa.urdf_reader import link_inertials
 
 __all__ = ["check_inertia", "check_urdf_inertias"]
 
@@ -61,34 +60,9 @@ def check_urdf_inertias(path: str | Path) -> list[str]:
     """Physical-validity problems of every link inertia in a URDF file.
 
     Raises:
-        URDFError: The file cannot be read or is not XML.
+        URDFError: The file is missing, cannot be read or is not a URDF
+            (:func:`vffasa.urdf_reader.read_urdf`).
     """
-    try:
-        root = ET.parse(str(path)).getroot()
-    except (OSError, ET.ParseError) as exc:
-        raise URDFError(f"cannot read URDF {path}: {exc}") from exc
-    if root.tag != "robot":
-        raise URDFError(f"{path} is not a URDF: root element is <{root.tag}>, expected <robot>")
-    problems: list[str] = []
-    for link in root.iter("link"):
-        inertial = link.find("inertial")
-        if inertial is None:
-            continue
-        name = link.get("name", "?")
-        try:
-            mass_el = inertial.find("mass")
-            mass = float(mass_el.get("value", "0")) if mass_el is not None else 0.0
-            el = inertial.find("inertia")
-            attrib = el.attrib if el is not None else {}
-            c = {k: float(attrib.get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
-            tensor = np.array(
-                [
-                    [c["ixx"], c["ixy"], c["ixz"]],
-                    [c["ixy"], c["iyy"], c["iyz"]],
-                    [c["ixz"], c["iyz"], c["izz"]],
-                ]
-            )
-        except ValueError as exc:
-            raise URDFError(f"{path}: link {name!r} has a malformed <inertial>: {exc}") from exc
-        problems.extend(check_inertia(name, mass, tensor))
-    return problems
+    return [
+        p for i in link_inertials(path).values() for p in check_inertia(i.name, i.mass, i.inertia)
+    ]

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 import warnings
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +35,7 @@ from vffasa.errors import (
     URDFError,
 )
 from vffasa.inertia import check_urdf_inertias
+from vffasa.urdf_reader import link_inertials
 
 __all__ = ["Dynamics", "Foot", "Robot", "point_jacobians"]
 
@@ -545,14 +545,8 @@ class Robot:
         if not self.model.existFrame(link):
             raise UnknownNameError("link", link, [f.name for f in self.model.frames])
         frame = self.model.frames[self.model.getFrameId(link)]
-        local = np.zeros(3)
-        root = ET.parse(str(self.urdf_path)).getroot()
-        for el in root.iter("link"):
-            if el.get("name") == link:
-                origin = el.find("inertial/origin")
-                if origin is not None:
-                    local = np.array([float(x) for x in origin.get("xyz", "0 0 0").split()])
-                break
+        inertial = link_inertials(self.urdf_path).get(link)
+        local = np.zeros(3) if inertial is None else inertial.com
         return int(frame.parentJoint), np.asarray(frame.placement.act(local), dtype=float)
 
     # ------------------------------------------------------------------ dynamics
