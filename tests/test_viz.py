@@ -21,6 +21,7 @@ meshcat = pytest.importorskip("meshcat")
 pytest.importorskip("matplotlib")
 
 from vffasa.cli.view import register  # noqa: E402
+from vffasa.geometry import convex_hull  # noqa: E402
 from vffasa.viz import frames as vf  # noqa: E402
 from vffasa.viz import meshcat_viewer as mv  # noqa: E402
 from vffasa.viz import plots  # noqa: E402
@@ -113,7 +114,7 @@ def test_frames_force_ratio_support_polygon_and_com() -> None:
     assert np.isinf(vf.friction_ratio(f, 0.5)[3])
     assert vf.ratio_color(0.0)[0] < 0.1 and vf.ratio_color(1.0) == vf.ratio_color(5.0)
     square = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1], [0, 0]], dtype=float)
-    hull = vf.convex_hull_2d(square)
+    hull = convex_hull(square)
     assert sorted(hull.tolist()) == [0, 1, 2, 3]
 
 

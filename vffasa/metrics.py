@@ -26,7 +26,8 @@ import math
 
 import numpy as np
 
-from vffasa.sim.gait import FORCE_STEP_BOUND, support_margin
+from vffasa.geometry import support_margin
+from vffasa.sim.gait import FORCE_STEP_BOUND
 
 __all__ = [
     "crawl_metrics",

@@ -60,6 +60,7 @@ from scipy.interpolate import CubicSpline
 from vffasa._proxsuite import proxsuite
 from vffasa.controllers.base import Reference
 from vffasa.errors import ScenarioError
+from vffasa.geometry import hull_polygon, shrink_polygon, support_margin
 from vffasa.paper import CRAWL_PERIOD, CRAWL_STRIDE
 from vffasa.robot import Robot
 from vffasa.sim.terrain import Flat, Slope, Terrain
@@ -69,7 +70,6 @@ __all__ = [
     "CrawlParams",
     "CrawlPlan",
     "Step",
-    "convex_hull",
     "shrink_polygon",
     "support_margin",
 ]
@@ -104,78 +104,6 @@ def _smoothstep(s: float) -> float:
 
 
 # ---------------------------------------------------------------------- polygons
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (m, 2) of 2-D points (k, 2) (Andrew's monotone chain)."""
-    pts = sorted({(float(p[0]), float(p[1])) for p in np.asarray(points, dtype=float)[:, :2]})
-    if len(pts) < 3:
-        return np.array(pts, dtype=float).reshape(-1, 2)
-
-    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, float]] = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    upper: list[tuple[float, float]] = []
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1], dtype=float)
-
-
-def support_margin(point: Sequence[float] | np.ndarray, feet: np.ndarray) -> float:
-    """Stability margin [m]: distance from ``point`` (x, y) to the edge of the support polygon.
-
-    The support polygon is the convex hull of the feet's horizontal positions (k ≥ 3). Positive
-    inside (the distance to the nearest edge), negative outside (minus the largest distance
-    past an edge line). Fewer than three feet: −inf.
-    """
-    hull = convex_hull(np.asarray(feet, dtype=float))
-    if hull.shape[0] < 3:
-        return -math.inf
-    p = np.asarray(point, dtype=float)[:2]
-    best = math.inf
-    for a, b in zip(hull, np.roll(hull, -1, axis=0), strict=True):
-        e = b - a
-        # Inward normal of a CCW edge is (−e_y, e_x).
-        d = (-(p[0] - a[0]) * e[1] + (p[1] - a[1]) * e[0]) / math.hypot(e[0], e[1])
-        best = min(best, d)
-    return float(best)
-
-
-def shrink_polygon(hull: np.ndarray, margin: float) -> np.ndarray:
-    """The CCW convex polygon with every edge moved inward by ``margin`` [m] (triangles exact).
-
-    Raises:
-        ScenarioError: The margin is larger than the polygon's inradius (nothing is left).
-    """
-    n = hull.shape[0]
-    lines = []
-    for i in range(n):
-        a, b = hull[i], hull[(i + 1) % n]
-        e = (b - a) / np.linalg.norm(b - a)
-        nrm = np.array([-e[1], e[0]])
-        lines.append((a + margin * nrm, e))
-    out = []
-    for i in range(n):
-        (p1, d1), (p2, d2) = lines[i - 1], lines[i]
-        mat = np.column_stack([d1, -d2])
-        s = np.linalg.solve(mat, p2 - p1)
-        out.append(p1 + s[0] * d1)
-    poly = np.array(out)
-    for a, b in zip(hull, np.roll(hull, -1, axis=0), strict=True):
-        e = b - a
-        if np.any(-(poly[:, 0] - a[0]) * e[1] + (poly[:, 1] - a[1]) * e[0] < -1e-12):
-            raise ScenarioError(
-                f"stability margin {margin * 1e3:.0f} mm is larger than a support triangle's "
-                "inradius: no CoM position keeps it"
-            )
-    return poly
-
-
 def _project(point: np.ndarray, poly: np.ndarray) -> np.ndarray:
     """Closest point of the convex CCW polygon ``poly`` to ``point``."""
     if support_margin(point, poly) >= 0.0:
@@ -459,7 +387,7 @@ class CrawlPlan:
                     (self.base_stand + self.nominal_offsets[i])[:2] + np.array([x, 0.0])
                 )
             others = [j for j in range(4) if j != i]
-            tri = shrink_polygon(convex_hull(footholds[others]), p.margin)
+            tri = shrink_polygon(hull_polygon(footholds[others]), p.margin)
             c_lo = _project(self.com_start + np.array([self._x_nom(lo), 0.0]), tri)
             c_td = _project(self.com_start + np.array([self._x_nom(td), 0.0]), tri)
             hull = np.vstack([footholds[others][:, :2]])
@@ -630,7 +558,7 @@ class CrawlPlan:
                     break
             if poly is None:
                 j = bisect.bisect_right([hs[0] for hs in hold_sets], t) - 1
-                poly = shrink_polygon(convex_hull(hold_sets[max(j, 0)][1]), margin)
+                poly = shrink_polygon(hull_polygon(hold_sets[max(j, 0)][1]), margin)
             elif COM_MARGIN_PAD:
                 poly = shrink_polygon(poly, COM_MARGIN_PAD)
             for a_, b_ in zip(poly, np.roll(poly, -1, axis=0), strict=True):

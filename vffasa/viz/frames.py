@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from vffasa import robots
 from vffasa.errors import LogError, URDFError, VFFASAError
+from vffasa.geometry import hull_polygon
 from vffasa.legs import LegKinematics
 from vffasa.robot import Robot
 from vffasa.sim.log import Run
@@ -31,7 +32,6 @@ __all__ = [
     "LegPoser",
     "SceneFrames",
     "compute_frames",
-    "convex_hull_2d",
     "friction_ratio",
     "ratio_color",
     "robot_for_run",
@@ -143,35 +143,6 @@ def ratio_color(ratio: float) -> tuple[float, float, float]:
     if r < 0.5:
         return (2.0 * r * 0.95, 0.8, 0.15)
     return (0.95, 0.8 * (2.0 - 2.0 * r), 0.15)
-
-
-def convex_hull_2d(points: np.ndarray) -> np.ndarray:
-    """Indices of the convex hull of 2-D points, counter-clockwise (Andrew's monotone chain).
-
-    Fewer than three distinct points give themselves (a segment or a point).
-    """
-    pts = np.asarray(points, dtype=float)[:, :2]
-    order = sorted(range(len(pts)), key=lambda i: (pts[i, 0], pts[i, 1]))
-    if len(order) <= 2:
-        return np.array(order, dtype=int)
-
-    def cross(o: int, a: int, b: int) -> float:
-        return float(
-            (pts[a, 0] - pts[o, 0]) * (pts[b, 1] - pts[o, 1])
-            - (pts[a, 1] - pts[o, 1]) * (pts[b, 0] - pts[o, 0])
-        )
-
-    lower: list[int] = []
-    for i in order:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], i) <= 1e-12:
-            lower.pop()
-        lower.append(i)
-    upper: list[int] = []
-    for i in reversed(order):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], i) <= 1e-12:
-            upper.pop()
-        upper.append(i)
-    return np.array(lower[:-1] + upper[:-1], dtype=int)
 
 
 def _inside(polygon: np.ndarray, p: np.ndarray) -> bool:
@@ -343,7 +314,7 @@ def compute_frames(
         com[i] = robot.center_of_mass(q[i])
         q_ref[i] = configuration_from_paper(x_ref[i])
         pts = feet[i][stance[i]]
-        poly = pts[convex_hull_2d(pts), :2] if len(pts) else np.zeros((0, 2))
+        poly = hull_polygon(pts)
         support.append(poly)
         inside[i] = _inside(poly, com[i, :2])
     return SceneFrames(
