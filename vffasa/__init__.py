@@ -13,7 +13,15 @@ over any URDF, on Pinocchio and ProxSuite.
 * :class:`vffasa.ControlStep` — one real-time step (measured state in, forces and torques out);
 * :mod:`vffasa.sim`, :mod:`vffasa.metrics`, :mod:`vffasa.experiment` — simulation and metrics;
 * :mod:`vffasa.reproduce`, :mod:`vffasa.sweep`, :mod:`vffasa.tune`, :mod:`vffasa.bench` — studies;
-* :mod:`vffasa.viz` — the meshcat viewer and the figures (imported on first use).
+* :mod:`vffasa.viz` — the meshcat viewer and the figures (imported on first use);
+* :mod:`vffasa.cli` — the ``vffasa`` command (every argparse line);
+* :mod:`vffasa.paper` — the paper's numbers; :mod:`vffasa.poles_io` — poles files;
+  :mod:`vffasa.urdf_reader` — link inertials from a URDF; :mod:`vffasa.geometry` — support
+  polygons.
+
+Layers, lowest first (``lint-imports`` checks them, ``pyproject.toml``): core (robot, fasa,
+controllers, allocation, the control step, ...) ← sim, metrics ← viz ← experiment ← studies ←
+cli; controllers and allocation never import each other.
 """
 
 from vffasa import (
