@@ -21,7 +21,7 @@ import pinocchio as pin
 
 from vffasa import robots
 from vffasa.errors import LogError, URDFError, VFFASAError
-from vffasa.geometry import hull_polygon
+from vffasa.geometry import hull_polygon, support_margin
 from vffasa.legs import LegKinematics
 from vffasa.robot import Robot
 from vffasa.sim.log import Run
@@ -143,16 +143,6 @@ def ratio_color(ratio: float) -> tuple[float, float, float]:
     if r < 0.5:
         return (2.0 * r * 0.95, 0.8, 0.15)
     return (0.95, 0.8 * (2.0 - 2.0 * r), 0.15)
-
-
-def _inside(polygon: np.ndarray, p: np.ndarray) -> bool:
-    """Whether 2-D point p is inside (or on) the counter-clockwise convex polygon."""
-    if len(polygon) < 3:
-        return False
-    for a, b in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
-        if (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) < -1e-12:
-            return False
-    return True
 
 
 class LegPoser:
@@ -316,7 +306,7 @@ def compute_frames(
         pts = feet[i][stance[i]]
         poly = hull_polygon(pts)
         support.append(poly)
-        inside[i] = _inside(poly, com[i, :2])
+        inside[i] = support_margin(com[i, :2], poly) >= -1e-12  # on an edge counts
     return SceneFrames(
         times=t[idx],
         samples=idx,
