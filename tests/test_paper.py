@@ -63,6 +63,9 @@ def test_design_parameters_are_the_printed_ones(text: str) -> None:
         paper.MPC_HORIZON,
         paper.MPC_CONTROL_HORIZON,
     )
+    step = re.search(r"fixed time step of ([\d.]+) s", text)
+    assert step
+    assert float(step.group(1)) == paper.DT
     crawl = re.search(r"([\d.]+) s gait period and ([\d.]+) ?m stride", text)
     assert crawl
     assert tuple(float(x) for x in crawl.groups()) == (paper.CRAWL_PERIOD, paper.CRAWL_STRIDE)

@@ -24,6 +24,7 @@ __all__ = [
     "CRAWL_PERIOD",
     "CRAWL_STRIDE",
     "DCPD_KD",
+    "DT",
     "FAULT_RESULTS",
     "FOOT_FORCE_MAX",
     "MFPD_KD",
@@ -58,6 +59,9 @@ PD_KP: tuple[float, ...] = (120.0, 120.0, 140.0, 3000.0, 2800.0, 5200.0, 110.0, 
 MFPD_KD: tuple[float, ...] = (10.0, 10.0, 10.0, 300.0, 300.0, 800.0, 10.0, 10.0)
 #: DC-PD derivative gains (p_z differs from MF-PD's).
 DCPD_KD: tuple[float, ...] = (10.0, 10.0, 10.0, 300.0, 300.0, 400.0, 10.0, 10.0)
+
+#: Fixed simulation time step [s] (section IV).
+DT = 0.002
 
 #: Ground friction coefficient μ (eq. 31).
 MU = 0.5

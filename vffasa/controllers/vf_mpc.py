@@ -46,7 +46,7 @@ from vffasa._proxsuite import proxsuite
 from vffasa.controllers._common import PaperFrameController, torso_repeat, validate_gains
 from vffasa.controllers.base import Reference, VirtualForce
 from vffasa.errors import ControllerError
-from vffasa.paper import FOOT_FORCE_MAX, MPC_CONTROL_HORIZON, MPC_HORIZON, TORSO_TORQUE_MAX
+from vffasa.paper import DT, FOOT_FORCE_MAX, MPC_CONTROL_HORIZON, MPC_HORIZON, TORSO_TORQUE_MAX
 from vffasa.robot import Dynamics, Robot
 
 __all__ = ["VFMPC", "MPCVirtualForce"]
@@ -136,7 +136,7 @@ class VFMPC(PaperFrameController):
         robot: Robot,
         horizon: int = MPC_HORIZON,
         control_horizon: int = MPC_CONTROL_HORIZON,
-        dt: float = 0.002,
+        dt: float = DT,
         max_error: Sequence[float] | np.ndarray | float | None = None,
         max_error_rate: Sequence[float] | np.ndarray | float | None = None,
         max_force: Sequence[float] | np.ndarray | float | None = None,

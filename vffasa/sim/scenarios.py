@@ -43,6 +43,7 @@ import numpy as np
 from vffasa import robots
 from vffasa.controllers.base import Reference
 from vffasa.errors import ScenarioError, UnknownNameError
+from vffasa.paper import MU
 from vffasa.robot import Robot
 from vffasa.sim.gait import CrawlParams, CrawlPlan
 from vffasa.sim.terrain import Terrain, make_terrain
@@ -355,7 +356,7 @@ def make_scenario(
     terrain: str | Terrain = "flat",
     slope_deg: float = 20.0,
     slope_direction: str = "up",
-    mu: float = 0.5,
+    mu: float = MU,
     cycles: int = 3,
     terrain_seed: int = 0,
     gait: CrawlParams | None = None,

@@ -30,6 +30,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from vffasa.errors import ScenarioError
+from vffasa.paper import MU
 
 __all__ = [
     "SLOPE_DIRECTIONS",
@@ -66,7 +67,7 @@ class Terrain(ABC):
 
     kind: str = "terrain"
 
-    def __init__(self, mu: float = 0.5) -> None:
+    def __init__(self, mu: float = MU) -> None:
         self.mu = _check_mu(mu)
 
     @abstractmethod
@@ -150,7 +151,7 @@ class Slope(Terrain):
 
     kind = "slope"
 
-    def __init__(self, angle_deg: float = 20.0, direction: str = "up", mu: float = 0.5) -> None:
+    def __init__(self, angle_deg: float = 20.0, direction: str = "up", mu: float = MU) -> None:
         super().__init__(mu)
         a = float(angle_deg)
         if not (math.isfinite(a) and 0.0 <= a <= 60.0):
@@ -207,7 +208,7 @@ class HeightField(Terrain):
         x: Sequence[float] | np.ndarray,
         y: Sequence[float] | np.ndarray,
         heights: np.ndarray,
-        mu: float = 0.5,
+        mu: float = MU,
     ) -> None:
         super().__init__(mu)
         self.x = np.asarray(x, dtype=float)
@@ -286,7 +287,7 @@ def rugged(
     spacing: float = 0.1,
     x_range: tuple[float, float] = (-1.0, 4.0),
     y_range: tuple[float, float] = (-1.0, 1.0),
-    mu: float = 0.5,
+    mu: float = MU,
 ) -> HeightField:
     """A seeded rugged height field with peak heights ±``amplitude``.
 
@@ -324,7 +325,7 @@ def rugged(
 
 def make_terrain(
     kind: str = "flat",
-    mu: float = 0.5,
+    mu: float = MU,
     slope_deg: float = 20.0,
     slope_direction: str = "up",
     seed: int = 0,
