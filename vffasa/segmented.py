@@ -32,7 +32,6 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-import yourdfpy
 
 from vffasa.errors import ConfigurationError, PhysicalInertiaWarning
 from vffasa.robot import Robot
@@ -87,6 +86,8 @@ def segmented_urdf(
     Raises:
         ConfigurationError: A non-integer or non-positive ``n_torso``, or a non-positive size.
     """
+    import yourdfpy  # trimesh and networkx: about 1 s to import; only when a URDF is built
+
     if int(n_torso) != n_torso or n_torso < 1:
         raise ConfigurationError(f"n_torso = {n_torso}; expected an integer >= 1")
     for label, val in (("mass", mass), ("length", length), ("half_width", half_width)):

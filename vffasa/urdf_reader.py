@@ -8,7 +8,8 @@ is no longer in the model. :func:`link_inertials` reads them with yourdfpy, once
 
 :func:`read_urdf` first checks that the file exists, is well-formed XML and has a ``<robot>`` root
 (yourdfpy itself falls back to a recovering parser and returns an empty robot on broken XML), then
-parses it with yourdfpy without loading meshes. Every failure is a :class:`~vffasa.errors.URDFError`
+parses it with yourdfpy without loading meshes (yourdfpy is imported then: it costs about 1 s).
+Every failure is a :class:`~vffasa.errors.URDFError`
 that names the file.
 """
 
@@ -18,11 +19,14 @@ import functools
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import yourdfpy
 
 from vffasa.errors import URDFError
+
+if TYPE_CHECKING:
+    import yourdfpy
 
 __all__ = ["LinkInertial", "link_inertials", "read_urdf"]
 
@@ -62,6 +66,10 @@ def read_urdf(path: str | Path) -> yourdfpy.URDF:
             than ``<robot>``, or content yourdfpy cannot parse (a malformed number, a missing
             name).
     """
+    # yourdfpy brings trimesh and networkx: about 1 s to import (measured on the 2-core CI
+    # machine), so it is loaded on the first URDF read, not by ``import vffasa``.
+    import yourdfpy
+
     path = _existing(path)
     try:
         root = ET.parse(str(path)).getroot()
