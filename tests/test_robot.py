@@ -22,6 +22,7 @@ from vffasa.errors import (
 )
 
 URDF = Path(__file__).resolve().parent.parent / "urdf" / "crocodile_torso.urdf"
+PUBLISHED = URDF.with_name("crocodile_torso_published.urdf")  # Table II as printed: b_f1 invalid
 
 
 def test_mass_matrix_columns_match_rnea(croc):
@@ -258,7 +259,7 @@ def test_bad_reference_configuration():
 
 def test_invalid_inertia_warns_with_link_name():
     with pytest.warns(PhysicalInertiaWarning, match="b_f1"):
-        vffasa.Robot.from_urdf(URDF, torso_joints=["q_f1", "q_h1"])
+        vffasa.Robot.from_urdf(PUBLISHED, torso_joints=["q_f1", "q_h1"])
 
 
 def test_errors_share_one_root():
@@ -280,7 +281,20 @@ def test_cli_info_builtin():
     assert res.returncode == 0, res.stderr
     assert "rank 8 (full row rank)" in res.stdout
     assert "20.600 kg" in res.stdout
-    assert "b_f1" in res.stdout  # the inertia warning
+    assert "inertias     all physically valid" in res.stdout  # the corrected reading
+    assert res.stdout.count("crocodile-published") == 1  # the note names the other reading once
+
+
+def test_cli_info_published_says_what_it_is_once():
+    for args in (
+        ("--robot", "crocodile-published"),
+        (str(PUBLISHED), "--torso-joints", "q_f1,q_h1"),
+    ):
+        res = _cli("info", *args)
+        assert res.returncode == 0, res.stderr
+        assert res.stdout.count("link 'b_f1'") == 1  # the inertia problem, once
+        assert res.stdout.count("x10-misprint reading") == 1  # what the file is, once
+        assert "Warning" not in res.stderr
 
 
 @pytest.mark.parametrize(
@@ -300,7 +314,7 @@ def test_cli_bad_input_one_line_exit_2(args):
 
 
 def test_cli_reports_inertia_problems_in_its_summary_not_as_python_warnings():
-    res = _cli("info", str(URDF), "--torso-joints", "q_f1,q_h1")
+    res = _cli("info", str(PUBLISHED), "--torso-joints", "q_f1,q_h1")
     assert res.returncode == 0, res.stderr
     assert "link 'b_f1'" in res.stdout
     assert "PhysicalInertiaWarning" not in res.stderr and "Warning" not in res.stderr

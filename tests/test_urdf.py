@@ -1,12 +1,15 @@
 """The robot's URDFs against the paper's Table II, composed by hand from the published numbers.
 
-``crocodile_torso.urdf`` is the paper's three-link model (Table II as published, front-link inertia
-included). ``crocodile.urdf`` is the whole 21-DoF robot; locking its head, tail and legs at zero
-must give the Table II torso plus four 2 kg legs. The hand compositions below use only Table II,
+``crocodile_torso.urdf`` is the paper's three-link model (Table II, with the front link's I_zz read
+as 128.845e-3 kg m², the printed 1288.45e-3 taken as a ×10 misprint);
+``crocodile_torso_published.urdf`` is the same model with every number as printed.
+``crocodile.urdf`` is the whole 21-DoF robot; locking its head, tail and legs at zero must give the
+(corrected) Table II torso plus four 2 kg legs. The hand compositions below use only Table II,
 the joint placement stated in ``urdf/README.md`` and the leg layout stated there; nothing is read
 back from the model except the quantity under test.
 """
 
+import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -21,6 +24,7 @@ from vffasa.inertia import check_urdf_inertias
 
 URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
 TORSO = URDF_DIR / "crocodile_torso.urdf"
+PUBLISHED = URDF_DIR / "crocodile_torso_published.urdf"
 FULL = URDF_DIR / "crocodile.urdf"
 G = 9.81  # [m/s^2]
 
@@ -30,7 +34,10 @@ L_F1, L_B, L_H1 = 0.1835, 0.240, 0.1965  # [m]
 COM_F1 = np.array([-17.15, 4.70, 0.0]) * 1e-3  # in {f1} [m]
 COM_B = np.array([-0.99, 0.0, 11.46]) * 1e-3  # in {b} [m]
 COM_H1 = np.array([4.54, 4.56, 0.0]) * 1e-3  # in {h1} [m]
-I_F1 = np.array([[25.42, 0.61, 0.0], [0.61, 136.42, -0.01], [0.0, -0.01, 1288.45]]) * 1e-3
+I_F1_PUBLISHED = np.array([[25.42, 0.61, 0.0], [0.61, 136.42, -0.01], [0.0, -0.01, 1288.45]]) * 1e-3
+# The reading vffasa adopts: I_zz = 1288.45e-3 read as a x10 misprint (urdf/README.md).
+I_F1 = I_F1_PUBLISHED.copy()
+I_F1[2, 2] = 128.845e-3
 I_B = np.array([[53.01, 0.0, -0.42], [0.0, 38.92, 0.0], [-0.42, 0.0, 60.7]]) * 1e-3
 I_H1 = np.array([[30.99, 10.99, -0.06], [10.99, 417.08, 0.0], [-0.06, 0.0, 407.2]]) * 1e-3
 STANCE = {  # Table II foot positions in the base frame, ground 200 mm below the base [m]
@@ -47,8 +54,6 @@ P_QF1 = np.array([L_B / 2, 0.0, 0.0])
 P_QH1 = np.array([-L_B / 2, 0.0, 0.0])
 P_F1 = P_QF1 + np.array([L_F1 / 2, 0.0, 0.0])
 P_H1 = P_QH1 - np.array([L_H1 / 2, 0.0, 0.0])
-# Front-link inertia made valid: Ixx and Iyy raised by this much, Izz and products kept [kg m^2].
-DELTA_F1 = 0.566
 # Legs: hip on the side of its torso link at the foot's x; segments (mass [kg], CoM from the hip
 # for a left leg [m]): hip-yaw housing, upper leg (out along y), lower leg and ankle link (down).
 HIP_Y = {"f": 0.070, "h": 0.0728}
@@ -109,7 +114,7 @@ def full_robot() -> vffasa.Robot:
 
 
 # ---------------------------------------------------------------- loading
-@pytest.mark.parametrize("path", [TORSO, FULL], ids=lambda p: p.name)
+@pytest.mark.parametrize("path", [TORSO, PUBLISHED, FULL], ids=lambda p: p.name)
 def test_loads_in_pinocchio(path):
     model = build(path)
     assert model.joints[1].shortname() == "JointModelFreeFlyer"
@@ -119,7 +124,7 @@ def test_loads_in_pinocchio(path):
         assert model.existJointName(name), name
 
 
-@pytest.mark.parametrize(("path", "n_actuated"), [(TORSO, 2), (FULL, N_ACTUATED)])
+@pytest.mark.parametrize(("path", "n_actuated"), [(TORSO, 2), (PUBLISHED, 2), (FULL, N_ACTUATED)])
 def test_loads_in_yourdfpy(path, n_actuated):
     urdf = yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False)
     assert urdf.base_link == "b"
@@ -129,7 +134,7 @@ def test_loads_in_yourdfpy(path, n_actuated):
         assert foot in urdf.link_map
 
 
-@pytest.mark.parametrize("path", [TORSO, FULL], ids=lambda p: p.name)
+@pytest.mark.parametrize("path", [TORSO, PUBLISHED, FULL], ids=lambda p: p.name)
 def test_geometry_is_primitive_only(path):
     root = ET.parse(str(path)).getroot()
     assert root.find(".//mesh") is None
@@ -159,18 +164,91 @@ def test_torso_urdf_bodies_are_table_ii():
         np.testing.assert_allclose(body.inertia, inertia, atol=1e-12)
 
 
-def test_torso_urdf_inertia_check_flags_exactly_b_f1():
-    problems = check_urdf_inertias(TORSO)
+def test_published_urdf_is_the_torso_urdf_with_the_printed_izz():
+    # The two files differ in b_f1's Izz only (and in their comments and robot name).
+    def inertials(path):
+        root = ET.parse(str(path)).getroot()
+        return {
+            link.get("name"): dict(link.find("inertial/inertia").attrib)
+            | {"mass": link.find("inertial/mass").get("value")}
+            for link in root.iter("link")
+            if link.find("inertial") is not None
+        }
+
+    corrected, published = inertials(TORSO), inertials(PUBLISHED)
+    assert float(published["b_f1"].pop("izz")) == pytest.approx(1.28845, abs=1e-12)
+    assert float(corrected["b_f1"].pop("izz")) == pytest.approx(0.128845, abs=1e-12)
+    assert corrected == published
+    model = build(PUBLISHED)
+    body = model.inertias[model.getJointId("q_f1")]
+    np.testing.assert_allclose(body.inertia, I_F1_PUBLISHED, atol=1e-12)
+
+
+def test_published_urdf_inertia_check_flags_exactly_b_f1():
+    problems = check_urdf_inertias(PUBLISHED)
     assert len(problems) == 1
     assert "'b_f1'" in problems[0]
     assert "triangle inequality" in problems[0]
 
 
-def test_loading_torso_urdf_warns_naming_b_f1():
+@pytest.mark.parametrize("path", sorted(URDF_DIR.glob("*.urdf")), ids=lambda p: p.name)
+def test_every_shipped_urdf_is_physically_valid_except_the_published_variant(path):
+    # Principal moments positive (PD) and each no larger than the sum of the other two; checked
+    # here with numpy on the parsed tensors, independently of vffasa.inertia.
+    root = ET.parse(str(path)).getroot()
+    bad = []
+    for link in root.iter("link"):
+        el = link.find("inertial/inertia")
+        if el is None:
+            continue
+        c = {k: float(el.get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        tensor = np.array(
+            [
+                [c["ixx"], c["ixy"], c["ixz"]],
+                [c["ixy"], c["iyy"], c["iyz"]],
+                [c["ixz"], c["iyz"], c["izz"]],
+            ]
+        )
+        if not np.any(tensor):
+            continue
+        lo, mid, hi = np.linalg.eigvalsh(tensor)
+        if lo <= 0.0 or hi > lo + mid:
+            bad.append(link.get("name"))
+    assert bad == (["b_f1"] if path == PUBLISHED else [])
+    assert check_urdf_inertias(path) == [] or path == PUBLISHED
+
+
+def test_the_corrected_front_link_is_valid_and_shaped_like_the_rear_link():
+    # Read as a x10 misprint, Izz sits between Ixx and Iyy like the rear link's (both links run
+    # along x: Iyy ~ Izz >> Ixx), and the triangle inequality holds.
+    lo, mid, hi = np.linalg.eigvalsh(I_F1)
+    assert lo > 0.0 and hi < lo + mid
+    assert I_F1[2, 2] / I_F1[1, 1] == pytest.approx(0.944, abs=1e-3)
+    assert I_H1[2, 2] / I_H1[1, 1] == pytest.approx(0.976, abs=1e-3)
+    lo, mid, hi = np.linalg.eigvalsh(I_F1_PUBLISHED)
+    assert hi - (lo + mid) == pytest.approx(1.12661, abs=1e-4)  # the printed value's deficit
+
+
+def test_loading_published_warns_once_naming_b_f1_and_corrected_does_not():
     with pytest.warns(PhysicalInertiaWarning, match="b_f1") as record:
-        vffasa.robots.load("crocodile")
+        vffasa.robots.load("crocodile-published")
     messages = [str(w.message) for w in record if issubclass(w.category, PhysicalInertiaWarning)]
     assert len(messages) == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PhysicalInertiaWarning)
+        vffasa.robots.load("crocodile")
+        vffasa.robots.load("crocodile-full")
+
+
+def test_readings_differ_in_the_front_link_izz_only():
+    corrected, published = (
+        vffasa.robots.load("crocodile"),
+        vffasa.robots.load("crocodile-published"),
+    )
+    jc, jp = (r.model.getJointId("q_f1") for r in (corrected, published))
+    diff = published.model.inertias[jp].inertia - corrected.model.inertias[jc].inertia
+    np.testing.assert_allclose(diff, np.diag([0.0, 0.0, 1.28845 - 0.128845]), atol=1e-12)
+    assert corrected.mass == published.mass
 
 
 # ---------------------------------------------------------------- the whole robot
@@ -234,22 +312,12 @@ def test_full_urdf_torso_composites_are_table_ii(full_model):
     front = composite(full_model, "q_f1", ("head_pitch",))
     assert front.mass == pytest.approx(M_F1, abs=1e-12)
     np.testing.assert_allclose(front.lever, P_F1 - P_QF1 + COM_F1, atol=1e-12)
-    np.testing.assert_allclose(front.inertia, I_F1 + np.diag([DELTA_F1, DELTA_F1, 0.0]), atol=1e-9)
+    np.testing.assert_allclose(front.inertia, I_F1, atol=1e-9)
 
     rear = composite(full_model, "q_h1", ("tail_pitch", "tail_yaw"))
     assert rear.mass == pytest.approx(M_H1, abs=1e-12)
     np.testing.assert_allclose(rear.lever, P_H1 - P_QH1 + COM_H1, atol=1e-12)
     np.testing.assert_allclose(rear.inertia, I_H1, atol=1e-9)
-
-
-def test_front_link_raise_is_minimal_for_a_70_mm_thick_link():
-    # Table II's front link: Izz exceeds Ixx + Iyy by 1.12661 kg m^2. The raise closes that gap and
-    # leaves the composite the z-spread of a 6.5 kg slab about 70 mm thick, no more.
-    valid = I_F1 + np.diag([DELTA_F1, DELTA_F1, 0.0])
-    covariance = 0.5 * np.trace(valid) * np.eye(3) - valid  # sum of m r r^T about the CoM
-    thickness = np.sqrt(12.0 * np.linalg.eigvalsh(covariance)[0] / M_F1)
-    assert 0.069 < thickness < 0.071
-    assert 2 * DELTA_F1 - (I_F1[2, 2] - I_F1[0, 0] - I_F1[1, 1]) < 6e-3
 
 
 def test_full_urdf_inertias_are_physically_valid():

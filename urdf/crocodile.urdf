@@ -11,10 +11,9 @@
 
   Locking head, tail and legs at zero gives the Table II torso plus the legs:
     b  : Table II exactly (6.5 kg, CoM, inertia).
-    b_f1 + head : 6.5 kg, CoM of Table II, inertia of Table II with Ixx and Iyy each raised by
-                  0.566 kg m^2 (Izz and the products kept). Table II's Izz = 1.28845 kg m^2 exceeds
-                  Ixx + Iyy = 0.16184 kg m^2, which no rigid body can have; this is the smallest
-                  equal raise that leaves the composite the thickness of a 70 mm slab.
+    b_f1 + head : 6.5 kg, CoM and inertia of Table II, with Izz read as 128.845e-3 kg m^2 (the
+                  printed 1288.45e-3 exceeds Ixx + Iyy = 161.84e-3, which no rigid body can have;
+                  read as a x10 misprint, as crocodile_torso.urdf does; see urdf/README.md).
     b_h1 + tail : 7.6 kg, CoM and inertia of Table II exactly.
   The b_f1 and b_h1 bodies therefore carry the residual inertia (composite minus head or tail),
   not the inertia of their visual boxes. Every inertia in this file is physically valid.
@@ -54,14 +53,14 @@
     <dynamics damping="0.007" friction="0"/>
   </joint>
   <!-- front link b_f1 (front torso, without the head): frame at q_f1; the front legs attach here.
-       Body = (Table II composite, made valid) minus the head: 5.2 kg at (29.875, 5.875, 0) mm, so
+       Body = (Table II composite, Izz read as 128.845e-3) minus the head: 5.2 kg at (29.875, 5.875, 0) mm, so
        that b_f1 + head has 6.5 kg at (74.60, 4.70, 0) mm (the Table II CoM (-17.15, 4.70, 0) mm in
        the frame {f1} at the link's midpoint, 91.75 mm ahead of the joint) -->
   <link name="b_f1">
     <inertial>
       <origin xyz="0.029875 0.005875 0" rpy="0 0 0"/>
       <mass value="5.2"/>
-      <inertia ixx="0.589910770417" ixy="-0.00075634875" ixz="0" iyy="0.647898200417" iyz="-0.00001" izz="1.233198970833"/>
+      <inertia ixx="0.023910770417" ixy="-0.00075634875" ixz="0" iyy="0.081898200417" iyz="-0.00001" izz="0.073593970833"/>
     </inertial>
     <visual>
       <origin xyz="0.09175 0 0" rpy="0 0 0"/>

@@ -2,10 +2,13 @@
 <!--
   crocodile_torso.urdf - the simplified three-link model of the redundant-torso quadruped
   (Fig. 1(c) and Table II of the VF-FASA paper). Masses, CoM positions, inertia tensors and joint
-  damping are exactly as published. The front link's published inertia violates the triangle
-  inequality (Izz = 1.28845 > Ixx + Iyy = 0.16184 kg m^2), so no rigid body has it; it is kept here
-  because this file *is* the paper's model, and vffasa warns when it loads it. See urdf/README.md for
-  every number's source and every assumption (joint placement, frame origins, limits, geometry).
+  damping are as published, with one reading: the front link's Izz is taken as 128.845e-3 kg m^2,
+  Table II's 1288.45e-3 read as a x10 misprint. As printed, that inertia violates the triangle
+  inequality (1.28845 > Ixx + Iyy = 0.16184 kg m^2), so no rigid body has it; read this way it is
+  valid and follows the rear link's pattern (Iyy ~ Izz >> Ixx for a link long along x).
+  crocodile_torso_published.urdf keeps the value as printed. See urdf/README.md for every number's
+  source, the evidence for the reading and every assumption (joint placement, frame origins,
+  limits, geometry).
   Frames: x forward, y left, z up. Feet are massless frames at the nominal stance of Table II,
   with the ground 200 mm below the base frame.
 -->
@@ -40,12 +43,13 @@
 
   <!-- front link b_f1 (front torso + head): 183.5 mm; the paper's frame {f1} is taken at the
        link's midpoint, 91.75 mm ahead of the joint, so the CoM (-17.15, 4.70, 0) mm in {f1} is
-       (74.60, 4.70, 0) mm in this link frame (origin at the joint) -->
+       (74.60, 4.70, 0) mm in this link frame (origin at the joint). Izz = Table II's 1288.45e-3
+       read as 128.845e-3 (x10 misprint; urdf/README.md) -->
   <link name="b_f1">
     <inertial>
       <origin xyz="0.0746 0.0047 0" rpy="0 0 0"/>
       <mass value="6.5"/>
-      <inertia ixx="0.02542" ixy="0.00061" ixz="0" iyy="0.13642" iyz="-0.00001" izz="1.28845"/>
+      <inertia ixx="0.02542" ixy="0.00061" ixz="0" iyy="0.13642" iyz="-0.00001" izz="0.128845"/>
     </inertial>
     <visual>
       <origin xyz="0.09175 0 0" rpy="0 0 0"/>

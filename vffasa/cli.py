@@ -52,7 +52,8 @@ def add_robot_arguments(p: argparse.ArgumentParser, positional: bool = False) ->
     p.add_argument(
         "--robot",
         default=None,
-        help="built-in robot (crocodile, crocodile-full, solo12, go2, anymal) or a URDF path",
+        help="built-in robot (crocodile, crocodile-published, crocodile-full, solo12, go2, "
+        "anymal) or a URDF path",
     )
     p.add_argument(
         "--torso-joints",
@@ -117,6 +118,10 @@ def _cmd_info(args: argparse.Namespace) -> int:
         out.extend(f"  {p}" for p in robot.inertia_problems)
     else:
         out.append("inertias     all physically valid")
+    from vffasa.robots import note
+
+    if (text := note(robot)) is not None:
+        out.append(f"model        {text}")
     print("\n".join(out))
     return 0
 
@@ -272,23 +277,25 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         seed=args.seed,
         poles=_load_poles(args.poles),
         progress=not args.no_progress,
+        table2=args.table2,
     )
     m = result.metrics
     print(f"wrote {len(result.files)} files to {result.out} in {result.wall_time_s:.1f} s")
     print(f"report           {result.out / 'report.md'}")
-    for label, claims in (
-        ("claims (pinv, the paper's setting)", m["claims"]),
-        ("claims (qp)", m["claims_qp"]),
-        ("claims (pinv, full M)", m.get("claims_full_m") or {}),
-        ("claims (qp, full M)", m.get("claims_full_m_qp") or {}),
-    ):
-        if not claims:
-            continue
-        held = sum(1 for v in claims.values() if v)
-        print(
-            f"{label:<35} {held}/{len(claims)} of the paper's claims hold: "
-            + ", ".join(f"{k}={'yes' if v else 'no'}" for k, v in claims.items())
-        )
+    for reading, rm in (m.get("readings") or {"": m}).items():
+        for label, claims in (
+            ("pinv, the paper's setting", rm["claims"]),
+            ("qp", rm["claims_qp"]),
+            ("pinv, full M", rm.get("claims_full_m") or {}),
+            ("qp, full M", rm.get("claims_full_m_qp") or {}),
+        ):
+            if not claims:
+                continue
+            held = sum(1 for v in claims.values() if v)
+            print(
+                f"{'claims (' + reading + ', ' + label + ')':<46} {held}/{len(claims)} hold: "
+                + ", ".join(f"{k}={'yes' if v else 'no'}" for k, v in claims.items())
+            )
     return 0
 
 
@@ -350,6 +357,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--table2",
+        choices=["both", "corrected", "published"],
+        default="both",
+        help="reading of Table II's front-link I_zz: corrected (x10 misprint, 128.845e-3 kg m^2), "
+        "published (1288.45e-3 as printed) or both side by side (default)",
+    )
     p.set_defaults(func=_cmd_reproduce)
 
     from vffasa.bench import register as register_bench

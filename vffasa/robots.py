@@ -1,8 +1,12 @@
 """Built-in robots: the paper's crocodile and the quadrupeds shipped by example-robot-data.
 
 ``load("crocodile")`` is the paper's simplified three-link model (``crocodile_torso.urdf``,
-Table II); ``load("crocodile-full")`` the whole 21-DoF robot (``crocodile.urdf``) with head, tail
-and legs locked and lumped; ``solo12``, ``go2`` and ``anymal`` come from example-robot-data at their
+Table II, with the front link's I_zz read as 128.845e-3 kg m² — the printed 1288.45e-3 is a ×10
+misprint that no rigid body can have, see ``urdf/README.md``); ``load("crocodile-published")`` is
+the same model with every number as printed (``crocodile_torso_published.urdf``; it warns),
+so results can be shown under both readings; ``load("crocodile-full")`` the whole 21-DoF robot
+(``crocodile.urdf``, the adopted reading) with head, tail and legs locked and lumped;
+``solo12``, ``go2`` and ``anymal`` come from example-robot-data at their
 SRDF "standing" configuration, with a 6-DoF base and no torso joint. ``segmented(n_torso)``
 builds a salamander-like chain with any number of torso joints (:mod:`vffasa.segmented`).
 """
@@ -20,9 +24,11 @@ from vffasa.segmented import segmented
 
 __all__ = [
     "BUILTIN_ROBOTS",
+    "TABLE2_READINGS",
     "RobotSpec",
     "example_robot_data_dir",
     "load",
+    "note",
     "segmented",
     "urdf_dir",
 ]
@@ -39,6 +45,7 @@ class RobotSpec:
         srdf: SRDF with a "standing" group state (example-robot-data robots), or None.
         hips: Foot name → frame where the leg attaches, or None.
         source: "vffasa" or "example-robot-data".
+        note: What the model is, when that needs saying (``vffasa info`` prints it once).
     """
 
     urdf: str
@@ -47,13 +54,28 @@ class RobotSpec:
     srdf: str | None = None
     hips: dict[str, str] | None = None
     source: str = "vffasa"
+    note: str | None = None
 
 
 _CROC_FEET = {"rf": "rf_foot", "lf": "lf_foot", "rh": "rh_foot", "lh": "lh_foot"}
 
 #: The robots :func:`load` knows.
 BUILTIN_ROBOTS: dict[str, RobotSpec] = {
-    "crocodile": RobotSpec("crocodile_torso.urdf", ("q_f1", "q_h1"), _CROC_FEET),
+    "crocodile": RobotSpec(
+        "crocodile_torso.urdf",
+        ("q_f1", "q_h1"),
+        _CROC_FEET,
+        note="Table II with b_f1's I_zz read as 128.845e-3 kg m^2 (the printed 1288.45e-3 is a "
+        "x10 misprint; urdf/README.md); 'crocodile-published' keeps the printed value",
+    ),
+    "crocodile-published": RobotSpec(
+        "crocodile_torso_published.urdf",
+        ("q_f1", "q_h1"),
+        _CROC_FEET,
+        note="Table II exactly as printed, b_f1's I_zz = 1288.45e-3 kg m^2 included (no rigid "
+        "body has it); 'crocodile' is the same model with the x10-misprint reading 128.845e-3, "
+        "the one vffasa adopts (urdf/README.md)",
+    ),
     "crocodile-full": RobotSpec(
         "crocodile.urdf",
         ("q_f1", "q_h1"),
@@ -82,6 +104,29 @@ BUILTIN_ROBOTS: dict[str, RobotSpec] = {
         source="example-robot-data",
     ),
 }
+
+
+#: The two readings of Table II's front-link I_zz: reading name → built-in robot.
+TABLE2_READINGS: dict[str, str] = {"corrected": "crocodile", "published": "crocodile-published"}
+
+
+def note(robot_or_path: Robot | str | Path) -> str | None:
+    """What a built-in model is, when that needs saying (the Table II readings), else None.
+
+    Args:
+        robot_or_path: A loaded robot, or a URDF path; matched by file against vffasa's own URDFs,
+            so a path to ``crocodile_torso_published.urdf`` gets its note too.
+    """
+    path = robot_or_path.urdf_path if isinstance(robot_or_path, Robot) else robot_or_path
+    try:
+        resolved = Path(path).resolve()
+        base = urdf_dir()
+    except (OSError, URDFError):
+        return None
+    for spec in BUILTIN_ROBOTS.values():
+        if spec.source == "vffasa" and spec.note and (base / spec.urdf).resolve() == resolved:
+            return spec.note
+    return None
 
 
 def urdf_dir() -> Path:
@@ -121,8 +166,8 @@ def load(name: str) -> Robot:
     """Load a built-in robot by name.
 
     Args:
-        name: One of :data:`BUILTIN_ROBOTS` ("crocodile", "crocodile-full", "solo12", "go2",
-            "anymal").
+        name: One of :data:`BUILTIN_ROBOTS` ("crocodile", "crocodile-published",
+            "crocodile-full", "solo12", "go2", "anymal").
 
     Raises:
         UnknownNameError: An unknown robot name.
