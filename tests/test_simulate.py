@@ -134,6 +134,39 @@ def test_quick_reproduce_end_to_end(tmp_path):
         "q_h1_deg",
     }
     assert "claims" in metrics and "claims_qp" in metrics
+    # Both readings of Table II's front-link I_zz, side by side (the published one: VF-FASA only).
+    assert set(metrics["readings"]) == {"corrected", "published"}
+    assert metrics["readings"]["corrected"]["runs"] == metrics["runs"]
+    assert set(metrics["readings"]["published"]["runs"]) == {"vf-fasa/pinv/low", "vf-fasa/qp/low"}
+    assert metrics["readings"]["published"]["robot"] == "crocodile-published"
     report = (tmp_path / "report.md").read_text()
-    assert "| VF-FASA | qp |" in report
+    for reading in ("corrected", "published"):
+        assert f"| {reading} | VF-FASA | qp |" in report  # standing/push, RMSE, readings tables
+        assert report.count(f"| {reading} | VF-FASA | qp |") >= 3
+    assert "**Corrected reading**" in report  # the verdict
     assert len(list((tmp_path / "runs").glob("*.npz"))) == 7
+    assert len(list((tmp_path / "runs" / "published").glob("*.npz"))) == 2
+
+
+def test_cli_simulate_selects_the_published_reading_by_robot_name(tmp_path):
+    from vffasa.sim.log import Run
+
+    out = tmp_path / "run.npz"
+    args = ("simulate", "--robot", "crocodile-published", "--duration", "0.1", "--out", str(out))
+    res = _cli(*args)
+    assert res.returncode == 0, res.stderr
+    assert "Warning" not in res.stderr  # the invalid inertia is reported by info, not warned
+    meta = Run.load(out).metadata
+    assert meta["robot"] == "crocodile-published"
+    assert str(meta["urdf"]).endswith("crocodile_torso_published.urdf")
+
+
+def test_reproduce_rejects_an_unknown_table2_reading(tmp_path):
+    from vffasa.errors import ConfigurationError
+    from vffasa.reproduce import reproduce
+
+    with pytest.raises(ConfigurationError, match="corrected, published"):
+        reproduce(tmp_path, quick=True, table2="misprinted")
+    res = _cli("reproduce", "--quick", "--table2", "misprinted", "--out", str(tmp_path))
+    assert res.returncode == 2
+    assert len(res.stderr.strip().splitlines()) == 1, res.stderr

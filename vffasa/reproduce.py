@@ -1,6 +1,8 @@
 """``vffasa reproduce``: the paper's experiments, with our numbers beside the paper's.
 
-Runs, on the paper's three-link crocodile (``crocodile_torso.urdf``, Table II):
+Runs, on the paper's three-link crocodile (Table II) under both readings of its front-link inertia
+(``corrected``: I_zz read as 128.845e-3 kg m², robot ``crocodile``, the one vffasa adopts;
+``published``: 1288.45e-3 as printed, robot ``crocodile-published``; ``urdf/README.md``):
 
 * the four controllers (VF-FASA, MF-PD, DC-PD, VF-MPC) × both allocators (the paper's weighted
   pseudoinverse of eq. 38, ``pinv``, and our friction-cone QP of eq. 31, ``qp``) × both noise levels
@@ -10,10 +12,18 @@ Runs, on the paper's three-link crocodile (``crocodile_torso.urdf``, Table II):
   ``fault-leg``, ``fault-torso``), with both allocators;
 * a timing pass: each controller with each allocator, serially, on the 4-s ``paper`` scenario;
 
-and writes ``metrics.json``, ``report.md`` (the paper's value and ours side by side, and whether
-each of the paper's claims holds), the figures ``fig4_*.png`` … ``fig7_*.png`` and the run logs in
-``runs/``. The paper's claims are judged on the paper's setting (pseudoinverse, low noise) in
-``claims`` and with the QP in ``claims_qp``.
+and writes ``metrics.json``, ``report.md`` (the paper's value and ours side by side, under each
+reading, and whether each of the paper's claims holds and why), the figures ``fig4_*.png`` …
+``fig7_*.png`` and the run logs in ``runs/`` (``runs/published/`` for the printed reading).
+
+The default job (``table2="both"``) runs the whole grid above on the corrected reading and, on the
+published reading, the runs the claims are judged on: every controller and VF-FASA with the full M,
+both allocators, low noise, and the fault runs — not the high-noise grid, which no claim uses and
+which would add a third to the wall time. ``table2="published"`` runs the whole grid on the printed
+value alone. The top-level ``runs``, ``fault`` and ``claims*`` of ``metrics.json`` are the first
+reading run (corrected, unless only the published one is); ``readings`` holds each reading's.
+The paper's claims are judged on the paper's setting (pseudoinverse, low noise) in ``claims`` and
+with the QP in ``claims_qp``.
 """
 
 from __future__ import annotations
@@ -23,18 +33,40 @@ import math
 import os
 import platform
 import time
+import warnings
 from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from vffasa.errors import PhysicalInertiaWarning
 from vffasa.experiment import RunSpec, execute
 from vffasa.metrics import fault_reduction, step_time_stats
 from vffasa.progress import ProgressBar
 from vffasa.sim.log import atomic_write, package_versions
+from vffasa.table2 import PAPER_PUSH_FORCES
 
-__all__ = ["PAPER", "ReproduceResult", "judge_claims", "reproduce"]
+__all__ = [
+    "PAPER",
+    "TABLE2_CHOICES",
+    "ReproduceResult",
+    "claim_reasons",
+    "judge_claims",
+    "render_report",
+    "reproduce",
+]
+
+#: The readings of Table II's front-link I_zz: name → built-in robot (:mod:`vffasa.robots`).
+READINGS = {"corrected": "crocodile", "published": "crocodile-published"}
+#: What ``table2`` may be: one reading, or both side by side.
+TABLE2_CHOICES = ("both", "corrected", "published")
+READING_TEXT = {
+    "corrected": "corrected (b_f1 I_zz = 128.845e-3 kg m², Table II's 1288.45e-3 read as a ×10"
+    " misprint; `urdf/crocodile_torso.urdf`)",
+    "published": "published (b_f1 I_zz = 1288.45e-3 kg m² as printed, no rigid body has it;"
+    " `urdf/crocodile_torso_published.urdf`)",
+}
 
 CONTROLLERS = ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc")
 ALLOCATORS = ("pinv", "qp")
@@ -126,9 +158,15 @@ def _controller_params(name: str) -> dict[str, Any]:
     return {k: v for k, v in params.items() if k in accepted}
 
 
-def _specs(quick: bool, seed: int, poles: list[float] | None) -> list[RunSpec]:
+def _specs(
+    quick: bool,
+    seed: int,
+    poles: list[float] | None,
+    robot: str = "crocodile",
+    noises: tuple[str, ...] = NOISES,
+) -> list[RunSpec]:
     controllers = ("vf-fasa", "mf-pd") if quick else CONTROLLERS
-    noises = ("low",) if quick else NOISES
+    noises = ("low",) if quick else noises
     specs = []
     for c in controllers:
         params = _controller_params(c)
@@ -136,13 +174,22 @@ def _specs(quick: bool, seed: int, poles: list[float] | None) -> list[RunSpec]:
             params["poles"] = poles
         for a in ALLOCATORS:
             for n in noises:
-                specs.append(RunSpec(c, a, "paper", n, seed, controller_params=params))
+                specs.append(RunSpec(c, a, "paper", n, seed, robot=robot, controller_params=params))
     if not quick:  # our library default beside the paper's controller model
         full: dict[str, Any] = {} if poles is None else {"poles": poles}
         for a in ALLOCATORS:
-            for n in NOISES:
+            for n in noises:
                 specs.append(
-                    RunSpec("vf-fasa", a, "paper", n, seed, controller_params=full, label=FULL_M)
+                    RunSpec(
+                        "vf-fasa",
+                        a,
+                        "paper",
+                        n,
+                        seed,
+                        robot=robot,
+                        controller_params=full,
+                        label=FULL_M,
+                    )
                 )
     fault_params = _controller_params("vf-fasa")
     if poles is not None:
@@ -154,22 +201,38 @@ def _specs(quick: bool, seed: int, poles: list[float] | None) -> list[RunSpec]:
         for a in ("pinv",) if quick else ALLOCATORS:
             for sc in ("fault-nominal", "fault-leg", "fault-torso"):
                 specs.append(
-                    RunSpec("vf-fasa", a, sc, "low", seed, controller_params=params, label=label)
+                    RunSpec(
+                        "vf-fasa",
+                        a,
+                        sc,
+                        "low",
+                        seed,
+                        robot=robot,
+                        controller_params=params,
+                        label=label,
+                    )
                 )
     return specs
 
 
-def _run_job(spec: RunSpec, log_path: str) -> tuple[RunSpec, dict[str, Any]]:
-    _, metrics = execute(spec, log_path)
+def _run_job(spec: RunSpec, log_path: str | None) -> tuple[RunSpec, dict[str, Any]]:
+    from vffasa.table2 import run_extras
+
+    run, metrics = execute(spec, log_path)
+    metrics["extras"] = run_extras(run)
     return spec, metrics
 
 
-def _timing_pass(quick: bool, seed: int, progress: ProgressBar | None) -> dict[str, Any]:
+def _timing_pass(
+    quick: bool, seed: int, progress: ProgressBar | None, robot: str = "crocodile"
+) -> dict[str, Any]:
     """Serial step-time measurement of each controller × allocator over the 4-s ``paper`` run."""
     out: dict[str, Any] = {}
     for c in ("vf-fasa", "mf-pd") if quick else CONTROLLERS:
         for a in ALLOCATORS:
-            spec = RunSpec(c, a, "paper", "low", seed, controller_params=_controller_params(c))
+            spec = RunSpec(
+                c, a, "paper", "low", seed, robot=robot, controller_params=_controller_params(c)
+            )
             run, _ = execute(spec)
             out[f"{c}/{a}"] = step_time_stats(run["step_time"])
             if progress is not None:
@@ -239,75 +302,8 @@ def judge_claims(
     return out
 
 
-def reproduce(
-    out: str | Path,
-    quick: bool = False,
-    workers: int | None = None,
-    seed: int = 0,
-    poles: list[float] | None = None,
-    progress: bool = True,
-    figures: bool = True,
-    on_progress: Callable[[str], None] | None = None,
-) -> ReproduceResult:
-    """Run the paper's experiments and write metrics, report, figures and logs to ``out``.
-
-    Args:
-        out: Output directory (created).
-        quick: A short version (VF-FASA and MF-PD, low noise) for smoke tests.
-        workers: Worker processes (default: the number of cores, at most 2 per run pair).
-        seed: Noise seed of every run.
-        poles: VF-FASA poles (default: the paper's).
-        progress: Draw a progress bar on stderr.
-        figures: Write the figures (needs matplotlib).
-        on_progress: Called with a short message after each run.
-
-    Returns:
-        The metrics and the list of files written.
-    """
-    t_start = time.perf_counter()
-    out = Path(out)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    specs = _specs(quick, seed, poles)
-    n_timing = (2 if quick else 4) * len(ALLOCATORS)
-    bar = ProgressBar(len(specs) + n_timing + 1, "reproduce", enabled=progress)
-    workers = workers or min(os.cpu_count() or 1, 4)
-
-    results: dict[str, dict[str, Any]] = {}
-    logs: dict[str, Path] = {}
-
-    def log_path(spec: RunSpec) -> Path:
-        return out / "runs" / (spec.key.replace("/", "_") + ".npz")
-
-    from vffasa.sim.crawl_cli import crawl_reproduction
-
-    crawl: dict[str, Any] = {}
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            crawl_future = pool.submit(crawl_reproduction, str(out), quick)  # the longest job
-            futures = [pool.submit(_run_job, s, str(log_path(s))) for s in specs]
-            for fut in as_completed(futures):
-                spec, run_metrics = fut.result()
-                results[spec.key] = run_metrics
-                logs[spec.key] = log_path(spec)
-                bar.update(1, spec.key)
-                if on_progress:
-                    on_progress(spec.key)
-            crawl = crawl_future.result()
-            bar.update(1, "crawl")
-    else:
-        for s in specs:
-            spec, run_metrics = _run_job(s, str(log_path(s)))
-            results[spec.key] = run_metrics
-            logs[spec.key] = log_path(spec)
-            bar.update(1, spec.key)
-            if on_progress:
-                on_progress(spec.key)
-        crawl = crawl_reproduction(out, quick)
-        bar.update(1, "crawl")
-
-    timing = _timing_pass(quick, seed, bar)
-
-    runs = {k: v for k, v in results.items() if not k.startswith("fault")}
+def _fault_summary(results: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """Fault-run reductions (section V.C) of one reading's runs."""
     fault: dict[str, Any] = {}
     for variant in ("vf-fasa", FULL_M):
         prefix = "" if variant == "vf-fasa" else f"{variant}/"
@@ -319,25 +315,162 @@ def reproduce(
                 weighted = results.get(f"{sc}/{variant}/{a}/low")
                 if weighted is None:
                     continue
-                red = fault_reduction(weighted, nominal)
+                red = fault_reduction(dict(weighted), dict(nominal))
                 red["status"] = weighted.get("status")
                 red["nominal_status"] = nominal.get("status")
                 fault[f"{sc}/{prefix}{a}"] = red
-    summary_fault = {
-        "rf_fz_reduction_pct": fault.get("fault-leg/pinv", {}).get("rf_fz_reduction_pct"),
-        "tau_f1_peak_reduction_pct": fault.get("fault-torso/pinv", {}).get(
-            "tau_f1_peak_reduction_pct"
-        ),
-        "qp": {
-            "rf_fz_reduction_pct": fault.get("fault-leg/qp", {}).get("rf_fz_reduction_pct"),
-            "tau_f1_peak_reduction_pct": fault.get("fault-torso/qp", {}).get(
+    return fault
+
+
+def _reading_metrics(reading: str, results: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """Runs, fault reductions and claims of one Table II reading."""
+    runs = {k: v for k, v in results.items() if not k.startswith("fault")}
+    fault = _fault_summary(results)
+    quick = not any(k.startswith(f"{FULL_M}/") for k in runs)
+    return {
+        "robot": READINGS[reading],
+        "description": READING_TEXT[reading],
+        "runs": runs,
+        "fault": {
+            "rf_fz_reduction_pct": fault.get("fault-leg/pinv", {}).get("rf_fz_reduction_pct"),
+            "tau_f1_peak_reduction_pct": fault.get("fault-torso/pinv", {}).get(
                 "tau_f1_peak_reduction_pct"
             ),
+            "qp": {
+                "rf_fz_reduction_pct": fault.get("fault-leg/qp", {}).get("rf_fz_reduction_pct"),
+                "tau_f1_peak_reduction_pct": fault.get("fault-torso/qp", {}).get(
+                    "tau_f1_peak_reduction_pct"
+                ),
+            },
+            "runs": fault,
         },
-        "runs": fault,
+        "fault_runs": {k: v for k, v in results.items() if k.startswith("fault")},
+        "claims": judge_claims(runs, fault, "pinv"),
+        "claims_qp": judge_claims(runs, fault, "qp"),
+        "claims_full_m": judge_claims(runs, fault, "pinv", FULL_M) if not quick else {},
+        "claims_full_m_qp": judge_claims(runs, fault, "qp", FULL_M) if not quick else {},
     }
+
+
+def reproduce(
+    out: str | Path,
+    quick: bool = False,
+    workers: int | None = None,
+    seed: int = 0,
+    poles: list[float] | None = None,
+    progress: bool = True,
+    figures: bool = True,
+    on_progress: Callable[[str], None] | None = None,
+    table2: str = "both",
+) -> ReproduceResult:
+    """Run the paper's experiments and write metrics, report, figures and logs to ``out``.
+
+    Args:
+        out: Output directory (created).
+        quick: A short version (VF-FASA and MF-PD, low noise; with ``table2="both"``, only
+            VF-FASA's two paper runs under the published reading) for smoke tests.
+        workers: Worker processes (default: the number of cores, at most 4).
+        seed: Noise seed of every run.
+        poles: VF-FASA poles (default: the paper's).
+        progress: Draw a progress bar on stderr.
+        figures: Write the figures (needs matplotlib).
+        on_progress: Called with a short message after each run.
+        table2: Which reading of Table II's front-link I_zz to run: "both" (default: the whole
+            grid on the corrected reading, the claims' runs on the published one), "corrected"
+            or "published" (the whole grid on that reading alone).
+
+    Returns:
+        The metrics and the list of files written.
+
+    Raises:
+        ConfigurationError: An unknown ``table2``.
+    """
+    from vffasa.errors import ConfigurationError
+
+    if table2 not in TABLE2_CHOICES:
+        raise ConfigurationError(f"table2={table2!r}; expected one of {', '.join(TABLE2_CHOICES)}")
+    t_start = time.perf_counter()
+    out = Path(out)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    readings = ("corrected", "published") if table2 == "both" else (table2,)
+    primary = readings[0]
+    jobs: list[tuple[str, RunSpec]] = []
+    for reading in readings:
+        noises = ("low",) if reading != primary else NOISES  # the claims' runs only
+        for spec in _specs(quick, seed, poles, READINGS[reading], noises):
+            if (
+                quick
+                and reading != primary
+                and (spec.controller, spec.scenario)
+                != (
+                    "vf-fasa",
+                    "paper",
+                )
+            ):
+                continue  # a smoke test: VF-FASA's paper runs under the second reading only
+            jobs.append((reading, spec))
+    n_timing = (2 if quick else 4) * len(ALLOCATORS)
+    bar = ProgressBar(len(jobs) + n_timing + 1, "reproduce", enabled=progress)
+    workers = workers or min(os.cpu_count() or 1, 4)
+
+    results: dict[str, dict[str, dict[str, Any]]] = {r: {} for r in readings}
+    logs: dict[str, dict[str, Path]] = {r: {} for r in readings}
+
+    def log_path(reading: str, spec: RunSpec) -> Path:
+        folder = out / "runs" if reading == primary else out / "runs" / reading
+        folder.mkdir(parents=True, exist_ok=True)
+        return folder / (spec.key.replace("/", "_") + ".npz")
+
+    def record(reading: str, spec: RunSpec, run_metrics: dict[str, Any]) -> None:
+        results[reading][spec.key] = run_metrics
+        logs[reading][spec.key] = log_path(reading, spec)
+        label = spec.key if reading == primary else f"{reading}: {spec.key}"
+        bar.update(1, label)
+        if on_progress:
+            on_progress(label)
+
+    from vffasa.sim.crawl_cli import crawl_reproduction
+
+    crawl: dict[str, Any] = {}
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            crawl_future = pool.submit(crawl_reproduction, str(out), quick)  # the longest job
+            futures = {pool.submit(_run_job, s, str(log_path(r, s))): r for r, s in jobs}
+            for fut in as_completed(futures):
+                spec, run_metrics = fut.result()
+                record(futures[fut], spec, run_metrics)
+            crawl = crawl_future.result()
+            bar.update(1, "crawl")
+    else:
+        for r, s in jobs:
+            spec, run_metrics = _run_job(s, str(log_path(r, s)))
+            record(r, spec, run_metrics)
+        crawl = crawl_reproduction(out, quick)
+        bar.update(1, "crawl")
+
+    timing = _timing_pass(quick, seed, bar, READINGS[primary])
+
+    by_reading = {r: _reading_metrics(r, results[r]) for r in readings}
+    main = by_reading[primary]
+    from vffasa.robots import load as load_robot
+    from vffasa.table2 import model_coupling
+
+    coupling: dict[str, Any] = {}
+    for r in readings:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PhysicalInertiaWarning)
+            robot = load_robot(READINGS[r])
+        for point in ("base-origin", "link-b-com"):
+            mc = model_coupling(robot, point)
+            coupling[f"{r}/{point}"] = {
+                "diagonal": mc.diagonal.tolist(),
+                "worst_pair": list(mc.worst_pair),
+                "worst_coupling": mc.worst_coupling,
+                "min_gain_ratio": mc.min_gain_ratio,
+            }
     metrics: dict[str, Any] = {
-        "robot": "crocodile (urdf/crocodile_torso.urdf, Table II)",
+        "robot": f"{READINGS[primary]} ({READING_TEXT[primary]})",
+        "table2": table2,
         "quick": quick,
         "seed": seed,
         "settings": {
@@ -348,15 +481,17 @@ def reproduce(
             "control_rate_hz": 500,
             "dt_s": 0.002,
         },
-        "runs": runs,
-        "fault": summary_fault,
+        "runs": main["runs"],
+        "fault": main["fault"],
         "timing": timing,
         "crawl": crawl,
-        "claims": judge_claims(runs, fault, "pinv"),
-        "claims_qp": judge_claims(runs, fault, "qp"),
-        "claims_full_m": judge_claims(runs, fault, "pinv", FULL_M) if not quick else {},
-        "claims_full_m_qp": judge_claims(runs, fault, "qp", FULL_M) if not quick else {},
-        "paper": {"values": PAPER, "fault": PAPER_FAULT},
+        "claims": main["claims"],
+        "claims_qp": main["claims_qp"],
+        "claims_full_m": main["claims_full_m"],
+        "claims_full_m_qp": main["claims_full_m_qp"],
+        "readings": by_reading,
+        "model_coupling": coupling,
+        "paper": {"values": PAPER, "fault": PAPER_FAULT, "push_forces": PAPER_PUSH_FORCES},
         "claim_criteria": CLAIMS,
         "machine": {
             "python": platform.python_version(),
@@ -367,7 +502,9 @@ def reproduce(
     }
     files: list[Path] = []
     if figures:
-        files.extend(_figures(out, logs, metrics))
+        files.extend(_figures(out, logs[primary], metrics))
+        if "published" in readings and primary != "published":
+            files.extend(_virtual_force_figures(out, logs["published"], "published"))
     if crawl.get("figure"):
         files.append(out / str(crawl["figure"]))
     metrics["wall_time_s"] = time.perf_counter() - t_start
@@ -375,7 +512,8 @@ def reproduce(
     atomic_write(metrics_path, json.dumps(metrics, indent=2, default=_json_default).encode())
     report_path = out / "report.md"
     atomic_write(report_path, render_report(metrics).encode())
-    files = [metrics_path, report_path, *files, *sorted(logs.values())]
+    all_logs = sorted(p for r in readings for p in logs[r].values())
+    files = [metrics_path, report_path, *files, *all_logs]
     return ReproduceResult(out, metrics, time.perf_counter() - t_start, files)
 
 
@@ -434,6 +572,28 @@ def _figures(out: Path, logs: Mapping[str, Path], metrics: Mapping[str, Any]) ->
     return written
 
 
+def _virtual_force_figures(out: Path, logs: Mapping[str, Path], reading: str) -> list[Path]:
+    """Fig. 6 analogues of one more reading (``fig6_virtual_forces_<alloc>_<reading>.png``)."""
+    from vffasa.errors import VFFASAError
+    from vffasa.sim.log import Run
+
+    try:
+        import vffasa.viz.plots as plots
+    except (ImportError, VFFASAError):
+        return []
+    written: list[Path] = []
+    for a in ALLOCATORS:
+        path = logs.get(f"vf-fasa/{a}/low")
+        if path is None or not path.is_file():
+            continue
+        run = Run.load(path)
+        if run.t.size:
+            written.append(
+                plots.plot_virtual_forces(run, out / f"fig6_virtual_forces_{a}_{reading}.png")
+            )
+    return written
+
+
 # ------------------------------------------------------------------ report
 
 
@@ -455,18 +615,148 @@ def _metric(m: Mapping[str, Any] | None, section: str, key: str) -> Any:
     return (m.get(section) or {}).get(key)
 
 
+def _readings(metrics: Mapping[str, Any]) -> dict[str, Mapping[str, Any]]:
+    """Each reading's metrics; a metrics dict without ``readings`` is one unnamed reading."""
+    by = metrics.get("readings")
+    if by:
+        return dict(by)
+    return {"corrected": metrics}
+
+
+def _run_state(m: Mapping[str, Any] | None) -> str:
+    """'ok', or how the run ended (e.g. 'fell at 1.24 s')."""
+    if not m:
+        return "not run"
+    if m.get("status") == "ok":
+        return "ok"
+    return f"{m.get('status')} ({m.get('message', '')})".replace(" ()", "")
+
+
+def claim_reasons(
+    runs: Mapping[str, Mapping[str, Any]],
+    fault: Mapping[str, Any],
+    allocator: str,
+    vf_fasa: str = "vf-fasa",
+) -> dict[str, str]:
+    """For each claim, the numbers it was judged on, as a sentence a reader can check."""
+
+    def m(ctrl: str) -> Mapping[str, Any]:
+        key = vf_fasa if ctrl == "vf-fasa" else ctrl
+        return runs.get(f"{key}/{allocator}/low", {})
+
+    def val(ctrl: str, section: str, key: str, unit: str, digits: int = 3) -> str:
+        mm = m(ctrl)
+        if not mm:
+            return f"{LABELS[ctrl]} not run"
+        if mm.get("status") != "ok":
+            return f"{LABELS[ctrl]} {_run_state(mm)}"
+        x = _metric(mm, section, key)
+        return f"{LABELS[ctrl]} {'never' if x is None else _fmt(x, digits) + ' ' + unit}"
+
+    out: dict[str, str] = {}
+    out["faster_standing_than_mfpd_and_vfmpc"] = "rise time: " + ", ".join(
+        val(c, "standing", "rise_time_s", "s") for c in ("vf-fasa", "mf-pd", "vf-mpc")
+    )
+    out["smaller_push_deviation_than_pds"] = "peak p_y: " + ", ".join(
+        val(c, "push", "peak_py_mm", "mm") for c in ("vf-fasa", "mf-pd", "dc-pd")
+    )
+    parts = []
+    for c in ("vf-fasa", "mf-pd", "dc-pd"):
+        mm = m(c)
+        rm = _metric(mm, "tracking", "rmse") if mm.get("status") == "ok" else None
+        if rm:
+            parts.append(
+                f"{LABELS[c]} {_fmt(rm.get('roll_deg'))}/{_fmt(rm.get('pitch_deg'))}/"
+                f"{_fmt(rm.get('yaw_deg'))}°"
+            )
+        else:
+            parts.append(f"{LABELS[c]} {_run_state(mm) if mm else 'not run'}")
+    out["lower_attitude_rmse_than_pds"] = "roll/pitch/yaw RMSE: " + ", ".join(parts)
+    prefix = "" if vf_fasa == "vf-fasa" else f"{vf_fasa}/"
+    for claim, sc, key, nom, wtd in (
+        (
+            "rf_unloading_ge_95pct",
+            "fault-leg",
+            "rf_fz_reduction_pct",
+            "rf_fz_nominal_n",
+            "rf_fz_weighted_n",
+        ),
+        (
+            "torso_torque_reduction",
+            "fault-torso",
+            "tau_f1_peak_reduction_pct",
+            "tau_f1_peak_nominal_nm",
+            "tau_f1_peak_weighted_nm",
+        ),
+    ):
+        red = fault.get(f"{sc}/{prefix}{allocator}", {})
+        if not red:
+            out[claim] = "not run"
+        elif red.get("nominal_status") != "ok":
+            out[claim] = f"the W = I run {red.get('nominal_status')}"
+        elif red.get("status") != "ok":
+            out[claim] = f"the weighted run {red.get('status')}"
+        else:
+            unit = "N" if "fz" in key else "N·m"
+            out[claim] = (
+                f"{_fmt(red.get(nom))} → {_fmt(red.get(wtd))} {unit} ({_fmt(red.get(key))} %)"
+            )
+    return out
+
+
+def _verdict(metrics: Mapping[str, Any]) -> list[str]:
+    """One paragraph per reading: how many claims hold in the paper's setting, and why not."""
+    lines: list[str] = []
+    for reading, rm in _readings(metrics).items():
+        claims = rm.get("claims") or {}
+        if not claims:
+            continue
+        held = [k for k, v in claims.items() if v]
+        reasons = claim_reasons(rm["runs"], rm["fault"].get("runs", {}), "pinv")
+        other = []
+        for key, label in (
+            ("claims_qp", "with the QP"),
+            ("claims_full_m", "with the full M"),
+            ("claims_full_m_qp", "with the QP and the full M"),
+        ):
+            c = rm.get(key) or {}
+            if c:
+                other.append(f"{sum(1 for v in c.values() if v)}/{len(c)} {label}")
+        lines.append(
+            f"- **{reading.capitalize()} reading** (robot `{rm.get('robot', '')}`): "
+            f"{len(held)}/{len(claims)} of the paper's claims hold in the paper's setting "
+            f"(pseudoinverse, diagonal model, low noise)"
+            + (f"; {', '.join(other)}" if other else "")
+            + ". In the paper's setting: "
+            + "; ".join(
+                f"`{k}` {'holds' if v else 'fails'} ({reasons.get(k, '')})"
+                for k, v in claims.items()
+            )
+            + "."
+        )
+    return lines
+
+
 def render_report(metrics: Mapping[str, Any]) -> str:
-    """The Markdown report: paper and ours side by side, the claims, the settings."""
-    runs = metrics["runs"]
+    """The Markdown report: paper and ours side by side under each reading, the claims, why."""
+    readings = _readings(metrics)
+    primary = next(iter(readings))
     lines = [
         "# VF-FASA reproduction report",
         "",
-        "Robot: the paper's three-link crocodile (`urdf/crocodile_torso.urdf`, Table II). Scenario:"
+        "Robot: the paper's three-link crocodile (Table II). Scenario:"
         " stand 0 → 200 mm at t = 0, 100 N push in +y on the base link's CoM over 1.0–1.5 s,"
         " sine tracking of all eight states over 2–4 s (choices stated in"
         " `vffasa.sim.scenarios`). Plant: Pinocchio ABA at 0.002 s, point feet that cannot pull"
         " and slip outside the true friction cone (μ = 0.5). Our plant is not the paper's, so our"
         " numbers differ; each table shows the paper's value beside ours.",
+        "",
+        "Table II's front link prints I_zz = 1288.45e-3 kg m², which no rigid body has (it"
+        " exceeds I_xx + I_yy = 161.84e-3). vffasa reads it as a ×10 misprint, 128.845e-3, chosen"
+        " on physical validity and the foot forces of section V.A before the claims were judged"
+        " (evidence in `urdf/README.md`). Readings in this report:",
+        "",
+        *(f"- {READING_TEXT.get(r, r)}" for r in readings),
         "",
         "`pinv` is the paper's allocation (eq. 38, no limits enforced); `qp` is eq. (31) as stated"
         " (friction cones, 1 N ≤ f_n ≤ 300 N, |τ| ≤ 100 N·m) on ProxSuite.",
@@ -474,19 +764,20 @@ def render_report(metrics: Mapping[str, Any]) -> str:
     ]
     if metrics.get("quick"):
         lines += ["**Quick run** (VF-FASA and MF-PD, low noise only).", ""]
+    lines += ["## Verdict", "", *_verdict(metrics), ""]
 
     def row(cells: list[str]) -> str:
         return "| " + " | ".join(cells) + " |"
 
     for noise in NOISES:
-        keys = [k for k in runs if k.endswith(f"/{noise}")]
-        if not keys:
+        if not any(k.endswith(f"/{noise}") for rm in readings.values() for k in rm["runs"]):
             continue
         lines += [
             f"## Standing and push ({noise} noise)",
             "",
             row(
                 [
+                    "reading",
                     "controller",
                     "allocator",
                     "status",
@@ -498,42 +789,44 @@ def render_report(metrics: Mapping[str, Any]) -> str:
                     "roll recovery [s] paper / ours",
                 ]
             ),
-            row(["---"] * 9),
+            row(["---"] * 10),
         ]
-        for c in REPORT_ROWS:
-            for a in ALLOCATORS:
-                m = runs.get(f"{c}/{a}/{noise}")
-                if m is None:
-                    continue
-                p = PAPER if noise == "low" else {}
-                rise = _metric(m, "standing", "rise_time_s")
-                settle = _metric(m, "standing", "settling_time_s")
-                rise_txt = _fmt(rise) if rise is not None else f"never (settles {_fmt(settle)})"
-                paper_rise = p.get("rise_time_s", {}).get(c) if p and c != FULL_M else None
-                paper_rise_txt = _fmt(paper_rise)
-                if (
-                    p
-                    and paper_rise is None
-                    and p["settling_time_s"].get(c) is not None
-                    and c != FULL_M
-                ):
-                    paper_rise_txt = f"never (settles {_fmt(p['settling_time_s'][c])})"
-                cells = [
-                    LABELS[c],
-                    a,
-                    str(m.get("status")),
-                    f"{paper_rise_txt} / {rise_txt}",
-                ]
-                for key, section, pk in (
-                    ("final_pz_mm", "standing", "final_pz_mm"),
-                    ("peak_py_mm", "push", "peak_py_mm"),
-                    ("recovery_s", "push", "recovery_s"),
-                    ("roll_overshoot_deg", "push", "roll_overshoot_deg"),
-                    ("roll_recovery_s", "push", "roll_recovery_s"),
-                ):
-                    pv = p.get(pk, {}).get(c) if p and c != FULL_M else None
-                    cells.append(f"{_fmt(pv)} / {_fmt(_metric(m, section, key))}")
-                lines.append(row(cells))
+        for reading, rm in readings.items():
+            for c in REPORT_ROWS:
+                for a in ALLOCATORS:
+                    m = rm["runs"].get(f"{c}/{a}/{noise}")
+                    if m is None:
+                        continue
+                    p = PAPER if noise == "low" else {}
+                    rise = _metric(m, "standing", "rise_time_s")
+                    settle = _metric(m, "standing", "settling_time_s")
+                    rise_txt = _fmt(rise) if rise is not None else f"never (settles {_fmt(settle)})"
+                    paper_rise = p.get("rise_time_s", {}).get(c) if p and c != FULL_M else None
+                    paper_rise_txt = _fmt(paper_rise)
+                    if (
+                        p
+                        and paper_rise is None
+                        and p["settling_time_s"].get(c) is not None
+                        and c != FULL_M
+                    ):
+                        paper_rise_txt = f"never (settles {_fmt(p['settling_time_s'][c])})"
+                    cells = [
+                        reading,
+                        LABELS[c],
+                        a,
+                        str(m.get("status")),
+                        f"{paper_rise_txt} / {rise_txt}",
+                    ]
+                    for key, section, pk in (
+                        ("final_pz_mm", "standing", "final_pz_mm"),
+                        ("peak_py_mm", "push", "peak_py_mm"),
+                        ("recovery_s", "push", "recovery_s"),
+                        ("roll_overshoot_deg", "push", "roll_overshoot_deg"),
+                        ("roll_recovery_s", "push", "roll_recovery_s"),
+                    ):
+                        pv = p.get(pk, {}).get(c) if p and c != FULL_M else None
+                        cells.append(f"{_fmt(pv)} / {_fmt(_metric(m, section, key))}")
+                    lines.append(row(cells))
         lines.append("")
         lines += [
             f"## Tracking RMSE over 2–4 s ({noise} noise)",
@@ -543,26 +836,39 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         ]
         names = ["roll_deg", "pitch_deg", "yaw_deg", "px_mm", "py_mm", "pz_mm"]
         names += ["q_f1_deg", "q_h1_deg"]
-        lines += [row(["controller", "allocator", *names]), row(["---"] * (2 + len(names)))]
-        for c in REPORT_ROWS:
-            for a in ALLOCATORS:
-                m = runs.get(f"{c}/{a}/{noise}")
-                if m is None:
-                    continue
-                rm = _metric(m, "tracking", "rmse") or {}
-                lines.append(row([LABELS[c], a, *(_fmt(rm.get(k)) for k in names)]))
+        lines += [
+            row(["reading", "controller", "allocator", *names]),
+            row(["---"] * (3 + len(names))),
+        ]
+        for reading, rm in readings.items():
+            for c in REPORT_ROWS:
+                for a in ALLOCATORS:
+                    m = rm["runs"].get(f"{c}/{a}/{noise}")
+                    if m is None:
+                        continue
+                    rmse_ = _metric(m, "tracking", "rmse") or {}
+                    lines.append(row([reading, LABELS[c], a, *(_fmt(rmse_.get(k)) for k in names)]))
         lines.append("")
 
-    fault = metrics["fault"]
+    lines += _reading_section(metrics, readings, row)
+
     lines += [
         "## Fault tolerance (section V.C, VF-FASA, low noise)",
         "",
-        "The paper's controller model (diagonal M) and, in the last two columns, the full M.",
+        "The paper's controller model (diagonal M) and the full M, under each reading.",
         "",
-        row(["quantity", "paper", "pinv", "qp", "pinv, full M", "qp, full M"]),
-        row(["---"] * 6),
     ]
-    fr = fault.get("runs", {})
+    cols = [(r, a, v) for r in readings for v in ("", FULL_M) for a in ALLOCATORS]
+    lines += [
+        row(
+            [
+                "quantity",
+                "paper",
+                *(f"{r}: {a}{', full M' if v else ''}" for r, a, v in cols),
+            ]
+        ),
+        row(["---"] * (2 + len(cols))),
+    ]
     for key, label, src in (
         ("rf_fz_nominal_n", "right-front f_z at W = I [N] (3.5–4 s mean)", "fault-leg"),
         ("rf_fz_weighted_n", "right-front f_z with w_rf = 100 [N]", "fault-leg"),
@@ -571,18 +877,11 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         ("tau_f1_peak_weighted_nm", "peak |τ_f1| with w_torso = 100 [N·m]", "fault-torso"),
         ("tau_f1_peak_reduction_pct", "peak |τ_f1| reduction [%]", "fault-torso"),
     ):
-        lines.append(
-            row(
-                [
-                    label,
-                    _fmt(PAPER_FAULT[key]),
-                    _fmt(fr.get(f"{src}/pinv", {}).get(key)),
-                    _fmt(fr.get(f"{src}/qp", {}).get(key)),
-                    _fmt(fr.get(f"{src}/{FULL_M}/pinv", {}).get(key)),
-                    _fmt(fr.get(f"{src}/{FULL_M}/qp", {}).get(key)),
-                ]
-            )
-        )
+        cells = [label, _fmt(PAPER_FAULT[key])]
+        for r, a, v in cols:
+            fr = readings[r]["fault"].get("runs", {})
+            cells.append(_fmt(fr.get(f"{src}/{v + '/' if v else ''}{a}", {}).get(key)))
+        lines.append(row(cells))
     lines.append("")
 
     timing = metrics.get("timing", {})
@@ -590,8 +889,8 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         "## Computation time (Table III)",
         "",
         "Full control step (measured state in → foot forces and torso torques out) over the 4-s "
-        "`paper` scenario (low noise) after 10 warm-up steps, run serially. The paper's figures "
-        "are MATLAB on an i7-9700.",
+        f"`paper` scenario (low noise, {primary} reading) after 10 warm-up steps, run serially. "
+        "The paper's figures are MATLAB on an i7-9700.",
         "",
         row(
             [
@@ -648,14 +947,18 @@ def render_report(metrics: Mapping[str, Any]) -> str:
             ),
             "",
         ]
+    settings = [("claims", "pinv (paper)"), ("claims_qp", "qp")]
+    settings += [("claims_full_m", "pinv, full M"), ("claims_full_m_qp", "qp, full M")]
+    ccols = [(r, k, label) for r in readings for k, label in settings]
     lines += [
         "## The paper's claims",
         "",
         "Judged at low noise. The paper's setting is the pseudoinverse with the diagonal"
-        " controller model; the last two columns judge VF-FASA with the full M instead.",
+        " controller model; the other columns judge VF-FASA with the QP and/or the full M. The"
+        " numbers each verdict rests on are in the Verdict section above.",
         "",
-        row(["claim", "criterion", "pinv (paper)", "qp", "pinv, full M", "qp, full M"]),
-        row(["---"] * 6),
+        row(["claim", "criterion", *(f"{r}: {label}" for r, _, label in ccols)]),
+        row(["---"] * (2 + len(ccols))),
     ]
     for key, text in CLAIMS.items():
         lines.append(
@@ -663,24 +966,23 @@ def render_report(metrics: Mapping[str, Any]) -> str:
                 [
                     key,
                     text,
-                    _fmt(metrics["claims"].get(key)),
-                    _fmt(metrics["claims_qp"].get(key)),
-                    _fmt(metrics.get("claims_full_m", {}).get(key)),
-                    _fmt(metrics.get("claims_full_m_qp", {}).get(key)),
+                    *(_fmt((readings[r].get(k) or {}).get(key)) for r, k, _ in ccols),
                 ]
             )
         )
     lines.append("")
-    failed = [
-        f"`{k}` ({m.get('status')}: {m.get('message', '')})"
-        for k, m in runs.items()
-        if m.get("status") != "ok"
-    ]
-    for k, red in (metrics.get("fault", {}).get("runs") or {}).items():
-        if red.get("nominal_status") != "ok":
-            failed.append(f"`{k}`: the W = I run {red.get('nominal_status')}")
-        elif red.get("status") != "ok":
-            failed.append(f"`{k}`: the weighted run {red.get('status')}")
+    failed = []
+    for reading, rm in readings.items():
+        failed += [
+            f"{reading}: `{k}` ({_run_state(m)})"
+            for k, m in rm["runs"].items()
+            if m.get("status") != "ok"
+        ]
+        for k, red in (rm.get("fault", {}).get("runs") or {}).items():
+            if red.get("nominal_status") != "ok":
+                failed.append(f"{reading}: `{k}`: the W = I run {red.get('nominal_status')}")
+            elif red.get("status") != "ok":
+                failed.append(f"{reading}: `{k}`: the weighted run {red.get('status')}")
     if failed:
         lines += [
             "## Runs that did not finish",
@@ -699,7 +1001,109 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         "- noise (section IV): measurement noise on base position (10 mm), attitude (1°), torso "
         "angles (0.1°) and foot positions (5 mm); actuation noise on foot forces (2 N) and torso "
         "torques (1 N·m); low = 0.1×, high = 1× (`vffasa.sim.noise`)",
+        "- runs: the whole grid on the first reading; on the second, the runs the claims are"
+        " judged on (low noise) — see `vffasa.reproduce`",
         f"- seed {metrics['seed']}; wall time {metrics.get('wall_time_s', 0):.1f} s",
         "",
     ]
     return "\n".join(lines)
+
+
+def _reading_section(
+    metrics: Mapping[str, Any],
+    readings: Mapping[str, Mapping[str, Any]],
+    row: Callable[[list[str]], str],
+) -> list[str]:
+    """Relaxed share per phase, push foot forces against section V.A, and the model coupling."""
+    lines = [
+        "## The two readings: allocation, foot forces, model (low noise)",
+        "",
+        "Relaxed share: control ticks [%] on which the QP could not meet the virtual force inside"
+        " the friction cones and limits (the pseudoinverse enforces none, so it has no such"
+        " ticks). Foot forces: the plant's vertical forces under the push; section V.A gives"
+        f" left front ~{PAPER_PUSH_FORCES['lf_fz_max_n']:.0f} N and right front"
+        f" ~{PAPER_PUSH_FORCES['rf_fz_min_n']:.0f} N. Virtual force: the largest |f̂_y| and"
+        " |τ̂_f1| in the push phase (Fig. 6).",
+        "",
+        row(
+            [
+                "reading",
+                "controller",
+                "allocator",
+                "status",
+                "relaxed stand-up [%]",
+                "relaxed push [%]",
+                "relaxed tracking [%]",
+                "lf f_z max [N] paper / ours",
+                "rf f_z min [N] paper / ours",
+                "peak |f̂_y| [N]",
+                "peak |τ̂_f1| [N·m]",
+            ]
+        ),
+        row(["---"] * 11),
+    ]
+    for reading, rm in readings.items():
+        for c in REPORT_ROWS:
+            for a in ALLOCATORS:
+                m = rm["runs"].get(f"{c}/{a}/low")
+                if m is None:
+                    continue
+                ex = m.get("extras") or {}
+                rel = ex.get("relaxed_pct") or {}
+                pf = ex.get("push_forces") or {}
+                vf = (ex.get("virtual_forces") or {}).get("push") or {}
+                lines.append(
+                    row(
+                        [
+                            reading,
+                            LABELS[c],
+                            a,
+                            _run_state(m),
+                            _fmt(rel.get("standing")),
+                            _fmt(rel.get("push")),
+                            _fmt(rel.get("tracking")),
+                            f"{_fmt(PAPER_PUSH_FORCES['lf_fz_max_n'])} / "
+                            f"{_fmt(pf.get('lf_fz_max_n'))}",
+                            f"{_fmt(PAPER_PUSH_FORCES['rf_fz_min_n'])} / "
+                            f"{_fmt(pf.get('rf_fz_min_n'))}",
+                            _fmt(vf.get("fy_peak_n")),
+                            _fmt(vf.get("tau_f1_peak_nm")),
+                        ]
+                    )
+                )
+    lines.append("")
+    coupling = metrics.get("model_coupling") or {}
+    if coupling:
+        lines += [
+            "The diagonal model against the full M at the standing pose, in the paper's"
+            " coordinates with the base velocity taken at the base frame's origin (vffasa's"
+            " controllers) or at link b's CoM (where eq. 4 writes the wrench). The smallest"
+            " eigenvalue of D^-½ M D^-½ is how much lighter than the model the robot is along its"
+            " worst direction; the controller's gains there are multiplied by its inverse.",
+            "",
+            row(
+                [
+                    "reading / base point",
+                    "D yaw [kg m²]",
+                    "D q_f1 [kg m²]",
+                    "worst coupling |M_ij|/√(M_ii M_jj)",
+                    "min eig D^-½ M D^-½",
+                ]
+            ),
+            row(["---"] * 5),
+        ]
+        for key, c in coupling.items():
+            d = c["diagonal"]
+            lines.append(
+                row(
+                    [
+                        key,
+                        f"{d[2]:.4f}",
+                        f"{d[6]:.4f}" if len(d) > 6 else "—",
+                        f"{c['worst_coupling']:.3f} ({c['worst_pair'][0]}–{c['worst_pair'][1]})",
+                        f"{c['min_gain_ratio']:.3f}",
+                    ]
+                )
+            )
+        lines.append("")
+    return lines
