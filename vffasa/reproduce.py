@@ -637,8 +637,17 @@ def claim_reasons(
     fault: Mapping[str, Any],
     allocator: str,
     vf_fasa: str = "vf-fasa",
+    fault_runs: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> dict[str, str]:
-    """For each claim, the numbers it was judged on, as a sentence a reader can check."""
+    """For each claim, the numbers it was judged on, as a sentence a reader can check.
+
+    Args:
+        runs: Metrics by "controller/allocator/noise".
+        fault: Fault reductions by "scenario/allocator" (or "scenario/variant/allocator").
+        allocator: "pinv" or "qp".
+        vf_fasa: Key of the VF-FASA runs (the paper's diagonal model, or FULL_M).
+        fault_runs: The fault runs' own metrics by key, to say why a weighted run fell.
+    """
 
     def m(ctrl: str) -> Mapping[str, Any]:
         key = vf_fasa if ctrl == "vf-fasa" else ctrl
@@ -696,6 +705,13 @@ def claim_reasons(
             out[claim] = f"the W = I run {red.get('nominal_status')}"
         elif red.get("status") != "ok":
             out[claim] = f"the weighted run {red.get('status')}"
+            wm = (fault_runs or {}).get(f"{sc}/{vf_fasa}/{allocator}/low") or {}
+            pull = ((wm.get("extras") or {}).get("commanded_min_fz_n") or {}).get("rf")
+            if claim == "rf_unloading_ge_95pct" and pull is not None and pull < 0.0:
+                out[claim] += (
+                    f": the allocation commanded the right-front foot down to f_z = {pull:.3g} N,"
+                    " i.e. to pull, which a foot cannot"
+                )
         else:
             unit = "N" if "fz" in key else "N·m"
             out[claim] = (
@@ -712,7 +728,9 @@ def _verdict(metrics: Mapping[str, Any]) -> list[str]:
         if not claims:
             continue
         held = [k for k, v in claims.items() if v]
-        reasons = claim_reasons(rm["runs"], rm["fault"].get("runs", {}), "pinv")
+        reasons = claim_reasons(
+            rm["runs"], rm["fault"].get("runs", {}), "pinv", fault_runs=rm.get("fault_runs")
+        )
         other = []
         for key, label in (
             ("claims_qp", "with the QP"),
@@ -734,7 +752,59 @@ def _verdict(metrics: Mapping[str, Any]) -> list[str]:
             )
             + "."
         )
+    lines += _why_readings_differ(metrics)
     return lines
+
+
+def _why_readings_differ(metrics: Mapping[str, Any]) -> list[str]:
+    """The mechanism, with its numbers, when both readings were run."""
+    readings = _readings(metrics)
+    coupling = metrics.get("model_coupling") or {}
+    if not {"corrected", "published"} <= set(readings) or not coupling:
+        return []
+
+    def vf(reading: str, a: str) -> Mapping[str, Any]:
+        return readings[reading]["runs"].get(f"vf-fasa/{a}/low") or {}
+
+    def relaxed(reading: str) -> str:
+        rel = (vf(reading, "qp").get("extras") or {}).get("relaxed_pct") or {}
+        return "/".join(_fmt(rel.get(p)) for p in ("standing", "push", "tracking"))
+
+    def forces(reading: str) -> str:
+        m = vf(reading, "pinv")
+        pf = (m.get("extras") or {}).get("push_forces") or {}
+        if m.get("status") != "ok" or not pf:
+            return _run_state(m)
+        return (
+            f"rides out the push with the left-front f_z rising to {_fmt(pf.get('lf_fz_max_n'))} N"
+            f" and the right-front dropping to {_fmt(pf.get('rf_fz_min_n'))} N (paper:"
+            f" ≈ {PAPER_PUSH_FORCES['lf_fz_max_n']:.0f} and"
+            f" ≈ {PAPER_PUSH_FORCES['rf_fz_min_n']:.0f} N)"
+        )
+
+    gain = {r: coupling.get(f"{r}/base-origin", {}).get("min_gain_ratio") for r in readings}
+    full = {
+        r: sum(1 for v in (readings[r].get("claims_full_m") or {}).values() if v) for r in readings
+    }
+    text = (
+        "- **Why the readings differ.** They differ in one number, b_f1's I_zz, which adds"
+        " 1.16 kg m² to M[yaw, yaw], M[q_f1, q_f1] and their coupling; the paper's diagonal"
+        " model drops that coupling. Along its worst direction the diagonal model over-estimates"
+        f" the inertia {_fmt(1.0 / gain['published'] if gain['published'] else None)}× printed"
+        f" and {_fmt(1.0 / gain['corrected'] if gain['corrected'] else None)}× corrected, and"
+        " VF-FASA's gains there are multiplied by as much. In the paper's setting (pseudoinverse,"
+        f" diagonal model), VF-FASA {forces('corrected')} under the corrected reading; under the"
+        f" printed one it {forces('published')}. With the QP, its demand is outside the friction"
+        f" cones on {relaxed('corrected')} % of the stand-up/push/tracking ticks corrected and"
+        f" {relaxed('published')} % printed."
+    )
+    if readings["corrected"].get("claims_full_m") and readings["published"].get("claims_full_m"):
+        text += (
+            f" With the full M the two readings give {full['corrected']}/5 and"
+            f" {full['published']}/5 in the pseudoinverse setting: the reading matters through"
+            " the diagonal model."
+        )
+    return [text]
 
 
 def render_report(metrics: Mapping[str, Any]) -> str:
@@ -767,7 +837,7 @@ def render_report(metrics: Mapping[str, Any]) -> str:
     lines += ["## Verdict", "", *_verdict(metrics), ""]
 
     def row(cells: list[str]) -> str:
-        return "| " + " | ".join(cells) + " |"
+        return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
 
     for noise in NOISES:
         if not any(k.endswith(f"/{noise}") for rm in readings.values() for k in rm["runs"]):

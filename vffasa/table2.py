@@ -31,6 +31,7 @@ from vffasa.robot import Robot
 __all__ = [
     "PAPER_PUSH_FORCES",
     "ModelCoupling",
+    "commanded_min_normal_force",
     "model_coupling",
     "phase_relaxed_share",
     "push_foot_forces",
@@ -142,12 +143,25 @@ def virtual_force_summary(run: Any) -> dict[str, dict[str, float]]:
     return out
 
 
+def commanded_min_normal_force(run: Any) -> dict[str, float]:
+    """Smallest commanded vertical force of each foot over the run [N].
+
+    Negative: the allocation asked that foot to pull on the ground, which the plant cannot apply
+    (the weighted pseudoinverse of eq. 38 enforces no f_n ≥ 0).
+    """
+    cmd = run["forces_cmd"]
+    if not cmd.shape[0]:
+        return {}
+    return {name: float(np.min(cmd[:, i, 2])) for i, name in enumerate(run.foot_names)}
+
+
 def run_extras(run: Any) -> dict[str, Any]:
     """Everything above for one run, JSON-serializable (``vffasa reproduce`` stores it per run)."""
     return {
         "relaxed_pct": phase_relaxed_share(run),
         "push_forces": push_foot_forces(run),
         "virtual_forces": virtual_force_summary(run),
+        "commanded_min_fz_n": commanded_min_normal_force(run),
     }
 
 
