@@ -422,3 +422,15 @@ def test_lumped_full_model_feet_and_hips(full_robot):
         assert foot.hip_frame == f"{foot.name}_hip"
     assert full_robot.standing_height == pytest.approx(0.2)
     assert full_robot.inertia_problems == ()
+
+
+@pytest.mark.parametrize("path", sorted(URDF_DIR.glob("*.urdf")), ids=lambda p: p.name)
+def test_mujoco_accepts_every_shipped_urdf_but_the_published_variant(path):
+    # A second engine's own inertia check: MuJoCo's compiler refuses A + B < C.
+    mujoco = pytest.importorskip("mujoco")
+    if path == PUBLISHED:
+        with pytest.raises(ValueError, match="A \\+ B >= C"):
+            mujoco.MjModel.from_xml_path(str(path))
+    else:
+        model = mujoco.MjModel.from_xml_path(str(path))
+        assert model.nbody > 1
