@@ -37,21 +37,25 @@ import numpy as np
 import pinocchio as pin
 
 from vffasa.errors import ScenarioError
+from vffasa.measurement import MeasuredState
+from vffasa.option import Option
+from vffasa.paper import NOISE_LEVELS, NOISE_STD
 
-__all__ = ["NOISE_LEVELS", "PAPER_NOISE_STD", "NoiseModel", "VelocityFilter"]
+__all__ = ["NOISE_LEVELS", "PAPER_NOISE_STD", "NoiseModel", "VelocityFilter", "VelocitySource"]
 
-#: Multipliers of the paper's standard deviations.
-NOISE_LEVELS: dict[str, float] = {"none": 0.0, "low": 0.1, "high": 1.0}
 
-#: Standard deviations at the "high" level (section IV), SI units.
-PAPER_NOISE_STD: dict[str, float] = {
-    "foot_position": 0.005,  # [m]
-    "contact_force": 2.0,  # [N]
-    "joint_torque": 1.0,  # [N m]
-    "base_attitude": math.radians(1.0),  # [rad]
-    "base_position": 0.010,  # [m]
-    "torso_angle": math.radians(0.1),  # [rad]
-}
+class VelocitySource(Option):
+    """Velocity source: where the controller's velocity comes from."""
+
+    #: The plant's true velocity (the paper names no velocity noise; the default).
+    TRUE = "true"
+    #: A backward difference of the noisy measured configuration, low-pass filtered.
+    FILTERED = "filtered"
+
+
+#: Multipliers of the paper's standard deviations, and those at the "high" level (section IV,
+#: SI units): :data:`vffasa.paper.NOISE_LEVELS`, :data:`vffasa.paper.NOISE_STD`.
+PAPER_NOISE_STD = NOISE_STD
 
 
 @dataclass
@@ -101,6 +105,26 @@ class NoiseModel:
         qm[3:7] = pin.Quaternion(pin.exp3(d[3:6]) @ R).coeffs()
         qm[7:] += d[6:]
         return qm
+
+    def measure(self, state: MeasuredState) -> MeasuredState:
+        """A noisy measurement of ``state``: base position and attitude, joint angles.
+
+        The draws are those of :meth:`measure_configuration` on ``[p, quaternion, joints]``
+        (joint angles take the torso-angle σ); velocities are left to the velocity source.
+        """
+        if not self.active:
+            return state
+        q = np.concatenate([state.base_position, state.base_quaternion, state.joint_positions])
+        qm = self.measure_configuration(q)
+        return MeasuredState(
+            qm[0:3],
+            qm[3:7],
+            state.base_linear_velocity,
+            state.base_angular_velocity,
+            state.joint_names,
+            qm[7:],
+            state.joint_velocities,
+        )
 
     def _configuration_std(self, n: int) -> np.ndarray:
         """σ of each draw of :meth:`measure_configuration`: position ×3, attitude ×3, torso."""
