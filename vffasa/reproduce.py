@@ -103,6 +103,10 @@ CLAIMS = {
     "torso_torque_reduction": "raising the torso weights to 100 lowers the peak |τ_f1|",
 }
 
+#: The QP allocator's cone as a fraction of the ground's μ in the reproduction: 1, i.e. the paper's
+#: μ = 0.5 in the allocation (section IV), on the rigid plant's exact cone.
+PAPER_CONE_MARGIN = 1.0
+
 #: Controller parameters of the reproduction (:data:`vffasa.paper.CONTROLLER_PARAMS`).
 PAPER_CONTROLLER_PARAMS = CONTROLLER_PARAMS
 
@@ -151,7 +155,18 @@ def _specs(
             params["poles"] = poles
         for a in ALLOCATORS:
             for n in noises:
-                specs.append(RunSpec(c, a, "paper", n, seed, robot=robot, controller_params=params))
+                specs.append(
+                    RunSpec(
+                        c,
+                        a,
+                        "paper",
+                        n,
+                        seed,
+                        robot=robot,
+                        controller_params=params,
+                        cone_margin=PAPER_CONE_MARGIN,
+                    )
+                )
     if not quick:  # our library default beside the paper's controller model
         full: dict[str, Any] = {} if poles is None else {"poles": poles}
         for a in ALLOCATORS:
@@ -166,6 +181,7 @@ def _specs(
                         robot=robot,
                         controller_params=full,
                         label=FULL_M,
+                        cone_margin=PAPER_CONE_MARGIN,
                     )
                 )
     fault_params = _controller_params("vf-fasa")
@@ -187,6 +203,7 @@ def _specs(
                         robot=robot,
                         controller_params=params,
                         label=label,
+                        cone_margin=PAPER_CONE_MARGIN,
                     )
                 )
     return specs
@@ -208,7 +225,14 @@ def _timing_pass(
     for c in ("vf-fasa", "mf-pd") if quick else CONTROLLERS:
         for a in ALLOCATORS:
             spec = RunSpec(
-                c, a, "paper", "low", seed, robot=robot, controller_params=_controller_params(c)
+                c,
+                a,
+                "paper",
+                "low",
+                seed,
+                robot=robot,
+                controller_params=_controller_params(c),
+                cone_margin=PAPER_CONE_MARGIN,
             )
             run, _ = execute(spec)
             out[f"{c}/{a}"] = step_time_stats(run["step_time"])
@@ -454,7 +478,8 @@ def reproduce(
             "controller_model": "diagonal of M in world-aligned coordinates (section IV)",
             "controller_params": {c: _controller_params(c) for c in CONTROLLERS},
             "velocity_source": "true plant velocity (the paper names no velocity noise)",
-            "friction": "mu = 0.5, true circular cone in the plant",
+            "friction": "mu = 0.5, true circular cone in the plant; the QP's pyramids inscribed"
+            f" in mu x {PAPER_CONE_MARGIN} (the paper's mu in the allocation)",
             "control_rate_hz": 500,
             "dt_s": 0.002,
         },
@@ -1045,6 +1070,7 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         "",
         f"- controller model: {metrics['settings']['controller_model']}",
         f"- velocity: {metrics['settings']['velocity_source']}",
+        f"- friction: {metrics['settings'].get('friction', '')}",
         "- noise (section IV): measurement noise on base position (10 mm), attitude (1°), torso "
         "angles (0.1°) and foot positions (5 mm); actuation noise on foot forces (2 N) and torso "
         "torques (1 N·m); low = 0.1×, high = 1× (`vffasa.sim.noise`)",
