@@ -68,7 +68,8 @@ def add_robot_arguments(p: argparse.ArgumentParser, positional: bool = False) ->
     p.add_argument(
         "--robot",
         default=None,
-        help="built-in robot (crocodile, crocodile-full, solo12, go2, anymal) or a URDF path",
+        help="built-in robot (crocodile, crocodile-published, crocodile-full, solo12, go2, "
+        "anymal) or a URDF path",
     )
     p.add_argument(
         "--torso-joints",
