@@ -40,8 +40,12 @@ def closest_feasible(alloc: QPAllocator, dynamics, u_hat: np.ndarray) -> tuple[n
     """ProxSuite's closest-feasible solution of the hard problem (eq. 31)."""
     k = len(dynamics.stance)
     Bt = np.concatenate(
-        [dynamics.foot_jacobians.transpose(0, 2, 1).reshape(3 * k, -1) if k else np.zeros((0, 8)),
-         np.eye(dynamics.nv)[6:]]
+        [
+            dynamics.foot_jacobians.transpose(0, 2, 1).reshape(3 * k, -1)
+            if k
+            else np.zeros((0, 8)),
+            np.eye(dynamics.nv)[6:],
+        ]
     )
     B = Bt.T
     C, lo, hi = alloc.problem_rows(dynamics.stance, dynamics.nv)
@@ -71,8 +75,14 @@ def main() -> None:
     args = p.parse_args()
     robot = robots.load("crocodile")
     alloc = Recording(robot, mu=0.5)
-    simulate(robot, VFFASA(robot), alloc, make_scenario("paper", robot, args.duration),
-             noise="low", seed=0)
+    simulate(
+        robot,
+        VFFASA(robot),
+        alloc,
+        make_scenario("paper", robot, args.duration),
+        noise="low",
+        seed=0,
+    )
     diffs, ours, theirs, residual_ours, residual_theirs = [], [], [], [], []
     statuses: dict[str, int] = {}
     for dyn, u_hat, out in alloc.relaxed_steps[: args.limit]:
