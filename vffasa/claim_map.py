@@ -8,9 +8,9 @@ friction μ = 0.5 with a 100-N push that is 99 % of μ m g. This study maps the 
 × allocator {pinv, qp} × controller model {diagonal, full} × seeds 0–4, low noise. "Ideal" is
 the rigid plant with ``ideal_contacts`` (:class:`vffasa.sim.Plant` ``ideal=True``): every
 commanded foot force applied exactly — no slip, a foot may pull. The QP allocator keeps the
-paper's μ = 0.5 in every cell — its cone at the reproduction's margin,
-:func:`vffasa.experiment.allocator_mu` (0.9 × 0.5) — since the plant's friction is the swept
-quantity and the controller's design is not; the pseudoinverse ignores friction anyway. The
+paper's μ = 0.5 in every cell — inside it by the library's default cone margin,
+:func:`vffasa.experiment.allocator_mu` ((1 − 0.1) × 0.5 = 0.45) — since the plant's friction is
+the swept quantity and the controller's design is not; the pseudoinverse ignores friction. The
 controller model applies to every model-based controller of the cell alike (VF-FASA, DC-PD,
 VF-MPC); MF-PD has no model. VF-MPC is the library's default (with its Riccati terminal cost).
 
@@ -119,6 +119,8 @@ class ClaimGrid:
         allocators: Subset of :data:`ALLOCATORS`.
         models: Subset of :data:`MODELS`.
         seeds: Noise seeds.
+        robot: Built-in robot of every run (e.g. one reading of Table II: ``crocodile``,
+            ``crocodile-published``).
     """
 
     mus: tuple[float | str, ...]
@@ -126,6 +128,7 @@ class ClaimGrid:
     allocators: tuple[str, ...] = ALLOCATORS
     models: tuple[str, ...] = MODELS
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    robot: str = "crocodile"
 
     def __post_init__(self) -> None:
         for name in ("mus", "pushes_n", "allocators", "models", "seeds"):
@@ -159,7 +162,7 @@ class ClaimGrid:
         out: list[RunSpec] = []
         for c in self.conditions():
             for s in self.seeds:
-                out.extend(cell_specs(c, s).values())
+                out.extend(cell_specs(c, s, self.robot).values())
         return out
 
     def as_dict(self) -> dict[str, Any]:
@@ -170,6 +173,7 @@ class ClaimGrid:
             "allocators": list(self.allocators),
             "models": list(self.models),
             "seeds": list(self.seeds),
+            "robot": self.robot,
         }
 
 
@@ -179,7 +183,7 @@ FULL = ClaimGrid(mus=(0.5, 0.6, 0.7, 0.8, 1.0, IDEAL), pushes_n=(50.0, 75.0, 100
 COMPACT = ClaimGrid(mus=(0.5, 0.7, 1.0, IDEAL), pushes_n=(100.0,), seeds=(0,))
 
 
-def cell_specs(condition: Condition, seed: int) -> dict[str, RunSpec]:
+def cell_specs(condition: Condition, seed: int, robot: str = "crocodile") -> dict[str, RunSpec]:
     """The runs of one cell and seed: the ``paper`` runs of four controllers, three fault runs.
 
     Keys: "controller/allocator/low" and "fault-…/vf-fasa/allocator/low" (:attr:`RunSpec.key`).
@@ -198,6 +202,7 @@ def cell_specs(condition: Condition, seed: int) -> dict[str, RunSpec]:
             scenario,
             _NOISE,
             int(seed),
+            robot=robot,
             controller_params=params,
             allocator_params=dict(allocator_params),
             push_force=(0.0, float(condition.push_n), 0.0),
@@ -349,7 +354,7 @@ def evaluate(grid: ClaimGrid, metrics_by_id: Mapping[str, Mapping[str, Any]]) ->
         counts = dict.fromkeys(claims, 0)
         evaluated = 0
         for seed in grid.seeds:
-            specs = cell_specs(cond, seed)
+            specs = cell_specs(cond, seed, grid.robot)
             found = {k: metrics_by_id.get(run_id(s)) for k, s in specs.items()}
             if any(v is None for v in found.values()):
                 continue
@@ -462,22 +467,28 @@ def verdict(result: ClaimMapResult) -> list[str]:
     return lines
 
 
-def render_markdown(result: ClaimMapResult, heading: str = "##") -> str:
-    """The map as Markdown: one table per allocator and model (claims × push, columns μ)."""
+def render_markdown(result: ClaimMapResult, heading: str = "##", reading: str = "") -> str:
+    """The map as Markdown: one table per allocator and model (claims × push, columns μ).
+
+    Args:
+        result: The map.
+        heading: Markdown heading level of its title.
+        reading: Text naming the robot / Table II reading, appended to the title.
+    """
     g = result.grid
     n = len(g.seeds)
     need = math.ceil(HOLD_FRACTION * n - 1e-9)
     lines = [
-        f"{heading} Where the paper's claims hold",
+        f"{heading} Where the paper's claims hold" + (f" ({reading})" if reading else ""),
         "",
         f"Plant friction μ × push × allocator × controller model, {n} seed(s) at low noise; a"
         f" claim holds in a cell (✓) when it holds in at least {need} of the {n} seeds (the"
         " count is the number of seeds in which it held). 'ideal' is the rigid plant that"
         " applies every commanded foot force exactly (no slip, a foot may pull); the QP keeps"
-        f" the paper's μ = {PAPER_MU} in every cell (its cone at {allocator_mu(PAPER_MU):g}, as in"
-        " the tables above). The controller model is that of VF-FASA, DC-PD and"
-        " VF-MPC alike; VF-MPC is the default one (Riccati terminal cost). Claims are judged by"
-        " `vffasa.reproduce.judge_claims`, as in the tables above.",
+        f" the paper's μ = {PAPER_MU} in every cell (its cone inside it by the library's default"
+        f" margin, at {allocator_mu(PAPER_MU):g}). The controller model is that of VF-FASA,"
+        " DC-PD and VF-MPC alike; VF-MPC is the default one (Riccati terminal cost). Claims are"
+        " judged by `vffasa.reproduce.judge_claims`, as in the tables above.",
         "",
         *(f"- {s}" for s in verdict(result)),
         "",
@@ -548,7 +559,8 @@ def write_figure(result: ClaimMapResult, path: str | Path) -> Path | None:
         )
         ax.set_title(f"{a}, {m} controller model", fontsize=9)
     fig.suptitle(
-        f"Where the paper's claims hold (share of {n} seed(s); ✓: ≥ {HOLD_FRACTION:.0%})",
+        f"Where the paper's claims hold, {g.robot} (share of {n} seed(s); ✓: ≥ "
+        f"{HOLD_FRACTION:.0%})",
         fontsize=10,
     )
     fig.tight_layout()

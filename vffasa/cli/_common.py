@@ -13,9 +13,9 @@ from typing import Any, NoReturn
 
 from vffasa.errors import VFFASAError
 from vffasa.experiment import DEFAULT_CONE_MARGIN, build_robot
+from vffasa.poles_io import read_poles
 from vffasa.robot import Robot
 from vffasa.sweep import BACKENDS
-from vffasa.tune import load_poles
 
 __all__ = [
     "Parser",
@@ -68,7 +68,8 @@ def add_robot_arguments(p: argparse.ArgumentParser, positional: bool = False) ->
     p.add_argument(
         "--robot",
         default=None,
-        help="built-in robot (crocodile, crocodile-full, solo12, go2, anymal) or a URDF path",
+        help="built-in robot (crocodile, crocodile-published, crocodile-full, solo12, go2, "
+        "anymal) or a URDF path",
     )
     p.add_argument(
         "--torso-joints",
@@ -101,14 +102,14 @@ def add_ground_arguments(p: argparse.ArgumentParser, push: bool = True) -> None:
         type=float,
         default=0.5,
         help="ground friction coefficient μ (default 0.5): the plant's true cone; the QP "
-        "allocator's cone is --cone-margin × μ",
+        "allocator's is (1 − --cone-margin) μ",
     )
     p.add_argument(
         "--cone-margin",
         type=float,
         default=DEFAULT_CONE_MARGIN,
-        help=f"the QP allocator's μ as a fraction of the ground's (default {DEFAULT_CONE_MARGIN}: "
-        "commanded forces stay inside the true cone by that margin)",
+        help="how far inside the ground's friction cone the QP allocator's is, a fraction of μ "
+        f"(default {DEFAULT_CONE_MARGIN}; 0: the ground's μ)",
     )
     if push:
         p.add_argument(
@@ -136,7 +137,7 @@ def add_backend_arguments(p: argparse.ArgumentParser) -> None:
 
 def load_poles_option(path: str | None) -> list[float] | None:
     """The poles of a ``--poles FILE`` option, or None without one."""
-    return None if path is None else load_poles(path)
+    return None if path is None else read_poles(path)
 
 
 def run_parsed(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from vffasa.cli._common import add_robot_arguments, robot_from_args
+from vffasa.robots import note
 from vffasa.state import state_names
 
 __all__ = ["cmd_info", "register"]
@@ -58,5 +59,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         out.extend(f"  {p}" for p in robot.inertia_problems)
     else:
         out.append("inertias     all physically valid")
+    if (text := note(robot)) is not None:
+        out.append(f"model        {text}")
     print("\n".join(out))
     return 0
