@@ -171,4 +171,12 @@ def test_threshold_is_the_smallest_mu_from_which_a_claim_holds_for_good() -> Non
     assert cm.threshold(result, "pinv", "full", 100.0, "lower_attitude_rmse_than_pds") == 0.5
     assert cm.threshold(result, "pinv", "full", 100.0, "torso_torque_reduction") is None
     assert cm.threshold(result, "pinv", "full", 100.0) is None
-    assert "unloads the right-front foot ≥ 95 % only on the ideal plant" in cm.verdict(result)[0]
+    text = cm.verdict(result)[0]
+    assert "unloads the right-front foot ≥ 95 % only on the ideal plant" in text
+    # Holding at μ = 0.7 alone is named as such, not as a threshold.
+    for mu in (0.5, cm.IDEAL):
+        for seed in grid.seeds:
+            spec = cm.cell_specs(cm.Condition(mu, 100.0, "pinv", "full"), seed)
+            by_id[run_id(spec["fault-leg/vf-fasa/pinv/low"])]["fault.rf_fz_mean_n"] = 99.0
+    text = cm.verdict(cm.evaluate(grid, by_id))[0]
+    assert "unloads the right-front foot ≥ 95 % only at μ ∈ {0.7}" in text

@@ -445,12 +445,26 @@ def threshold(
     return found
 
 
-def _from_text(mu: float | str | None) -> str:
-    if mu is None:
-        return "at no μ"
-    if mu == IDEAL:
+def _where(result: ClaimMapResult, a: str, m: str, p: float, claim: str | None) -> str:
+    """Where a claim holds: from a threshold μ on, else at which μ, else at no μ (text)."""
+    mu0 = threshold(result, a, m, p, claim)
+    if mu0 == IDEAL:
         return "only on the ideal plant"
-    return f"for μ ≥ {float(mu):g}"
+    if mu0 is not None:
+        return f"for μ ≥ {float(mu0):g}"
+    held = [
+        mu
+        for mu in result.grid.mus
+        if (
+            all(result.cell(Condition(mu, float(p), a, m)).holds.values())
+            if claim is None
+            else result.cell(Condition(mu, float(p), a, m)).holds[claim]
+        )
+    ]
+    if not held:
+        return "at no μ"
+    text = ", ".join(IDEAL if mu == IDEAL else f"{float(mu):g}" for mu in held)
+    return f"only at μ ∈ {{{text}}}"
 
 
 def verdict(result: ClaimMapResult) -> list[str]:
@@ -458,10 +472,9 @@ def verdict(result: ClaimMapResult) -> list[str]:
     lines = []
     for a, m in _groups(result):
         for p in result.grid.pushes_n:
-            every = _from_text(threshold(result, a, m, p))
+            every = _where(result, a, m, p, None)
             each = "; ".join(
-                f"{_SHORT.get(c, c)} {_from_text(threshold(result, a, m, p, c))}"
-                for c in result.claims
+                f"{_SHORT.get(c, c)} {_where(result, a, m, p, c)}" for c in result.claims
             )
             lines.append(f"{a}, {m} model, {p:g} N push: all claims hold {every} ({each})")
     return lines

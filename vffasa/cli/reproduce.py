@@ -52,8 +52,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     )
     m = result.metrics
     print(f"wrote {len(result.files)} files to {result.out} in {result.wall_time_s:.1f} s")
-    for sentence in (m.get("claim_map") or {}).get("verdict", []):
-        print(f"claim map        {sentence}")
+    for reading, claim_map in (m.get("claim_map") or {}).items():
+        for sentence in claim_map.get("verdict", []):
+            print(f"claim map ({reading}) {sentence}")
     print(f"report           {result.out / 'report.md'}")
     for reading, rm in (m.get("readings") or {"": m}).items():
         for label, claims in (
