@@ -29,6 +29,7 @@ counts (:meth:`ClaimMapResult.as_dict`).
 
 from __future__ import annotations
 
+import io
 import math
 import time
 from collections.abc import Mapping
@@ -36,9 +37,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from vffasa.errors import VFFASAError
 from vffasa.experiment import RunSpec, allocator_mu
 from vffasa.metrics import fault_reduction
+from vffasa.reproduce import CLAIMS, judge_claims
+from vffasa.sim.log import atomic_write
+from vffasa.sweep import run_id, run_sweep
 
 __all__ = [
     "ALLOCATORS",
@@ -317,8 +323,6 @@ def judge_seed(metrics: Mapping[str, Mapping[str, Any]], allocator: str) -> dict
 
     A claim :func:`judge_claims` cannot judge (a missing run) does not hold.
     """
-    from vffasa.reproduce import CLAIMS, judge_claims
-
     runs = {k: dict(v) for k, v in metrics.items() if not k.startswith("fault")}
     nominal = metrics[f"fault-nominal/vf-fasa/{allocator}/{_NOISE}"]
     fault: dict[str, Any] = {}
@@ -344,9 +348,6 @@ def evaluate(grid: ClaimGrid, metrics_by_id: Mapping[str, Mapping[str, Any]]) ->
         The map. A seed with a missing run counts as "not holding" and is reported in
         ``evaluated``.
     """
-    from vffasa.reproduce import CLAIMS
-    from vffasa.sweep import run_id
-
     claims = tuple(CLAIMS)
     need = math.ceil(HOLD_FRACTION * len(grid.seeds) - 1e-9)
     cells = []
@@ -389,9 +390,6 @@ def run_claim_map(
     Returns:
         The map, with the sweep's counts and wall time.
     """
-    from vffasa.sim.log import atomic_write
-    from vffasa.sweep import run_sweep
-
     out = Path(out)
     start = time.perf_counter()
     sweep = run_sweep(
@@ -541,9 +539,6 @@ def write_figure(result: ClaimMapResult, path: str | Path) -> Path | None:
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    import numpy as np
-
-    from vffasa.sim.log import atomic_write
 
     g = result.grid
     groups = _groups(result)
@@ -577,7 +572,6 @@ def write_figure(result: ClaimMapResult, path: str | Path) -> Path | None:
         fontsize=10,
     )
     fig.tight_layout()
-    import io
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120)
