@@ -1,0 +1,299 @@
+"""Where a sweep's runs execute: worker processes on this machine, or a Dask cluster.
+
+* ``local`` (:class:`LocalBackend`, the default): worker processes on this machine
+  (:class:`concurrent.futures.ProcessPoolExecutor`);
+* ``dask`` (:class:`DaskBackend`): a :mod:`dask.distributed` client, connected to an existing
+  scheduler or to a :class:`distributed.LocalCluster` started for the sweep. Dask is an optional
+  extra: ``pip install "vffasa[dask]"`` (dask, distributed, pyarrow), imported only when used.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+from collections import deque
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any, Protocol
+
+from vffasa.errors import UnknownNameError, VFFASAError
+from vffasa.experiment import RunSpec
+from vffasa.sweep.rows import Row, Runner, execute_task, failed_row, run_id
+
+__all__ = ["BACKENDS", "Backend", "BackendError", "DaskBackend", "LocalBackend", "make_backend"]
+
+#: Backend names accepted by :func:`make_backend`.
+BACKENDS: tuple[str, ...] = ("local", "dask")
+
+_INSTALL_DASK = 'pip install "vffasa[dask]"'
+
+#: ``on_result(index, row)``: called once per finished task.
+OnResult = Callable[[int, Row], None]
+
+
+class BackendError(VFFASAError):
+    """A backend that cannot be used: dask not installed, an unreachable scheduler address."""
+
+
+class Backend(Protocol):
+    """Where runs execute. ``run`` calls ``on_result(index, row)`` once per task, in any order."""
+
+    name: str
+    workers: int
+
+    def run(
+        self, tasks: Sequence[tuple[int, RunSpec]], runner: Runner | None, on_result: OnResult
+    ) -> None:
+        """Execute every task; a dead worker's task is retried once, then reported failed."""
+
+    def close(self) -> None:
+        """Release the workers."""
+
+
+def _worker_init() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt stops
+
+
+class LocalBackend:
+    """Worker processes on this machine.
+
+    At most ``workers`` runs are in flight, so when a worker process dies the runs that may have
+    died with it are exactly those in flight; each is re-run alone in a fresh process, and one
+    that kills that process too is reported "failed" (``attempts`` 2). The pool is kept between
+    calls of :meth:`run` (a tuner's successive batches reuse its processes and their caches).
+
+    Args:
+        workers: Number of processes (default: the CPU count).
+    """
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None) -> None:
+        if workers is not None and (int(workers) != workers or workers < 1):
+            raise BackendError(f"workers must be a positive integer, got {workers!r}")
+        self.workers = int(workers or os.cpu_count() or 1)
+        self._pool: ProcessPoolExecutor | None = None
+
+    def _get_pool(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_init)
+        return self._pool
+
+    def _drop_pool(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def run(
+        self, tasks: Sequence[tuple[int, RunSpec]], runner: Runner | None, on_result: OnResult
+    ) -> None:
+        """Execute ``tasks``; see the class docstring for dead workers."""
+        pending = deque(tasks)
+        inflight: dict[Future[Row], tuple[int, RunSpec]] = {}
+        try:
+            while pending or inflight:
+                broken = False
+                while pending and len(inflight) < self.workers:
+                    index, spec = pending[0]
+                    try:
+                        fut = self._get_pool().submit(execute_task, spec, runner)
+                    except BrokenProcessPool:
+                        broken = True
+                        break
+                    pending.popleft()
+                    inflight[fut] = (index, spec)
+                if not broken:
+                    done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                    broken = any(isinstance(f.exception(), BrokenProcessPool) for f in done)
+                if broken:
+                    wait(inflight)  # every future of a broken pool completes at once
+                    done = set(inflight)
+                suspects: list[tuple[int, RunSpec]] = []
+                for fut in done:
+                    index, spec = inflight.pop(fut)
+                    exc = fut.exception()
+                    if isinstance(exc, BrokenProcessPool):
+                        suspects.append((index, spec))
+                    elif exc is not None:
+                        on_result(index, failed_row(f"{type(exc).__name__}: {exc}", 1))
+                    else:
+                        on_result(index, {**fut.result(), "attempts": 1})
+                if broken:
+                    self._drop_pool()
+                    for index, spec in sorted(suspects, key=lambda t: t[0]):
+                        on_result(index, self._run_alone(spec, runner))
+        except BaseException:
+            for fut in inflight:
+                fut.cancel()
+            self._drop_pool()
+            raise
+
+    def _run_alone(self, spec: RunSpec, runner: Runner | None) -> Row:
+        with ProcessPoolExecutor(max_workers=1, initializer=_worker_init) as pool:
+            try:
+                return {**pool.submit(execute_task, spec, runner).result(), "attempts": 2}
+            except BrokenProcessPool:
+                return failed_row("worker process died twice while running this spec", 2)
+            except Exception as exc:
+                return failed_row(f"{type(exc).__name__}: {exc}", 2)
+
+    def close(self) -> None:
+        """Shut the worker processes down."""
+        self._drop_pool()
+
+    def __enter__(self) -> LocalBackend:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _import_distributed() -> Any:
+    try:
+        import distributed
+    except ImportError:
+        raise BackendError(
+            f"the dask backend needs dask and distributed: {_INSTALL_DASK}"
+        ) from None
+    return distributed
+
+
+def _check_address(address: str) -> None:
+    from distributed.comm import parse_address
+
+    try:
+        scheme, loc = parse_address(address)
+    except (ValueError, TypeError) as exc:
+        raise BackendError(f"bad scheduler address {address!r}: {exc}") from None
+    if scheme in ("tcp", "tls", "ws", "wss") and (":" not in loc or not loc.rsplit(":", 1)[1]):
+        raise BackendError(
+            f"bad scheduler address {address!r}: expected e.g. tcp://HOST:8786 (host and port)"
+        )
+
+
+class DaskBackend:
+    """A :mod:`dask.distributed` client: an existing scheduler, or a local cluster of processes.
+
+    The local cluster has ``workers`` single-threaded worker processes, at most one task each at
+    a time (``worker-saturation`` 1.0), and re-runs a task once after its worker died
+    (``allowed-failures`` 1). On an existing cluster its own configuration decides how often a
+    task lost with a worker is re-run before it is reported "failed".
+
+    Args:
+        scheduler: Scheduler address (``tcp://host:8786``); None starts a local cluster.
+        workers: Worker processes of the local cluster (default: the CPU count).
+        timeout: Seconds to wait for the scheduler.
+
+    Raises:
+        BackendError: dask/distributed not installed, a malformed or unreachable address.
+    """
+
+    name = "dask"
+
+    def __init__(
+        self, scheduler: str | None = None, workers: int | None = None, timeout: float = 10.0
+    ) -> None:
+        distributed = _import_distributed()
+        import dask
+
+        self._cluster = None
+        if scheduler:
+            _check_address(scheduler)
+            try:
+                self.client = distributed.Client(scheduler, timeout=timeout)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise BackendError(f"cannot connect to scheduler {scheduler}: {exc}") from None
+        else:
+            if workers is not None and (int(workers) != workers or workers < 1):
+                raise BackendError(f"workers must be a positive integer, got {workers!r}")
+            config = {
+                "distributed.scheduler.allowed-failures": 1,
+                "distributed.scheduler.worker-saturation": 1.0,
+            }
+            with dask.config.set(config):
+                self._cluster = distributed.LocalCluster(
+                    n_workers=int(workers or os.cpu_count() or 1),
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                )
+                self.client = distributed.Client(self._cluster)
+        self.workers = max(1, sum(self.client.nthreads().values()))
+
+    def run(
+        self, tasks: Sequence[tuple[int, RunSpec]], runner: Runner | None, on_result: OnResult
+    ) -> None:
+        """Execute ``tasks``; a task lost with its worker is re-run by the scheduler."""
+        from distributed import as_completed
+        from distributed.scheduler import KilledWorker
+
+        futures = {}
+        nonce = os.urandom(4).hex()
+        for index, spec in tasks:
+            key = f"vffasa-run-{run_id(spec)}-{nonce}-{index}"
+            fut = self.client.submit(execute_task, spec, runner, key=key, pure=False, retries=0)
+            futures[fut] = index
+        try:
+            for fut in as_completed(futures):
+                index = futures[fut]
+                try:
+                    row: Row = {**fut.result(), "attempts": 1 + self._deaths(fut.key)}
+                except KilledWorker as exc:
+                    tries = getattr(exc, "allowed_failures", 0) + 1
+                    row = failed_row(f"worker died {tries} times while running this spec", tries)
+                except Exception as exc:
+                    row = failed_row(f"{type(exc).__name__}: {exc}", 1)
+                fut.release()
+                on_result(index, row)
+        except BaseException:
+            self.client.cancel(list(futures))
+            raise
+
+    def _deaths(self, key: str) -> int:
+        """How many workers died running ``key`` (the scheduler's count; 0 when unknown)."""
+
+        def count(dask_scheduler: Any, key: str = key) -> int:
+            ts = dask_scheduler.tasks.get(key)
+            return int(ts.suspicious) if ts is not None else 0
+
+        try:
+            return int(self.client.run_on_scheduler(count))
+        except Exception:
+            return 0
+
+    def close(self) -> None:
+        """Close the client and the local cluster, if this backend started one."""
+        self.client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+    def __enter__(self) -> DaskBackend:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def make_backend(
+    name: str | Backend = "local", workers: int | None = None, scheduler: str | None = None
+) -> Backend:
+    """A backend by name ("local" or "dask"), or ``name`` itself if it is already a backend.
+
+    Raises:
+        UnknownNameError: An unknown backend name.
+        BackendError: ``scheduler`` given for the local backend; dask missing; a bad address.
+    """
+    if not isinstance(name, str):
+        return name
+    if name == "local":
+        if scheduler:
+            raise BackendError("--scheduler applies to the dask backend (--backend dask)")
+        return LocalBackend(workers)
+    if name == "dask":
+        return DaskBackend(scheduler, workers)
+    raise UnknownNameError("backend", name, BACKENDS)
+
+
+# ---------------------------------------------------------------------------------------------
+# The table

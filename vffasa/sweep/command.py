@@ -1,0 +1,212 @@
+"""The ``vffasa sweep`` sub-command: its options, list parsers, and the printed summary."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from vffasa.cli import _load_poles, run_standalone
+from vffasa.experiment import RunSpec
+from vffasa.sweep.backends import BACKENDS
+from vffasa.sweep.grid import grid, specs_from_file
+from vffasa.sweep.rows import SweepError, jsonable, run_id
+from vffasa.sweep.run import run_sweep
+
+__all__ = ["add_backend_arguments", "main", "parse_floats", "parse_ints", "parse_param", "register"]
+
+
+def parse_ints(text: str) -> list[int]:
+    """``"0-4,10,12-13"`` → ``[0, 1, 2, 3, 4, 10, 12, 13]`` (ranges inclusive).
+
+    Raises:
+        SweepError: A malformed item or an empty list.
+    """
+    out: list[int] = []
+    for item in (x.strip() for x in text.split(",")):
+        if not item:
+            continue
+        try:
+            if "-" in item[1:]:
+                a, b = item[0] + item[1:].split("-", 1)[0], item[1:].split("-", 1)[1]
+                lo, hi = int(a), int(b)
+                if hi < lo:
+                    raise ValueError
+                out.extend(range(lo, hi + 1))
+            else:
+                out.append(int(item))
+        except ValueError:
+            raise SweepError(f"bad integer list {text!r}: expected e.g. 0-24 or 1,2,5") from None
+    if not out:
+        raise SweepError(f"bad integer list {text!r}: no values")
+    return out
+
+
+def parse_floats(text: str) -> list[float]:
+    """``"50,100,150"`` → ``[50.0, 100.0, 150.0]``.
+
+    Raises:
+        SweepError: A value that is not a finite number.
+    """
+    try:
+        out = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise SweepError(f"bad number list {text!r}: expected e.g. 50,100,150") from None
+    if not out or not all(math.isfinite(x) for x in out):
+        raise SweepError(f"bad number list {text!r}: expected finite numbers")
+    return out
+
+
+def parse_param(text: str) -> tuple[str, list[Any]]:
+    """``"mu=0.3,0.5"`` → ``("mu", [0.3, 0.5])``; each value is read as JSON when it parses.
+
+    Raises:
+        SweepError: No ``=``, no name or no values.
+    """
+    if "=" not in text:
+        raise SweepError(f"bad --param {text!r}: expected NAME=VALUE[,VALUE...]")
+    name, values = (s.strip() for s in text.split("=", 1))
+    items = [v.strip() for v in values.split(",") if v.strip()]
+    if not name or not items:
+        raise SweepError(f"bad --param {text!r}: expected NAME=VALUE[,VALUE...]")
+    parsed: list[Any] = []
+    for v in items:
+        try:
+            parsed.append(json.loads(v))
+        except ValueError:
+            parsed.append(v)
+    return name, parsed
+
+
+def _list(text: str) -> list[str]:
+    return [x.strip() for x in text.split(",") if x.strip()]
+
+
+def _print_summary(summary: Mapping[str, Any], stream: Any = None) -> None:
+    out = stream or sys.stdout
+    print(f"{'controller':<16} {'runs':>5} {'success':>8}  status", file=out)
+    for name, c in summary["controllers"].items():
+        st = ", ".join(f"{k} {v}" for k, v in sorted(c["status"].items()))
+        print(f"{name:<16} {c['runs']:>5} {100 * c['success_rate']:>7.1f}%  {st}", file=out)
+    for col, table in summary["by_parameter"].items():
+        values = list(dict.fromkeys(v for t in table.values() for v in t))
+        print(f"\nsuccess rate by {col}", file=out)
+        print(f"{'controller':<16} " + " ".join(f"{v:>9}" for v in values), file=out)
+        for name, t in table.items():
+            cells = [f"{100 * t[v]:>8.0f}%" if v in t else f"{'–':>9}" for v in values]
+            print(f"{name:<16} " + " ".join(cells), file=out)
+
+
+def add_backend_arguments(p: argparse.ArgumentParser) -> None:
+    """Add ``--backend``, ``--workers`` and ``--scheduler``."""
+    p.add_argument("--backend", choices=BACKENDS, default="local", help="where runs execute")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: CPUs)")
+    p.add_argument(
+        "--scheduler", default=None, help="dask scheduler address (default: a local cluster)"
+    )
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    if args.specs:
+        specs = specs_from_file(args.specs)
+    else:
+        base = RunSpec(
+            scenario=args.scenario,
+            robot=args.robot or "crocodile",
+            duration=args.duration,
+        )
+        axes: dict[str, list[Any]] = {
+            "allocator": _list(args.allocators),
+            "noise": _list(args.noise),
+        }
+        for text in args.param or []:
+            name, values = parse_param(text)
+            if name in axes or name in ("controller", "seed", "push"):
+                raise SweepError(f"--param {name} repeats an option; use --{name}s or --{name}")
+            axes[name] = values
+        specs = grid(
+            base,
+            controllers=_list(args.controllers),
+            seeds=parse_ints(args.seeds),
+            push=parse_floats(args.push) if args.push else None,
+            controller_model=args.controller_model,
+            poles=_load_poles(args.poles),
+            **axes,
+        )
+    if args.dry_run:
+        for i, s in enumerate(specs):
+            print(i, run_id(s), json.dumps(s.as_dict(), default=jsonable))
+        return 0
+    result = run_sweep(
+        specs,
+        args.out,
+        backend=args.backend,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        resume=args.resume,
+        overwrite=args.force,
+        rerun_failed=args.rerun_failed,
+        progress=not args.no_progress,
+        plots=not args.no_plots,
+    )
+    print(
+        f"{len(result.rows)} rows ({result.executed} run, {result.skipped} resumed) on "
+        f"{result.backend} with {result.workers} workers in {result.wall_time_s:.1f} s "
+        f"({result.runs_per_second:.2f} runs/s)"
+    )
+    _print_summary(result.summary)
+    print(f"\ntable            {result.out / 'runs.csv'}")
+    print(f"summary          {result.out / 'summary.md'}")
+    return 1 if any(r.get("status") == "failed" for r in result.rows) else 0
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``sweep`` sub-command to an argparse sub-parser object."""
+    p = subparsers.add_parser(
+        "sweep",
+        help="run a grid of seeded runs (Monte Carlo) locally or on Dask and tabulate them",
+        description="Run controllers × allocators × noise levels × push magnitudes × parameters × "
+        "seeds and write one table (runs.csv, rows.jsonl, runs.parquet with pyarrow), a summary "
+        "(summary.json, summary.md) and box plots to --out. Rows are written as runs finish; "
+        "--resume skips the runs already in the table.",
+    )
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--controllers", default="vf-fasa", help="comma-separated controllers")
+    p.add_argument("--allocators", default="qp", help="comma-separated allocators (pinv, qp)")
+    p.add_argument("--noise", default="low", help="comma-separated noise levels (none, low, high)")
+    p.add_argument("--seeds", default="0", help="seeds, e.g. 0-24 or 1,2,5 (ranges inclusive)")
+    p.add_argument("--push", default=None, help="lateral push magnitudes [N], e.g. 50,100,150")
+    p.add_argument("--scenario", default="paper", help="scenario (default paper)")
+    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
+    p.add_argument("--robot", default=None, help="built-in robot or URDF path")
+    p.add_argument(
+        "--controller-model",
+        choices=["full", "diagonal"],
+        default="full",
+        help="the controllers' inertia: full M, or its diagonal as in the paper's simulation",
+    )
+    p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles (vf-fasa runs)")
+    p.add_argument(
+        "--param",
+        action="append",
+        metavar="NAME=V1,V2",
+        help="another axis: a run field (mu, velocity, label, ...) or controller.NAME / "
+        "allocator.NAME (repeatable)",
+    )
+    p.add_argument("--specs", default=None, help="JSON list of runs instead of a grid")
+    add_backend_arguments(p)
+    p.add_argument("--resume", action="store_true", help="skip the runs already in --out")
+    p.add_argument("--rerun-failed", action="store_true", help="with --resume, redo failed rows")
+    p.add_argument("--force", action="store_true", help="start afresh even if --out has a sweep")
+    p.add_argument("--dry-run", action="store_true", help="list the runs and exit")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-plots", action="store_true", help="no box plots")
+    p.set_defaults(func=_cmd_sweep)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m vffasa.sweep``: the ``sweep`` sub-command on its own."""
+    return run_standalone("sweep", register, argv)
