@@ -11,11 +11,13 @@ from collections.abc import Iterable, Sequence
 
 __all__ = [
     "AllocationError",
+    "ArgumentRangeError",
     "ConfigurationError",
     "ControllerError",
     "GainError",
     "JointTypeError",
     "LogError",
+    "OutputPathError",
     "PhysicalInertiaWarning",
     "PoleError",
     "ReferenceTrajectoryError",
@@ -116,6 +118,14 @@ class ScenarioError(VFFASAError):
 
 class LogError(VFFASAError):
     """A run log that is missing, truncated or not a vffasa log."""
+
+
+class OutputPathError(VFFASAError):
+    """An output path that cannot be written: a file where a directory is needed, no permission."""
+
+
+class ArgumentRangeError(VFFASAError):
+    """A number outside the range an option or parameter accepts (checked before any work)."""
 
 
 class PhysicalInertiaWarning(UserWarning):

@@ -21,9 +21,17 @@ from pathlib import Path
 
 import numpy as np
 
-from vffasa.errors import LogError
+from vffasa.errors import LogError, OutputPathError
 
-__all__ = ["LOG_FORMAT", "Run", "atomic_write", "package_versions"]
+__all__ = [
+    "LOG_FORMAT",
+    "Run",
+    "atomic_write",
+    "check_writable_directory",
+    "check_writable_file",
+    "current_umask",
+    "package_versions",
+]
 
 #: Identifier stored in every log, bumped on incompatible changes.
 LOG_FORMAT = "vffasa-run/1"
@@ -33,7 +41,11 @@ REQUIRED = ("t", "q", "v", "x", "x_ref")
 
 
 def atomic_write(path: str | Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    """Write ``data`` to ``path`` through a temporary file and a rename.
+
+    The file gets the mode a plain ``open(path, "w")`` would give it (0666 less the umask): the
+    temporary file is created 0600, so its mode is set before the rename.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -41,11 +53,66 @@ def atomic_write(path: str | Path, data: bytes) -> None:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
+            os.fchmod(fh.fileno(), 0o666 & ~current_umask())
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def current_umask() -> int:
+    """The process's umask, read without changing it where the OS allows (Linux ``/proc``)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)  # elsewhere: set and restore (not atomic, but brief)
+    os.umask(mask)
+    return mask
+
+
+def check_writable_directory(path: str | Path, option: str = "output directory") -> None:
+    """Check, before any work, that files can be created in the directory ``path``.
+
+    ``path`` need not exist: its nearest existing ancestor must be a directory where a file can be
+    created (tested by creating and removing one, so read-only mounts and ACLs count). Nothing
+    is left behind.
+
+    Raises:
+        OutputPathError: ``path`` (or an ancestor) is a file, or the directory is not writable.
+    """
+    path = Path(path)
+    probe = path
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise OutputPathError(f"{option} {path}: {probe} is not a directory")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".vffasa-write-test.", dir=probe)
+    except OSError as exc:
+        raise OutputPathError(
+            f"{option} {path}: cannot create files in {probe}: {exc.strerror}"
+        ) from None
+    os.close(fd)
+    os.unlink(tmp)
+
+
+def check_writable_file(path: str | Path, option: str = "output file") -> None:
+    """Check, before any work, that the file ``path`` can be written (see the directory check).
+
+    Raises:
+        OutputPathError: ``path`` is a directory, or its directory is not writable.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputPathError(f"{option} {path} is a directory; expected a file name")
+    check_writable_directory(path.parent, option)
 
 
 def package_versions() -> dict[str, str]:

@@ -19,9 +19,19 @@ from typing import Any, Protocol
 
 from vffasa.errors import UnknownNameError, VFFASAError
 from vffasa.experiment import RunSpec
+from vffasa.orphans import exit_when_parent_dies
 from vffasa.sweep.rows import Row, Runner, execute_task, failed_row, run_id
 
-__all__ = ["BACKENDS", "Backend", "BackendError", "DaskBackend", "LocalBackend", "make_backend"]
+__all__ = [
+    "BACKENDS",
+    "Backend",
+    "BackendError",
+    "DaskBackend",
+    "LocalBackend",
+    "check_backend_arguments",
+    "check_workers",
+    "make_backend",
+]
 
 #: Backend names accepted by :func:`make_backend`.
 BACKENDS: tuple[str, ...] = ("local", "dask")
@@ -53,6 +63,33 @@ class Backend(Protocol):
 
 def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt stops
+    exit_when_parent_dies()  # no worker outlives a killed sweep
+
+
+def check_workers(workers: int | None) -> None:
+    """Check a worker count (None: the CPU count).
+
+    Raises:
+        BackendError: Not a positive integer.
+    """
+    if workers is None:
+        return
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise BackendError(f"--workers must be a positive integer, got {workers!r}")
+
+
+def check_backend_arguments(name: str, workers: int | None, scheduler: str | None) -> None:
+    """Check a backend's name and arguments without starting anything.
+
+    Raises:
+        UnknownNameError: An unknown backend name.
+        BackendError: A bad worker count, or a scheduler given for the local backend.
+    """
+    if name not in BACKENDS:
+        raise UnknownNameError("backend", name, BACKENDS)
+    check_workers(workers)
+    if name == "local" and scheduler:
+        raise BackendError("--scheduler applies to the dask backend (--backend dask)")
 
 
 class LocalBackend:
@@ -70,8 +107,7 @@ class LocalBackend:
     name = "local"
 
     def __init__(self, workers: int | None = None) -> None:
-        if workers is not None and (int(workers) != workers or workers < 1):
-            raise BackendError(f"workers must be a positive integer, got {workers!r}")
+        check_workers(workers)
         self.workers = int(workers or os.cpu_count() or 1)
         self._pool: ProcessPoolExecutor | None = None
 
@@ -205,8 +241,7 @@ class DaskBackend:
             except (OSError, TimeoutError, ValueError) as exc:
                 raise BackendError(f"cannot connect to scheduler {scheduler}: {exc}") from None
         else:
-            if workers is not None and (int(workers) != workers or workers < 1):
-                raise BackendError(f"workers must be a positive integer, got {workers!r}")
+            check_workers(workers)
             config = {
                 "distributed.scheduler.allowed-failures": 1,
                 "distributed.scheduler.worker-saturation": 1.0,
@@ -217,6 +252,7 @@ class DaskBackend:
                     threads_per_worker=1,
                     processes=True,
                     dashboard_address=None,
+                    preload=["vffasa.sweep.dask_preload"],  # workers end with this process
                 )
                 self.client = distributed.Client(self._cluster)
         self.workers = max(1, sum(self.client.nthreads().values()))

@@ -149,6 +149,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         resume=args.resume,
         overwrite=args.force,
         rerun_failed=args.rerun_failed,
+        allow_grid_change=args.allow_grid_change,
         progress=not args.no_progress,
         plots=not args.no_plots,
     )
@@ -200,6 +201,11 @@ def register(subparsers: Any) -> None:
     add_backend_arguments(p)
     p.add_argument("--resume", action="store_true", help="skip the runs already in --out")
     p.add_argument("--rerun-failed", action="store_true", help="with --resume, redo failed rows")
+    p.add_argument(
+        "--allow-grid-change",
+        action="store_true",
+        help="with --resume, accept a grid other than the one --out holds",
+    )
     p.add_argument("--force", action="store_true", help="start afresh even if --out has a sweep")
     p.add_argument("--dry-run", action="store_true", help="list the runs and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -13,13 +13,25 @@ from typing import Any
 
 from vffasa.experiment import RunSpec
 from vffasa.progress import ProgressBar
-from vffasa.sim.log import atomic_write
-from vffasa.sweep.backends import Backend, make_backend
+from vffasa.sim.log import atomic_write, check_writable_directory
+from vffasa.sweep.backends import Backend, check_backend_arguments, make_backend
+from vffasa.sweep.lock import DirectoryLock
 from vffasa.sweep.rows import Row, Runner, SweepError, jsonable, param_columns, run_id
 from vffasa.sweep.summary import summarize, summary_markdown, write_boxplots
-from vffasa.sweep.table import Table, read_rows, write_parquet
+from vffasa.sweep.table import Table, grid_rows, read_rows, write_parquet
 
-__all__ = ["SweepResult", "run_sweep"]
+__all__ = ["DERIVED_FILES", "SweepResult", "run_sweep"]
+
+#: Every file a sweep writes into its directory; ``--force`` removes them all before it starts.
+DERIVED_FILES: tuple[str, ...] = (
+    "rows.jsonl",
+    "runs.csv",
+    "runs.parquet",
+    "sweep.json",
+    "summary.json",
+    "summary.md",
+    "boxplots.png",
+)
 
 
 @dataclass
@@ -64,6 +76,7 @@ def run_sweep(
     resume: bool = False,
     overwrite: bool = False,
     rerun_failed: bool = False,
+    allow_grid_change: bool = False,
     progress: bool = True,
     plots: bool = True,
     runner: Runner | None = None,
@@ -79,6 +92,8 @@ def run_sweep(
         resume: Keep the rows ``out`` already has (by :func:`run_id`) and run only the others.
         overwrite: Start afresh even though ``out`` holds a sweep.
         rerun_failed: With ``resume``, run again the rows whose status is "failed".
+        allow_grid_change: With ``resume``, accept a grid other than the one ``out`` holds (its
+            rows of runs in this grid are kept; the tables then show this grid only).
         progress: Draw a progress bar on stderr.
         plots: Write ``boxplots.png``.
         runner: ``spec → flat dict`` run in the workers instead of :func:`execute` (must be
@@ -89,7 +104,9 @@ def run_sweep(
         in the table and the exception propagates.
 
     Raises:
-        SweepError: No specs, or ``out`` holds a sweep and neither ``resume`` nor ``overwrite``.
+        SweepError: No specs; ``out`` holds a sweep and neither ``resume`` nor ``overwrite``;
+            ``resume`` of another grid without ``allow_grid_change``; another sweep holds ``out``
+            (the message names its process).
         BackendError: The backend cannot be used.
     """
     if not specs:
@@ -97,25 +114,84 @@ def run_sweep(
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise SweepError(f"{out} exists and is not a directory")
-    has_sweep = (out / "rows.jsonl").exists() or (out / "runs.csv").exists()
-    if has_sweep and not (resume or overwrite):
-        raise SweepError(f"{out} already holds a sweep; pass --resume to continue it or --force")
+    if isinstance(backend, str):
+        check_backend_arguments(backend, workers, scheduler)
     unique: dict[str, RunSpec] = {}
     for spec in specs:
         unique.setdefault(run_id(spec), spec)
     ordered = list(unique.values())
-    if overwrite and not resume:
-        for name in ("rows.jsonl", "runs.csv", "runs.parquet"):
-            (out / name).unlink(missing_ok=True)
-    out.mkdir(parents=True, exist_ok=True)
     index_of = {rid: i for i, rid in enumerate(unique)}
+    check_writable_directory(out, "--out")
+    lock = DirectoryLock(out).acquire()
+    try:
+        return _run_locked(
+            ordered,
+            index_of,
+            out,
+            backend=backend,
+            workers=workers,
+            scheduler=scheduler,
+            resume=resume,
+            overwrite=overwrite,
+            rerun_failed=rerun_failed,
+            allow_grid_change=allow_grid_change,
+            progress=progress,
+            plots=plots,
+            runner=runner,
+        )
+    finally:
+        lock.release()
+
+
+def _stored_grid(out: Path) -> list[str] | None:
+    """The run ids of the sweep ``out`` holds (from ``sweep.json``, else from its row log)."""
+    try:
+        data = json.loads((out / "sweep.json").read_text())
+        return [run_id(RunSpec(**item)) for item in data["runs"]]
+    except FileNotFoundError:
+        pass
+    except (ValueError, KeyError, TypeError) as exc:
+        raise SweepError(f"{out / 'sweep.json'} is not a sweep's grid: {exc}") from None
+    logged = read_rows(out)
+    return [str(r["run_id"]) for r in logged] if logged else None
+
+
+def _run_locked(
+    ordered: list[RunSpec],
+    index_of: dict[str, int],
+    out: Path,
+    *,
+    backend: str | Backend,
+    workers: int | None,
+    scheduler: str | None,
+    resume: bool,
+    overwrite: bool,
+    rerun_failed: bool,
+    allow_grid_change: bool,
+    progress: bool,
+    plots: bool,
+    runner: Runner | None,
+) -> SweepResult:
+    has_sweep = any((out / name).exists() for name in ("rows.jsonl", "runs.csv", "sweep.json"))
+    if has_sweep and not (resume or overwrite):
+        raise SweepError(f"{out} already holds a sweep; pass --resume to continue it or --force")
+    if resume and has_sweep and not allow_grid_change:
+        stored = _stored_grid(out)
+        if stored is not None and set(stored) != set(index_of):
+            common = len(set(stored) & set(index_of))
+            raise SweepError(
+                f"{out} holds a sweep of another grid ({len(stored)} runs, {common} of them in "
+                f"this grid of {len(index_of)}); pass --allow-grid-change to resume it with this "
+                "grid, or --force to start afresh"
+            )
+    if overwrite and not resume:
+        for name in DERIVED_FILES:
+            (out / name).unlink(missing_ok=True)
     done: dict[int, Row] = {}
     if resume:
-        for row in read_rows(out):
-            i = index_of.get(row["run_id"])
-            if i is None or (rerun_failed and row.get("status") == "failed"):
-                continue
-            done[i] = {**row, "index": i}
+        done = grid_rows(read_rows(out), index_of)
+        if rerun_failed:
+            done = {i: r for i, r in done.items() if r.get("status") != "failed"}
     atomic_write(
         out / "sweep.json",
         json.dumps({"runs": [s.as_dict() for s in ordered]}, indent=1, default=jsonable).encode(),
@@ -123,7 +199,7 @@ def run_sweep(
     tasks = [(i, s) for i, s in enumerate(ordered) if i not in done]
     start = time.perf_counter()
     own_backend = isinstance(backend, str)
-    table = Table(out, done)
+    table = Table(out, done, index_of)
     bar = ProgressBar(len(tasks), label="sweep", enabled=progress and bool(tasks))
     counts: Counter[str] = Counter()
 
@@ -144,8 +220,7 @@ def run_sweep(
                 if own_backend:
                     be.close()
     finally:
-        table.close()
-        rows = [table.rows[i] for i in sorted(table.rows)]
+        rows = table.close()
         files = [table.csv_path, table.jsonl_path, out / "sweep.json"]
         if write_parquet(out / "runs.parquet", table.columns, rows):
             files.append(out / "runs.parquet")
@@ -162,10 +237,11 @@ def run_sweep(
     atomic_write(out / "summary.json", json.dumps(summary, indent=1, default=jsonable).encode())
     atomic_write(out / "summary.md", summary_markdown(summary).encode())
     files += [out / "summary.json", out / "summary.md"]
-    if plots and rows:
-        png = write_boxplots(out / "boxplots.png", rows)
-        if png is not None:
-            files.append(png)
+    png = write_boxplots(out / "boxplots.png", rows) if plots and rows else None
+    if png is not None:
+        files.append(png)
+    else:
+        (out / "boxplots.png").unlink(missing_ok=True)  # a stale plot would disagree with the log
     return SweepResult(
         out=out,
         rows=rows,

@@ -14,7 +14,7 @@ from typing import Any
 from vffasa.sim.log import atomic_write
 from vffasa.sweep.rows import Row, jsonable, order_columns
 
-__all__ = ["Table", "cell", "read_rows", "write_parquet"]
+__all__ = ["Table", "cell", "grid_rows", "read_rows", "repair_torn_tail", "write_parquet"]
 
 
 def cell(value: Any) -> str:
@@ -38,13 +38,27 @@ def _csv_bytes(columns: Sequence[str], rows: Iterable[Row]) -> bytes:
 
 
 class Table:
-    """``runs.csv`` (append per row, header extended by an atomic rewrite) and ``rows.jsonl``."""
+    """``rows.jsonl`` (the row log) and ``runs.csv`` (a view of it) while a sweep runs.
 
-    def __init__(self, out: Path, rows: Mapping[int, Row]) -> None:
+    The row log is the record: each row is appended as one line and fsynced before the sweep
+    goes on. A line cut short by a crash (a torn tail) is cut off when the log is opened again,
+    so the next record starts on a line of its own. ``runs.csv`` gets each row appended as it
+    finishes (the header is extended by an atomic rewrite when a row brings a new column) and is
+    rebuilt from the log by :meth:`close`.
+
+    Args:
+        out: The sweep's directory.
+        rows: The rows already done, by grid index (from the log, on resume).
+        index_of: Grid index of each run id: which logged rows belong to this sweep.
+    """
+
+    def __init__(self, out: Path, rows: Mapping[int, Row], index_of: Mapping[str, int]) -> None:
         self.csv_path = out / "runs.csv"
         self.jsonl_path = out / "rows.jsonl"
+        self.index_of = dict(index_of)
         self.rows: dict[int, Row] = dict(rows)
         self.columns = order_columns(k for r in self.rows.values() for k in r)
+        self.torn = repair_torn_tail(self.jsonl_path)
         atomic_write(self.csv_path, _csv_bytes(self.columns, self._ordered()))
         self._csv = open(self.csv_path, "a", newline="")  # noqa: SIM115 - closed in close()
         self._jsonl = open(self.jsonl_path, "a")  # noqa: SIM115
@@ -69,18 +83,71 @@ class Table:
             )
             self._csv.flush()
 
-    def close(self) -> None:
-        """Close the files and rewrite the CSV in grid order."""
+    def close(self) -> list[Row]:
+        """Close the files; rebuild ``runs.csv`` from the row log, in grid order.
+
+        Returns:
+            The grid's rows as the log has them (the last record of each run), in grid order.
+        """
         self._csv.close()
         self._jsonl.close()
+        self.rows = grid_rows(read_rows(self.jsonl_path), self.index_of)
+        self.columns = order_columns(k for r in self.rows.values() for k in r)
         atomic_write(self.csv_path, _csv_bytes(self.columns, self._ordered()))
+        return self._ordered()
+
+
+def grid_rows(logged: Sequence[Row], index_of: Mapping[str, int]) -> dict[int, Row]:
+    """The logged rows of the runs in a grid, re-indexed by their grid position."""
+    out: dict[int, Row] = {}
+    for row in logged:
+        i = index_of.get(str(row.get("run_id")))
+        if i is not None:
+            out[i] = {**row, "index": i}
+    return out
+
+
+def repair_torn_tail(path: Path) -> int:
+    """Cut a last line that has no newline (a record torn by a crash) off a row log.
+
+    Returns:
+        The number of bytes cut (0 when the log ends cleanly or does not exist).
+    """
+    try:
+        fh = open(path, "r+b")  # noqa: SIM115 - closed below
+    except FileNotFoundError:
+        return 0
+    with fh:
+        size = fh.seek(0, os.SEEK_END)
+        if size == 0:
+            return 0
+        fh.seek(size - 1)
+        if fh.read(1) == b"\n":
+            return 0
+        block = 1 << 16
+        pos = size
+        while pos > 0:
+            start = max(0, pos - block)
+            fh.seek(start)
+            chunk = fh.read(pos - start)
+            nl = chunk.rfind(b"\n")
+            if nl >= 0:
+                keep = start + nl + 1
+                break
+            pos = start
+        else:
+            keep = 0
+        fh.truncate(keep)
+        fh.flush()
+        os.fsync(fh.fileno())
+        return size - keep
 
 
 def read_rows(path: str | Path) -> list[Row]:
     """The rows of a sweep, from its ``rows.jsonl`` (or the directory holding it).
 
-    A line cut short by an interruption is skipped; a run recorded twice keeps its last row.
-    Rows are returned in grid order.
+    A line that is not a complete record (torn by an interruption) is skipped; a run recorded
+    twice keeps its last row. Rows are returned in grid order.
     """
     path = Path(path)
     if path.is_dir():
@@ -88,13 +155,13 @@ def read_rows(path: str | Path) -> list[Row]:
     rows: dict[str, Row] = {}
     if not path.exists():
         return []
-    for line in path.read_text().splitlines():
+    for line in path.read_text(errors="replace").splitlines():
         try:
             row = json.loads(line)
         except ValueError:
             continue
         if isinstance(row, dict) and "run_id" in row:
-            rows[row["run_id"]] = row
+            rows[str(row["run_id"])] = row
     return sorted(rows.values(), key=lambda r: int(r.get("index", 0)))
 
 
