@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from vffasa import cli_types as ct
 from vffasa.errors import PhysicalInertiaWarning, VFFASAError
 
 __all__ = [
@@ -443,7 +444,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quick", action="store_true", help="short runs (well under 30 s)")
     p.add_argument("--noise", default="low", choices=("none", "low", "high"))
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=ct.seed, default=0)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_bench)
 

@@ -13,7 +13,9 @@ from typing import NoReturn
 
 import numpy as np
 
+from vffasa import cli_types as ct
 from vffasa.errors import VFFASAError
+from vffasa.sim.log import check_writable_file
 
 __all__ = ["main"]
 
@@ -35,6 +37,8 @@ def _parse_feet(text: str) -> dict[str, str]:
             name, frame = f"foot{i}", item.strip()
         if not name or not frame:
             raise argparse.ArgumentTypeError(f"bad foot {item!r}: expected NAME=FRAME")
+        if name in feet:
+            raise argparse.ArgumentTypeError(f"foot name {name!r} is given twice: {text!r}")
         feet[name] = frame
     if not feet:
         raise argparse.ArgumentTypeError("expected NAME=FRAME[,NAME=FRAME...]")
@@ -236,6 +240,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         mu=args.mu,
         velocity=args.velocity,
     )
+    if args.csv:
+        check_writable_file(args.csv, "--csv")  # before the run, not after it
     observers = []
     view = None
     if args.view:
@@ -318,7 +324,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--allocator", choices=sorted(ALLOCATORS), default="qp")
     p.add_argument("--scenario", choices=SCENARIOS, default="paper")
     p.add_argument("--noise", choices=list(NOISE_LEVELS), default="low")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=ct.seed, default=0)
     add_robot_arguments(p)
     p.add_argument(
         "--controller-model",
@@ -327,9 +333,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="the controller's inertia: full M, or its diagonal as in the paper's simulation",
     )
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
-    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
-    p.add_argument("--push", type=float, default=None, help="lateral push force [N] (default 100)")
-    p.add_argument("--mu", type=float, default=0.5, help="ground friction coefficient")
+    p.add_argument(
+        "--duration", type=ct.positive_float, default=None, help="override the duration [s]"
+    )
+    p.add_argument(
+        "--push", type=ct.finite_float, default=None, help="lateral push force [N] (default 100)"
+    )
+    p.add_argument("--mu", type=ct.positive_float, default=0.5, help="ground friction coefficient")
     p.add_argument("--velocity", choices=["true", "filtered"], default="true")
     from vffasa.sim.crawl_cli import register_simulate_options
 
@@ -346,8 +356,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="reproduce the paper's experiments and write a report")
     p.add_argument("--out", default="vffasa-reproduction", help="output directory")
     p.add_argument("--quick", action="store_true", help="a short version for smoke tests")
-    p.add_argument("--workers", type=int, default=None, help="worker processes")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=ct.positive_int, default=None, help="worker processes")
+    p.add_argument("--seed", type=ct.seed, default=0)
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_reproduce)

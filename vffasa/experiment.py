@@ -16,8 +16,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vffasa.errors import PhysicalInertiaWarning, UnknownNameError
+from vffasa.errors import ArgumentRangeError, PhysicalInertiaWarning, UnknownNameError
+from vffasa.limits import check_positive, check_seed
 from vffasa.robot import Robot
+from vffasa.sim.log import check_writable_file
 
 __all__ = ["RunSpec", "build_robot", "execute"]
 
@@ -72,6 +74,14 @@ class RunSpec:
     slope_deg: float = 20.0
     slope_direction: str = "up"
     cycles: int = 3
+
+    def __post_init__(self) -> None:
+        check_seed(self.seed, "seed")
+        if self.duration is not None:
+            check_positive(self.duration, "duration [s]")
+        check_positive(self.mu, "friction coefficient mu")
+        if isinstance(self.cycles, bool) or not isinstance(self.cycles, int) or self.cycles < 1:
+            raise ArgumentRangeError(f"cycles must be a positive integer, got {self.cycles!r}")
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-serializable form."""
@@ -153,6 +163,8 @@ def execute(
     from vffasa.metrics import run_metrics
     from vffasa.sim import make_scenario, simulate
 
+    if log_path is not None:
+        check_writable_file(log_path, "run log")  # before the run, not after it
     robot = build_robot(spec.robot, spec.torso_joints, spec.feet, spec.srdf, spec.srdf_state)
     controller = make_controller(spec.controller, robot, **spec.controller_params)
     if spec.scenario == "crawl":

@@ -29,10 +29,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vffasa.experiment import RunSpec, execute
+from vffasa.controllers import make_controller
+from vffasa.errors import ArgumentRangeError
+from vffasa.experiment import RunSpec, build_robot, execute
+from vffasa.limits import check_seed
 from vffasa.metrics import fault_reduction, step_time_stats
+from vffasa.orphans import exit_when_parent_dies
 from vffasa.progress import ProgressBar
-from vffasa.sim.log import atomic_write, package_versions
+from vffasa.sim.log import atomic_write, check_writable_directory, package_versions
 
 __all__ = ["PAPER", "ReproduceResult", "judge_claims", "reproduce"]
 
@@ -263,11 +267,25 @@ def reproduce(
 
     Returns:
         The metrics and the list of files written.
+
+    Raises:
+        ArgumentRangeError: A seed or worker count out of range (checked before anything runs).
+        PoleError: Poles VF-FASA cannot use (checked before anything runs).
+        OutputPathError: ``out`` cannot be written.
     """
     t_start = time.perf_counter()
     out = Path(out)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
+    check_seed(seed)
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
+        raise ArgumentRangeError(f"workers must be a positive integer, got {workers!r}")
     specs = _specs(quick, seed, poles)
+    if poles is not None:  # a bad pole set fails here, not in a worker after the directory exists
+        first = next(s for s in specs if s.controller == "vf-fasa")
+        make_controller("vf-fasa", build_robot(first.robot), **first.controller_params)
+    check_writable_directory(out, "--out")
+    (out / "runs").mkdir(parents=True, exist_ok=True)
     n_timing = (2 if quick else 4) * len(ALLOCATORS)
     bar = ProgressBar(len(specs) + n_timing + 1, "reproduce", enabled=progress)
     workers = workers or min(os.cpu_count() or 1, 4)
@@ -282,7 +300,7 @@ def reproduce(
 
     crawl: dict[str, Any] = {}
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=exit_when_parent_dies) as pool:
             crawl_future = pool.submit(crawl_reproduction, str(out), quick)  # the longest job
             futures = [pool.submit(_run_job, s, str(log_path(s))) for s in specs]
             for fut in as_completed(futures):

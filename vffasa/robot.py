@@ -36,6 +36,8 @@ from vffasa.errors import (
     URDFError,
 )
 from vffasa.inertia import check_urdf_inertias
+from vffasa.native_stderr import captured_stderr
+from vffasa.urdf_checks import check_urdf
 
 __all__ = ["Dynamics", "Foot", "Robot", "point_jacobians"]
 
@@ -222,14 +224,19 @@ class Robot:
         path = Path(path)
         if not path.is_file():
             raise URDFError(f"URDF file not found: {path}")
+        check_urdf(path)  # non-physical masses, inertias and joints are errors, named
         problems = check_urdf_inertias(path)
         for problem in problems:
             warnings.warn(problem, PhysicalInertiaWarning, stacklevel=2)
-        try:
-            full = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
-        except (RuntimeError, ValueError) as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise URDFError(f"cannot parse URDF {path}: {first}") from exc
+        with captured_stderr() as native:  # urdfdom prints multi-line diagnostics on fd 2
+            try:
+                full = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
+            except (RuntimeError, ValueError) as exc:
+                full, error = None, exc
+        if full is None:
+            text = str(error).strip()
+            first = native.first_error() or (text.splitlines()[0] if text else repr(error))
+            raise URDFError(f"cannot parse URDF {path}: {first}") from error
         if full.nv < 6:
             raise URDFError(f"URDF {path} produced no floating base")
         feet = (

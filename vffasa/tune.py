@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from vffasa import cli_types as ct
 from vffasa.errors import VFFASAError
 from vffasa.experiment import RunSpec
 from vffasa.progress import ProgressBar
@@ -615,11 +616,13 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--out", required=True, help="poles file to write (JSON)")
     p.add_argument("--scenario", default="paper", help="scenario (default paper)")
-    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
-    p.add_argument("--push", type=float, default=None, help="lateral push force [N]")
+    p.add_argument(
+        "--duration", type=ct.positive_float, default=None, help="override the duration [s]"
+    )
+    p.add_argument("--push", type=ct.finite_float, default=None, help="lateral push force [N]")
     p.add_argument("--noise", default="low", help="noise level (none, low, high)")
     p.add_argument("--allocator", default="qp", help="allocator (pinv, qp)")
-    p.add_argument("--mu", type=float, default=0.5, help="ground friction coefficient")
+    p.add_argument("--mu", type=ct.positive_float, default=0.5, help="ground friction coefficient")
     p.add_argument("--robot", default=None, help="built-in robot or URDF path")
     p.add_argument(
         "--controller-model",
@@ -630,12 +633,18 @@ def register(subparsers: Any) -> None:
     p.add_argument("--start", default=None, help="poles file to start from (default the paper's)")
     p.add_argument("--seeds", default="0-2", help="training seeds (default 0-2)")
     p.add_argument("--heldout-seeds", default="100-104", help="held-out seeds (default 100-104)")
-    p.add_argument("--budget", type=int, default=60, help="most candidates evaluated")
+    p.add_argument("--budget", type=ct.positive_int, default=60, help="most candidates evaluated")
     p.add_argument("--method", choices=METHODS, default="nelder-mead")
-    p.add_argument("--min-gap", type=float, default=0.5, help="least pole distance in a pair")
-    p.add_argument("--effort-weight", type=float, default=1e-5, help="weight λ of mean |û|²")
-    p.add_argument("--t-start", type=float, default=0.5, help="start of the cost window [s]")
-    p.add_argument("--fall-penalty", type=float, default=1e4, help="cost of a fall")
+    p.add_argument(
+        "--min-gap", type=ct.nonnegative_float, default=0.5, help="least pole distance in a pair"
+    )
+    p.add_argument(
+        "--effort-weight", type=ct.nonnegative_float, default=1e-5, help="weight λ of mean |û|²"
+    )
+    p.add_argument(
+        "--t-start", type=ct.nonnegative_float, default=0.5, help="start of the cost window [s]"
+    )
+    p.add_argument("--fall-penalty", type=ct.nonnegative_float, default=1e4, help="cost of a fall")
     p.add_argument(
         "--state-weights", default=None, help="comma-separated weights, paper state order"
     )

@@ -16,6 +16,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+from vffasa import cli_types as ct
 from vffasa.sim.terrain import SLOPE_DIRECTIONS, TERRAINS
 
 __all__ = ["crawl_reproduction", "plot_crawl_forces", "register_simulate_options", "spec_fields"]
@@ -29,17 +30,22 @@ def register_simulate_options(parser: argparse.ArgumentParser) -> None:
     """
     g = parser.add_argument_group("crawl (--scenario crawl)")
     g.add_argument("--terrain", choices=TERRAINS, default="flat", help="ground (default flat)")
-    g.add_argument("--slope-deg", type=float, default=20.0, help="slope angle [deg] (default 20)")
+    g.add_argument(
+        "--slope-deg", type=ct.finite_float, default=20.0, help="slope angle [deg] (default 20)"
+    )
     g.add_argument(
         "--slope-direction",
         choices=SLOPE_DIRECTIONS,
         default="up",
         help="walking direction relative to the slope (default up)",
     )
-    g.add_argument("--cycles", type=int, default=3, help="gait cycles (default 3)")
+    g.add_argument("--cycles", type=ct.positive_int, default=3, help="gait cycles (default 3)")
     if not any("--mu" in a.option_strings for a in parser._actions):
         g.add_argument(
-            "--mu", type=float, default=0.5, help="ground friction coefficient (default 0.5)"
+            "--mu",
+            type=ct.positive_float,
+            default=0.5,
+            help="ground friction coefficient (default 0.5)",
         )
 
 

@@ -30,6 +30,7 @@ import numpy as np
 from vffasa.allocation.base import AllocationStatus, Allocator
 from vffasa.controllers.base import Controller
 from vffasa.errors import ScenarioError, VFFASAError
+from vffasa.limits import check_log_fits
 from vffasa.robot import Robot
 from vffasa.sim.gait import CrawlPlan
 from vffasa.sim.log import Run, package_versions
@@ -109,6 +110,9 @@ def simulate(
     n_feet, nj, nv = len(robot.feet), robot.n_torso, robot.nv
     n = 6 + nj
     feet = robot.foot_names
+    # the log's arrays below, per step: 8-byte floats plus the int8 status and two bool masks
+    floats = 5 + robot.nq + 2 * nv + 5 * n + 10 * n_feet + 3 * nj
+    check_log_fits(scenario.duration, dt, 8 * floats + 1 + 2 * n_feet)
 
     q0 = robot.standing_configuration(scenario.start_height)
     anchors0 = robot.nominal_foot_positions()  # on the ground plane z = 0

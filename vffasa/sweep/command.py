@@ -9,6 +9,7 @@ import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from vffasa import cli_types as ct
 from vffasa.cli import _load_poles, run_standalone
 from vffasa.experiment import RunSpec
 from vffasa.sweep.backends import BACKENDS
@@ -103,7 +104,9 @@ def _print_summary(summary: Mapping[str, Any], stream: Any = None) -> None:
 def add_backend_arguments(p: argparse.ArgumentParser) -> None:
     """Add ``--backend``, ``--workers`` and ``--scheduler``."""
     p.add_argument("--backend", choices=BACKENDS, default="local", help="where runs execute")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: CPUs)")
+    p.add_argument(
+        "--workers", type=ct.positive_int, default=None, help="worker processes (default: CPUs)"
+    )
     p.add_argument(
         "--scheduler", default=None, help="dask scheduler address (default: a local cluster)"
     )
@@ -181,7 +184,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seeds", default="0", help="seeds, e.g. 0-24 or 1,2,5 (ranges inclusive)")
     p.add_argument("--push", default=None, help="lateral push magnitudes [N], e.g. 50,100,150")
     p.add_argument("--scenario", default="paper", help="scenario (default paper)")
-    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
+    p.add_argument(
+        "--duration", type=ct.positive_float, default=None, help="override the duration [s]"
+    )
     p.add_argument("--robot", default=None, help="built-in robot or URDF path")
     p.add_argument(
         "--controller-model",

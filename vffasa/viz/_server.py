@@ -13,6 +13,8 @@ import contextlib
 import sys
 from typing import Any
 
+from vffasa.orphans import exit_when_parent_dies
+
 __all__ = ["main"]
 
 #: The only address the web server listens on.
@@ -25,7 +27,11 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--port", type=int, default=None, help="web server port (default: 7000+)")
+    parser.add_argument(
+        "--parent", type=int, default=None, help="process id to exit with (default: the parent)"
+    )
     args = parser.parse_args(argv)
+    exit_when_parent_dies(args.parent)  # no server outlives a killed viewer, holding its port
 
     class LoopbackBridge(zmqserver.ZMQWebSocketBridge):
         def make_app(self) -> Any:
@@ -38,7 +44,11 @@ def main(argv: list[str] | None = None) -> int:
             app.listen = listen_loopback
             return app
 
-    bridge = LoopbackBridge(host=HOST, port=args.port)
+    try:
+        bridge = LoopbackBridge(host=HOST, port=args.port)
+    except OSError as exc:  # only with --port: without it meshcat tries the next ports
+        print(f"cannot listen on {HOST}:{args.port}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
     with contextlib.suppress(KeyboardInterrupt):

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from vffasa import cli_types as ct
 from vffasa.errors import VFFASAError
 
 __all__ = ["cmd_plot", "cmd_view", "live_observer", "register"]
@@ -28,10 +29,18 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("run", help="run log (.npz) written by vffasa simulate")
     p.add_argument("--html", metavar="OUT.html", default=None, help="write a static HTML replay")
-    p.add_argument("--port", type=int, default=None, help="web server port (default: 7000+)")
-    p.add_argument("--fps", type=float, default=30.0, help="animation frame rate [Hz]")
     p.add_argument(
-        "--force-scale", type=float, default=None, help="force arrow length per newton [m/N]"
+        "--port",
+        type=ct.port,
+        default=None,
+        help="web server port (default: the first free from 7000)",
+    )
+    p.add_argument("--fps", type=ct.positive_float, default=30.0, help="animation frame rate [Hz]")
+    p.add_argument(
+        "--force-scale",
+        type=ct.positive_float,
+        default=None,
+        help="force arrow length per newton [m/N]",
     )
     p.add_argument(
         "--robot", default=None, help="built-in robot or URDF (default: the one in the log)"

@@ -32,6 +32,7 @@ import contextlib
 import io
 import json
 import math
+import os
 import subprocess
 import sys
 import time
@@ -208,7 +209,7 @@ class MeshcatServer:
     """
 
     def __init__(self, port: int | None = None, timeout: float = 20.0) -> None:
-        args = [sys.executable, "-u", "-m", "vffasa.viz._server"]
+        args = [sys.executable, "-u", "-m", "vffasa.viz._server", "--parent", str(os.getpid())]
         if port is not None:
             args += ["--port", str(int(port))]
         self.process = subprocess.Popen(
