@@ -193,6 +193,8 @@ class VFMPC(PaperFrameController):
         self._qp: Any = None
         self._u_prev_w: np.ndarray | None = None
         self.last_status = "not run"
+        self.solves = 0
+        self.unconverged = 0
 
     # ------------------------------------------------------------------ construction
     @staticmethod
@@ -256,6 +258,8 @@ class VFMPC(PaperFrameController):
         self._qp = None
         self._u_prev_w = None
         self.last_status = "not run"
+        self.solves = 0  # QP solves since reset, and those that did not converge
+        self.unconverged = 0
 
     # ------------------------------------------------------------------ control
     def virtual_force(self, dynamics: Dynamics, reference: Reference) -> MPCVirtualForce:
@@ -333,6 +337,8 @@ class VFMPC(PaperFrameController):
             z = np.where(np.isfinite(z), z, 0.0)
         z = np.clip(z, self._lb, self._ub)
         self.last_status = status
+        self.solves += 1
+        self.unconverged += status != "solved"
         plan = z.reshape(self.control_horizon, m) * self.max_force
         u_w = ff_w + plan[0]
         self._u_prev_w = u_w

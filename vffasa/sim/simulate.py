@@ -33,6 +33,7 @@ from vffasa.errors import ScenarioError, VFFASAError
 from vffasa.limits import check_log_fits
 from vffasa.robot import Robot
 from vffasa.sim.gait import CrawlPlan
+from vffasa.sim.health import assess
 from vffasa.sim.log import Run, package_versions
 from vffasa.sim.noise import NoiseModel, VelocityFilter
 from vffasa.sim.plant import ExternalForce, Plant
@@ -295,6 +296,15 @@ def simulate(
     if progress is not None:
         progress(1.0)
     arrays = {name: arr[:steps_done] for name, arr in logs.items()}
+    if end_status == "ok":  # not fallen: is the run physically sensible? (counts, not clocks)
+        health = assess(
+            arrays,
+            robot.mass,
+            STATUS_CODES,
+            getattr(controller, "unconverged", 0),
+            getattr(controller, "solves", 0),
+        )
+        end_status, message = health.status, health.message
     metadata: dict[str, object] = {
         "robot": robot.name,
         "urdf": str(robot.urdf_path),
