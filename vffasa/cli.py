@@ -14,6 +14,7 @@ from typing import NoReturn
 import numpy as np
 
 from vffasa import cli_types as ct
+from vffasa.cli_warnings import one_line_warnings
 from vffasa.errors import VFFASAError
 from vffasa.sim.log import check_writable_file
 
@@ -392,7 +393,8 @@ def main(argv: Sequence[str] | None = None, parser: argparse.ArgumentParser | No
     args = parser.parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
-        return func(args)
+        with one_line_warnings():
+            return func(args)
     except VFFASAError as exc:
         print(f"vffasa: error: {exc}".splitlines()[0], file=sys.stderr)
         return 2

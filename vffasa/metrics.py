@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from vffasa.state import state_error, wrap_angle
+
 __all__ = [
     "crawl_metrics",
     "fault_reduction",
@@ -170,7 +172,7 @@ def run_metrics(run) -> dict[str, object]:
     if push is not None and pushes and t.size and t[-1] >= push[1] - 0.01:
         p_end = float(pushes[0]["end"])
         ey = x[:, ipy] - xr[:, ipy]
-        er = np.degrees(x[:, iroll] - xr[:, iroll])
+        er = np.degrees(wrap_angle(x[:, iroll] - xr[:, iroll]))
         peak, _ = peak_deviation(t, ey, push[0], push[1])
         roll_peak, _ = peak_deviation(t, er, push[0], push[1])
         out["push"] = {
@@ -183,7 +185,7 @@ def run_metrics(run) -> dict[str, object]:
     tracking = _phase(run, "tracking")
     if tracking is not None and t.size and t[-1] >= tracking[1] - 0.01:
         sel = run.window(*tracking)
-        err = _report_units(x - xr)
+        err = _report_units(state_error(x, xr))
         values = rmse(err, sel)
         names = run.state_names
         out["tracking"] = {
@@ -247,7 +249,7 @@ def crawl_metrics(run) -> dict[str, object]:
     if np.any(sel):
         e = x[sel, 3:6] - xr[sel, 3:6]
         out["rmse_position_mm"] = float(np.sqrt(np.mean(np.sum(e**2, axis=1)))) * 1e3
-        ea = np.degrees(x[sel, 0:3] - xr[sel, 0:3])
+        ea = np.degrees(wrap_angle(x[sel, 0:3] - xr[sel, 0:3]))
         out["rmse_attitude_deg"] = float(np.sqrt(np.mean(np.sum(ea**2, axis=1))))
     stance, anchors = run["stance"], run["anchors"]
     margin = math.inf

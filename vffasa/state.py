@@ -32,8 +32,10 @@ __all__ = [
     "paper_error",
     "paper_from_pinocchio",
     "pinocchio_from_paper",
+    "state_error",
     "state_names",
     "to_report_units",
+    "wrap_angle",
 ]
 
 #: Names of the six base coordinates in paper order.
@@ -147,3 +149,19 @@ def to_report_units(x: np.ndarray) -> np.ndarray:
     out[..., 3:6] *= 1000.0
     out[..., 6:] = np.degrees(out[..., 6:])
     return out
+
+
+def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
+    """Angles [rad] wrapped into [−π, π): the shortest signed difference when ``angle`` is one."""
+    return np.mod(np.asarray(angle, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
+
+
+def state_error(x: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
+    """X − x_ref in paper coordinates, with roll, pitch and yaw differences wrapped into [−π, π).
+
+    A yaw of 179° against a reference of −179° is an error of −2°, not 358°. Works on one
+    state (n,) or a log (n_steps, n).
+    """
+    err = np.asarray(x, dtype=float) - np.asarray(x_ref, dtype=float)
+    err[..., 0:3] = wrap_angle(err[..., 0:3])
+    return err

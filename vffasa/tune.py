@@ -53,6 +53,7 @@ from vffasa.errors import VFFASAError
 from vffasa.experiment import RunSpec
 from vffasa.progress import ProgressBar
 from vffasa.sim.log import atomic_write
+from vffasa.state import state_error
 from vffasa.sweep import Backend, add_backend_arguments, make_backend, parse_ints
 
 __all__ = [
@@ -120,7 +121,7 @@ class Cost:
         sel = t >= self.t_start - 1e-12
         if not np.any(sel):
             raise TuneError(f"t_start {self.t_start} s is after the run's end ({t[-1]:.3f} s)")
-        err = run["x"][sel] - run["x_ref"][sel]
+        err = state_error(run["x"][sel], run["x_ref"][sel])  # angles wrapped
         err[:, 0:3] = np.degrees(err[:, 0:3])
         err[:, 3:6] *= 1e3
         err[:, 6:] = np.degrees(err[:, 6:])

@@ -20,6 +20,7 @@ from typing import Any, Protocol
 from vffasa.errors import UnknownNameError, VFFASAError
 from vffasa.experiment import RunSpec
 from vffasa.orphans import exit_when_parent_dies
+from vffasa.sweep.lock import close_inherited_locks
 from vffasa.sweep.rows import Row, Runner, execute_task, failed_row, run_id
 
 __all__ = [
@@ -64,6 +65,7 @@ class Backend(Protocol):
 def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt stops
     exit_when_parent_dies()  # no worker outlives a killed sweep
+    close_inherited_locks()  # the sweep's directory lock belongs to the sweep, not its workers
 
 
 def check_workers(workers: int | None) -> None:

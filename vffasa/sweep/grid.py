@@ -22,6 +22,7 @@ from vffasa.allocation import ALLOCATORS
 from vffasa.controllers import CONTROLLERS
 from vffasa.errors import UnknownNameError
 from vffasa.experiment import RunSpec
+from vffasa.limits import check_seed
 from vffasa.reproduce import PAPER_CONTROLLER_PARAMS
 from vffasa.sim.noise import NOISE_LEVELS
 from vffasa.sim.scenarios import SCENARIOS
@@ -36,7 +37,7 @@ def _coerce(name: str, value: Any) -> Any:
         if name in NULLABLE:
             return None
         raise SweepError(f"{name} cannot be null")
-    if name in ("seed",):
+    if name in ("seed", "cycles"):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer, str, float)):
             raise SweepError(f"{name} must be an integer, got {value!r}")
         try:
@@ -45,7 +46,9 @@ def _coerce(name: str, value: Any) -> Any:
             raise SweepError(f"{name} must be an integer, got {value!r}") from None
         if not f.is_integer():
             raise SweepError(f"{name} must be an integer, got {value!r}")
-        return int(f)
+        if name == "cycles" and f < 1:
+            raise SweepError(f"cycles must be a positive integer, got {value!r}")
+        return check_seed(int(f)) if name == "seed" else int(f)
     if name in ("mu", "duration"):
         if value is None and name == "duration":
             return None
@@ -55,6 +58,14 @@ def _coerce(name: str, value: Any) -> Any:
             raise SweepError(f"{name} must be a number, got {value!r}") from None
         if not math.isfinite(f) or f <= 0.0:
             raise SweepError(f"{name} must be a positive finite number, got {value!r}")
+        return f
+    if name == "slope_deg":
+        try:
+            f = float(value)
+        except (TypeError, ValueError):
+            raise SweepError(f"slope_deg must be a number [deg], got {value!r}") from None
+        if not math.isfinite(f):
+            raise SweepError(f"slope_deg must be a finite number [deg], got {value!r}")
         return f
     if name == "push_force":
         if value is None:

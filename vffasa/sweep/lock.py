@@ -19,7 +19,20 @@ from typing import Any
 
 from vffasa.sweep.rows import SweepError
 
-__all__ = ["DirectoryLock"]
+__all__ = ["DirectoryLock", "close_inherited_locks"]
+
+# Descriptors of the locks this process holds: a forked worker inherits them (and with them the
+# flock), so it closes its copies first thing (close_inherited_locks), leaving the lock to the
+# sweep alone — a worker that is slow to die never blocks the next sweep.
+_HELD: set[int] = set()
+
+
+def close_inherited_locks() -> None:
+    """In a forked child: close the copies of the parent's lock descriptors."""
+    for fd in list(_HELD):
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _HELD.clear()
 
 
 class DirectoryLock:
@@ -58,6 +71,7 @@ class DirectoryLock:
         os.ftruncate(fd, 0)
         os.pwrite(fd, json.dumps(info).encode(), 0)
         self._fd = fd
+        _HELD.add(fd)
         return self
 
     def release(self) -> None:
@@ -65,6 +79,7 @@ class DirectoryLock:
         if self._fd is not None:
             with contextlib.suppress(OSError):
                 os.ftruncate(self._fd, 0)
+            _HELD.discard(self._fd)
             os.close(self._fd)  # closing the descriptor releases the flock
             self._fd = None
 
