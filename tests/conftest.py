@@ -1,3 +1,4 @@
+import os
 import warnings
 
 import numpy as np
@@ -29,3 +30,18 @@ def random_state(robot: vffasa.Robot, rng: np.random.Generator, scale: float = 0
     q[7:] = rng.uniform(-0.5, 0.5, size=robot.n_torso)
     v = rng.normal(size=robot.nv)
     return q, v
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    """With VFFASA_FAIL_ON_SKIP=1 (CI), a skipped test fails the run: a skip hides a missing
+    dependency, and CI installs every one (``pip install ".[dev]"``; Chromium for the browser)."""
+    if os.environ.get("VFFASA_FAIL_ON_SKIP") != "1":
+        return
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    skipped = reporter.stats.get("skipped", []) if reporter is not None else []
+    if skipped and exitstatus == 0:
+        for report in skipped:
+            reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr
+            print(f"\nci: skipped {report.nodeid}: {reason}")
+        print(f"ci: {len(skipped)} skipped tests fail the run (VFFASA_FAIL_ON_SKIP=1)")
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED

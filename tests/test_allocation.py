@@ -8,7 +8,6 @@ import warnings
 
 import numpy as np
 import pytest
-import scipy.optimize
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -197,24 +196,23 @@ def test_qp_equals_closed_form_when_limits_inactive(croc):
             assert a.iterations > 0
 
 
-def _scipy_reference(B, w, u_hat, C, lo, hi):
-    m = B.shape[1]
+def _clarabel_reference(B, w, u_hat, C, lo, hi):
+    """min ½uᵀWu s.t. B̂u = û, lo ≤ Cu ≤ hi with Clarabel (through qpsolvers): an interior-point
+    solver with its own infeasibility certificate, independent of ProxSuite."""
+    import qpsolvers
+    import scipy.sparse as sp
+
     fin = lo > -1e19
-    cons = [
-        {"type": "eq", "fun": lambda u: B @ u - u_hat, "jac": lambda u: B},
-        {"type": "ineq", "fun": lambda u: hi - C @ u, "jac": lambda u: -C},
-        {"type": "ineq", "fun": lambda u: C[fin] @ u - lo[fin], "jac": lambda u: C[fin]},
-    ]
-    x0 = np.zeros(m)
-    r = scipy.optimize.minimize(
-        lambda u: 0.5 * u @ (w * u),
-        x0,
-        jac=lambda u: w * u,
-        constraints=cons,
-        method="SLSQP",
-        options={"ftol": 1e-14, "maxiter": 500},
+    problem = qpsolvers.Problem(
+        sp.csc_matrix(np.diag(w)),
+        np.zeros(B.shape[1]),
+        sp.csc_matrix(np.vstack([C, -C[fin]])),
+        np.concatenate([hi, -lo[fin]]),
+        sp.csc_matrix(B),
+        u_hat,
     )
-    return r
+    tight = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+    return qpsolvers.solve_problem(problem, solver="clarabel", **tight)
 
 
 @settings(
@@ -242,14 +240,12 @@ def test_qp_random_feasible_instances(croc, dx, dy, fx, fy, fz, mx, tau, wrf, co
     B = mapping_matrix(d)
     w = qp.weights.vector(d.stance)
     C, lo, hi = qp.problem_rows(d.stance, 8)
-    ref = _scipy_reference(B, w, u_hat, C, lo, hi)
-    feasible = (
-        ref.success and np.abs(B @ ref.x - u_hat).max() < 1e-6 and np.all(C @ ref.x <= hi + 1e-6)
-    )
-    if not feasible:
-        assert a.status in (AllocationStatus.SOLVED, AllocationStatus.RELAXED)
+    ref = _clarabel_reference(B, w, u_hat, C, lo, hi)
+    if not ref.found:  # Clarabel certifies the demand infeasible inside the limits
+        assert a.status is AllocationStatus.RELAXED, a.message
         return
-    assert a.status is AllocationStatus.SOLVED
+    assert a.status is AllocationStatus.SOLVED, a.message
+    np.testing.assert_allclose(a.u, ref.x, atol=1e-4)  # unique optimum: W ≻ 0
     np.testing.assert_allclose(B @ a.u, u_hat, atol=1e-6)
     cone_obj = FrictionCone(0.5, cone, 8)
     for f in a.forces:

@@ -72,7 +72,8 @@ def test_log_metadata_and_round_trip(croc, tmp_path):
     assert back.metadata["controller"]["name"] == "vf-fasa"
     assert back.metadata["spec"]["scenario"] == "standing"
     np.testing.assert_array_equal(back["q"], run["q"])
-    assert (tmp_path / "r.npz").stat().st_size < 5e6
+    assert back["t"].shape == (50,)  # 0.1 s at dt = 2 ms: every step, no more
+    np.testing.assert_allclose(np.diff(back["t"]), 0.002, rtol=1e-12)
 
 
 def _cli(*args):

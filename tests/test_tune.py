@@ -113,12 +113,34 @@ def test_a_fall_costs_the_penalty_less_what_it_survived():
     assert fell["cost"] > 1e3 * Cost().terms(fake_run())["cost"]
 
 
-def test_cost_runner_on_a_real_run_matches_the_log():
+def stated_formula(run, t_start: float, effort_weight: float = 1e-5) -> float:
+    """The module docstring's J, written out here: Σ_j mean_t (x_j − x_ref,j)² in degrees and
+    millimetres (angle differences taken the short way round) + λ mean_t |û|², over t ≥ t_start."""
+    sel = run["t"] >= t_start - 1e-12
+    diff = run["x"][sel] - run["x_ref"][sel]
+    deg = np.degrees(diff)
+    deg[:, 0:3] = (deg[:, 0:3] + 180.0) % 360.0 - 180.0
+    units = np.concatenate([deg[:, 0:3], 1e3 * diff[:, 3:6], deg[:, 6:]], axis=1)
+    tracking = sum(float(np.mean(units[:, j] ** 2)) for j in range(units.shape[1]))
+    effort = float(np.mean([float(u @ u) for u in run["u_hat"][sel]]))
+    return tracking + effort_weight * effort
+
+
+def test_yaw_error_across_the_wrap_is_the_short_way_round():
+    run = fake_run()
+    run["x"][:, 0] = 0.0
+    run["x"][:, 2] = np.radians(179.0)
+    run["x_ref"][:, 2] = np.radians(-179.0)  # 2° apart, not 358°
+    terms = Cost(effort_weight=0.0, t_start=0.5).terms(run)
+    assert terms["tracking"] == pytest.approx(2.0**2 + 3.0**2)
+
+
+def test_cost_runner_on_a_real_run_is_the_stated_formula_on_its_log():
     spec = replace(default_base(), scenario="standing", duration=0.4, seed=3)
     row = CostRunner(Cost(t_start=0.2))(spec)
-    run, _ = execute(spec)
+    run, _ = execute(spec)  # seeded: the same run the runner simulated
     assert row["status"] == "ok"
-    assert row["cost"] == Cost(t_start=0.2).terms(run)["cost"]  # seeded runs are bit-identical
+    assert row["cost"] == pytest.approx(stated_formula(run, 0.2), rel=1e-12)
 
 
 # --- tuning ----------------------------------------------------------------------------------
@@ -144,16 +166,18 @@ def test_tiny_budget_lowers_the_training_cost_and_keeps_poles_valid(tiny):
     assert tiny.runs == tiny.evaluations + 2  # one training seed each, then 2 held-out runs
     assert [h[2] for h in tiny.history] == sorted((h[2] for h in tiny.history), reverse=True)
     assert tiny.history[-1][2] == tiny.train_cost
-    # the reported start cost is the paper poles' cost, computed independently here
+    # the reported start cost is the paper poles' cost: the formula on a fresh run's log
     spec = replace(TINY, seed=0, controller_params={**TINY.controller_params,
                                                     "poles": tiny.start_poles})  # fmt: skip
-    assert CostRunner(TINY_COST)(spec)["cost"] == tiny.train_cost_start
+    run, _ = execute(spec)
+    assert tiny.train_cost_start == pytest.approx(stated_formula(run, 0.3), rel=1e-12)
     # held-out seeds: both pole sets evaluated on seeds the optimizer never saw
     assert tiny.heldout_seeds == [100] and len(tiny.heldout["tuned"]) == 1
     assert math.isfinite(tiny.heldout_cost) and math.isfinite(tiny.heldout_cost_start)
     tuned_spec = replace(spec, seed=100, controller_params={**TINY.controller_params,
                                                             "poles": tiny.poles})  # fmt: skip
-    assert CostRunner(TINY_COST)(tuned_spec)["cost"] == tiny.heldout_cost
+    run, _ = execute(tuned_spec)
+    assert tiny.heldout_cost == pytest.approx(stated_formula(run, 0.3), rel=1e-12)
 
 
 def test_poles_file_is_read_by_simulate_and_the_api(tiny, tmp_path, croc, capsys):
