@@ -8,7 +8,7 @@ import warnings
 import pytest
 
 from vffasa import robots
-from vffasa.cli_warnings import one_line_warnings
+from vffasa.cli._warnings import one_line_warnings
 from vffasa.errors import PhysicalInertiaWarning
 
 # the project's pytest configuration ignores this warning; these tests are about its display

@@ -19,7 +19,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from vffasa import cli_types
+from vffasa.cli import _types as cli_types
 from vffasa.errors import VFFASAError
 from vffasa.experiment import RunSpec
 from vffasa.sweep import SweepError, grid, parse_floats, parse_ints, parse_param, read_rows

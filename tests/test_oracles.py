@@ -257,7 +257,7 @@ def test_filtered_velocity_of_a_sinusoid_has_the_filters_gain_and_phase(croc) ->
 
 
 def test_slipping_anchor_moves_with_the_tangential_velocity_of_its_link_point(croc) -> None:
-    from vffasa.sim.plant import Plant
+    from vffasa.sim.plant import RigidPlant as Plant
 
     plant = Plant(croc, mu=MU, dt=0.002)
     q = croc.standing_configuration()

@@ -41,6 +41,12 @@ from vffasa.urdf_checks import check_urdf
 
 __all__ = ["Dynamics", "Foot", "Robot", "point_jacobians"]
 
+#: Largest base distance from the world origin [m] a configuration may have (far beyond any
+#: run; beyond ~1e150 m Pinocchio's inertia products overflow into NaN).
+MAX_BASE_POSITION = 1e6
+#: Largest speed [m/s or rad/s] a velocity may have (beyond ~1e150 the Coriolis terms overflow).
+MAX_SPEED = 1e6
+
 #: Largest quaternion-norm drift that is silently normalized; anything further is rejected.
 QUATERNION_TOLERANCE = 1e-3
 
@@ -66,7 +72,7 @@ class Foot:
     hip_frame: str | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Dynamics:
     """Rigid-body terms of the reduced model at one state (eq. 7 and 22–24).
 
@@ -448,8 +454,13 @@ class Robot:
                 f"q has shape {q.shape}; expected ({self.nq},) = [position (3), quaternion xyzw "
                 f"(4), torso joints ({self.n_torso})]"
             )
-        if not math.isfinite(float(q @ q)):  # a sum of squares: inf or NaN iff an entry is
+        if not np.all(np.isfinite(q)):
             raise ConfigurationError(f"q has non-finite entries: {q.tolist()}")
+        if float(np.max(np.abs(q[:3]))) > MAX_BASE_POSITION:
+            raise ConfigurationError(
+                f"base position {q[:3].tolist()} m is beyond {MAX_BASE_POSITION:g} m from the "
+                "origin; Pinocchio's products overflow there"
+            )
         quat = q[3:7]
         norm = math.sqrt(float(quat @ quat))
         if abs(norm - 1.0) > QUATERNION_TOLERANCE:
@@ -474,8 +485,13 @@ class Robot:
                 f"v has shape {v.shape}; expected ({self.nv},) = [linear (3), angular (3) in the "
                 f"base frame, torso rates ({self.n_torso})]"
             )
-        if not math.isfinite(float(v @ v)):
+        if not np.all(np.isfinite(v)):
             raise ConfigurationError(f"v has non-finite entries: {v.tolist()}")
+        if float(np.max(np.abs(v), initial=0.0)) > MAX_SPEED:
+            raise ConfigurationError(
+                f"v has entries beyond {MAX_SPEED:g} m/s or rad/s: {v.tolist()}; Pinocchio's "
+                "products overflow there"
+            )
         return v
 
     def stance_indices(self, stance: Sequence[str] | None) -> list[int]:
@@ -618,22 +634,19 @@ class Robot:
         jac = x @ (_POINT_MAP @ J).reshape(4, -1)
         jac *= mask
         jac.shape = (k, 3, self._nv)
-        out = Dynamics.__new__(Dynamics)
-        # Frozen dataclass: fill its fields directly (its __init__ costs microseconds per step).
-        out.__dict__.update(
-            q=q,
-            v=v,
-            M=M.copy(),
-            nle=nle.copy(),
-            gravity=g.copy(),
-            damping_force=self._neg_damping * v,
-            rotation=J[:3, :3].copy(),  # the free flyer's linear block is ^wR_b
-            stance=names,
-            foot_positions=pos,
-            foot_jacobians=jac,
-            n_torso=self._n_torso,
+        return Dynamics(
+            q,
+            v,
+            M.copy(),
+            nle.copy(),
+            g.copy(),
+            self._neg_damping * v,
+            J[:3, :3].copy(),  # the free flyer's linear block is ^wR_b
+            names,
+            pos,
+            jac,
+            self._n_torso,
         )
-        return out
 
     def _bind_views(self) -> None:
         """Keep numpy views of data.M, nle, g, J (live: Pinocchio writes them in place)."""
@@ -655,6 +668,10 @@ class Robot:
         ql = q.tolist()
         if not (math.isfinite(sum(ql)) and math.isfinite(sum(v.tolist()))):
             return self.check_configuration(q), self.check_velocity(v)  # raises, names the cause
+        if max(abs(ql[0]), abs(ql[1]), abs(ql[2])) > MAX_BASE_POSITION:
+            self.check_configuration(q)  # raises
+        if not float(v @ v) <= MAX_SPEED * MAX_SPEED:
+            self.check_velocity(v)  # raises
         qx, qy, qz, qw = ql[3:7]
         norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
         if norm != 1.0:

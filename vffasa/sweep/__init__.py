@@ -33,9 +33,10 @@ s), then the wall-clock columns ``wall_time_s`` and ``worker`` (:data:`TIMING_CO
 
 The package, one concept per module: :mod:`~vffasa.sweep.rows` (a run's row and id),
 :mod:`~vffasa.sweep.grid` (grids and runs files), :mod:`~vffasa.sweep.backends` (local and Dask),
-:mod:`~vffasa.sweep.table` (the row log and the tables), :mod:`~vffasa.sweep.summary` (summary
-and plots), :mod:`~vffasa.sweep.run` (:func:`run_sweep`) and :mod:`~vffasa.sweep.command` (the
-``vffasa sweep`` sub-command).
+:mod:`~vffasa.sweep.table` (the row log and the tables), :mod:`~vffasa.sweep.lock` (one sweep
+per directory), :mod:`~vffasa.sweep.summary` (summary and plots), :mod:`~vffasa.sweep.parsing`
+(the axes' text forms) and :mod:`~vffasa.sweep.run` (:func:`run_sweep`); the ``vffasa sweep``
+sub-command is :mod:`vffasa.cli.sweep`.
 
 Failures are rows, not a crashed sweep: a fall or a diverged run has that status; an exception
 inside a run (an allocation failure, bad parameters, a bug) is a "failed" row whose message names
@@ -54,15 +55,8 @@ from vffasa.sweep.backends import (
     LocalBackend,
     make_backend,
 )
-from vffasa.sweep.command import (
-    add_backend_arguments,
-    main,
-    parse_floats,
-    parse_ints,
-    parse_param,
-    register,
-)
 from vffasa.sweep.grid import grid, specs_from_file, validate_spec
+from vffasa.sweep.parsing import parse_floats, parse_ints, parse_param
 from vffasa.sweep.rows import TIMING_COLUMNS, SweepError, execute_task, flatten_metrics, run_id
 from vffasa.sweep.run import SweepResult, run_sweep
 from vffasa.sweep.summary import KEY_METRICS, summarize, summary_markdown, write_boxplots
@@ -78,17 +72,14 @@ __all__ = [
     "LocalBackend",
     "SweepError",
     "SweepResult",
-    "add_backend_arguments",
     "execute_task",
     "flatten_metrics",
     "grid",
-    "main",
     "make_backend",
     "parse_floats",
     "parse_ints",
     "parse_param",
     "read_rows",
-    "register",
     "run_id",
     "run_sweep",
     "specs_from_file",

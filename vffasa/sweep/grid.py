@@ -23,7 +23,7 @@ from vffasa.controllers import CONTROLLERS
 from vffasa.errors import UnknownNameError
 from vffasa.experiment import RunSpec
 from vffasa.limits import check_seed
-from vffasa.reproduce import PAPER_CONTROLLER_PARAMS
+from vffasa.paper import CONTROLLER_PARAMS as PAPER_CONTROLLER_PARAMS
 from vffasa.sim.noise import NOISE_LEVELS
 from vffasa.sim.scenarios import SCENARIOS
 from vffasa.sweep.rows import NULLABLE, PARAM_COLUMNS, SweepError, run_id
@@ -58,6 +58,20 @@ def _coerce(name: str, value: Any) -> Any:
             raise SweepError(f"{name} must be a number, got {value!r}") from None
         if not math.isfinite(f) or f <= 0.0:
             raise SweepError(f"{name} must be a positive finite number, got {value!r}")
+        return f
+    if name == "scale_push":
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in ("true", "false"):
+            return value.lower() == "true"
+        raise SweepError(f"scale_push must be true, false or null, got {value!r}")
+    if name == "cone_margin":
+        try:
+            f = float(value)
+        except (TypeError, ValueError):
+            raise SweepError(f"cone_margin must be a number in [0, 1), got {value!r}") from None
+        if not 0.0 <= f < 1.0:
+            raise SweepError(f"cone_margin must be a number in [0, 1), got {value!r}")
         return f
     if name == "slope_deg":
         try:

@@ -16,6 +16,7 @@ from vffasa.limits import MAX_SEED
 __all__ = [
     "MAX_SEED",
     "finite_float",
+    "fraction",
     "nonnegative_float",
     "port",
     "positive_float",
@@ -80,6 +81,14 @@ def positive_float(text: str) -> float:
     value = _float(text, "a finite number > 0")
     if value <= 0.0:
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text}")
+    return value
+
+
+def fraction(text: str) -> float:
+    """A number in [0, 1) (a margin as a fraction)."""
+    value = _float(text, "a number in [0, 1)")
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1), got {text}")
     return value
 
 
