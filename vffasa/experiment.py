@@ -20,10 +20,18 @@ from typing import Any
 from vffasa import robots
 from vffasa.allocation import make_allocator
 from vffasa.controllers import make_controller
-from vffasa.errors import PhysicalInertiaWarning, ScenarioError, UnknownNameError, VFFASAError
+from vffasa.errors import (
+    ArgumentRangeError,
+    PhysicalInertiaWarning,
+    ScenarioError,
+    UnknownNameError,
+    VFFASAError,
+)
+from vffasa.limits import check_positive, check_seed
 from vffasa.metrics import run_metrics
 from vffasa.robot import Robot
 from vffasa.sim import make_scenario, simulate
+from vffasa.sim.log import check_writable_file
 from vffasa.srdf import reference_configuration
 
 __all__ = ["DEFAULT_CONE_MARGIN", "RunSpec", "allocator_mu", "build_robot", "execute"]
@@ -93,6 +101,14 @@ class RunSpec:
     slope_deg: float = 20.0
     slope_direction: str = "up"
     cycles: int = 3
+
+    def __post_init__(self) -> None:
+        check_seed(self.seed, "seed")
+        if self.duration is not None:
+            check_positive(self.duration, "duration [s]")
+        check_positive(self.mu, "friction coefficient mu")
+        if isinstance(self.cycles, bool) or not isinstance(self.cycles, int) or self.cycles < 1:
+            raise ArgumentRangeError(f"cycles must be a positive integer, got {self.cycles!r}")
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-serializable form."""
@@ -180,6 +196,8 @@ def execute(
     Returns:
         The :class:`vffasa.sim.log.Run` and its metrics (:func:`vffasa.metrics.run_metrics`).
     """
+    if log_path is not None:
+        check_writable_file(log_path, "run log")  # before the run, not after it
     robot = build_robot(spec.robot, spec.torso_joints, spec.feet, spec.srdf, spec.srdf_state)
     controller = make_controller(spec.controller, robot, **spec.controller_params)
     params = dict(spec.allocator_params)

@@ -40,12 +40,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vffasa.errors import PhysicalInertiaWarning
-from vffasa.experiment import RunSpec, execute
+from vffasa.controllers import make_controller
+from vffasa.errors import ArgumentRangeError, ConfigurationError, PhysicalInertiaWarning
+from vffasa.experiment import RunSpec, build_robot, execute
+from vffasa.limits import check_seed
 from vffasa.metrics import fault_reduction, step_time_stats
+from vffasa.orphans import exit_when_parent_dies
 from vffasa.paper import CONTROLLER_PARAMS, FAULT_RESULTS, RESULTS
 from vffasa.progress import ProgressBar
-from vffasa.sim.log import atomic_write, package_versions
+from vffasa.reproduce_crawl import crawl_reproduction
+from vffasa.sim.log import atomic_write, check_writable_directory, package_versions
 from vffasa.table2 import PAPER_PUSH_FORCES
 
 __all__ = [
@@ -385,13 +389,22 @@ def reproduce(
 
     Raises:
         ConfigurationError: An unknown ``table2``.
+        ArgumentRangeError: A seed or worker count out of range (checked before anything runs).
+        PoleError: Poles VF-FASA cannot use (checked before anything runs).
+        OutputPathError: ``out`` cannot be written.
     """
-    from vffasa.errors import ConfigurationError
-
     if table2 not in TABLE2_CHOICES:
         raise ConfigurationError(f"table2={table2!r}; expected one of {', '.join(TABLE2_CHOICES)}")
     t_start = time.perf_counter()
     out = Path(out)
+    check_seed(seed)
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
+        raise ArgumentRangeError(f"workers must be a positive integer, got {workers!r}")
+    if poles is not None:  # a bad pole set fails here, not in a worker after the directory exists
+        make_controller("vf-fasa", build_robot("crocodile"), poles=poles)
+    check_writable_directory(out, "--out")
     (out / "runs").mkdir(parents=True, exist_ok=True)
     readings = ("corrected", "published") if table2 == "both" else (table2,)
     primary = readings[0]
@@ -430,11 +443,9 @@ def reproduce(
         if on_progress:
             on_progress(label)
 
-    from vffasa.reproduce_crawl import crawl_reproduction
-
     crawl: dict[str, Any] = {}
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=exit_when_parent_dies) as pool:
             crawl_future = pool.submit(crawl_reproduction, str(out), quick)  # the longest job
             futures = {pool.submit(_run_job, s, str(log_path(r, s))): r for r, s in jobs}
             for fut in as_completed(futures):

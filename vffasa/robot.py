@@ -35,9 +35,17 @@ from vffasa.errors import (
     URDFError,
 )
 from vffasa.inertia import check_urdf_inertias
+from vffasa.native_stderr import captured_stderr
+from vffasa.urdf_checks import check_urdf
 from vffasa.urdf_reader import link_inertials
 
 __all__ = ["Dynamics", "Foot", "Robot", "point_jacobians"]
+
+#: Largest base distance from the world origin [m] a configuration may have (far beyond any
+#: run; beyond ~1e150 m Pinocchio's inertia products overflow into NaN).
+MAX_BASE_POSITION = 1e6
+#: Largest speed [m/s or rad/s] a velocity may have (beyond ~1e150 the Coriolis terms overflow).
+MAX_SPEED = 1e6
 
 #: Largest quaternion-norm drift that is silently normalized; anything further is rejected.
 QUATERNION_TOLERANCE = 1e-3
@@ -222,14 +230,19 @@ class Robot:
         path = Path(path)
         if not path.is_file():
             raise URDFError(f"URDF file not found: {path}")
+        check_urdf(path)  # non-physical masses, inertias and joints are errors, named
         problems = check_urdf_inertias(path)
         for problem in problems:
             warnings.warn(problem, PhysicalInertiaWarning, stacklevel=2)
-        try:
-            full = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
-        except (RuntimeError, ValueError) as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise URDFError(f"cannot parse URDF {path}: {first}") from exc
+        with captured_stderr() as native:  # urdfdom prints multi-line diagnostics on fd 2
+            try:
+                full = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
+            except (RuntimeError, ValueError) as exc:
+                full, error = None, exc
+        if full is None:
+            text = str(error).strip()
+            first = native.first_error() or (text.splitlines()[0] if text else repr(error))
+            raise URDFError(f"cannot parse URDF {path}: {first}") from error
         if full.nv < 6:
             raise URDFError(f"URDF {path} produced no floating base")
         feet = (
@@ -441,8 +454,13 @@ class Robot:
                 f"q has shape {q.shape}; expected ({self.nq},) = [position (3), quaternion xyzw "
                 f"(4), torso joints ({self.n_torso})]"
             )
-        if not math.isfinite(float(q @ q)):  # a sum of squares: inf or NaN iff an entry is
+        if not np.all(np.isfinite(q)):
             raise ConfigurationError(f"q has non-finite entries: {q.tolist()}")
+        if float(np.max(np.abs(q[:3]))) > MAX_BASE_POSITION:
+            raise ConfigurationError(
+                f"base position {q[:3].tolist()} m is beyond {MAX_BASE_POSITION:g} m from the "
+                "origin; Pinocchio's products overflow there"
+            )
         quat = q[3:7]
         norm = math.sqrt(float(quat @ quat))
         if abs(norm - 1.0) > QUATERNION_TOLERANCE:
@@ -467,8 +485,13 @@ class Robot:
                 f"v has shape {v.shape}; expected ({self.nv},) = [linear (3), angular (3) in the "
                 f"base frame, torso rates ({self.n_torso})]"
             )
-        if not math.isfinite(float(v @ v)):
+        if not np.all(np.isfinite(v)):
             raise ConfigurationError(f"v has non-finite entries: {v.tolist()}")
+        if float(np.max(np.abs(v), initial=0.0)) > MAX_SPEED:
+            raise ConfigurationError(
+                f"v has entries beyond {MAX_SPEED:g} m/s or rad/s: {v.tolist()}; Pinocchio's "
+                "products overflow there"
+            )
         return v
 
     def stance_indices(self, stance: Sequence[str] | None) -> list[int]:
@@ -639,6 +662,10 @@ class Robot:
         ql = q.tolist()
         if not (math.isfinite(sum(ql)) and math.isfinite(sum(v.tolist()))):
             return self.check_configuration(q), self.check_velocity(v)  # raises, names the cause
+        if max(abs(ql[0]), abs(ql[1]), abs(ql[2])) > MAX_BASE_POSITION:
+            self.check_configuration(q)  # raises
+        if not float(v @ v) <= MAX_SPEED * MAX_SPEED:
+            self.check_velocity(v)  # raises
         qx, qy, qz, qw = ql[3:7]
         norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
         if norm != 1.0:
