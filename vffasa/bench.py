@@ -13,10 +13,13 @@ Also measured in the same process:
   Pinocchio pass (``computeAllTerms`` and the SO(3) ``log3`` of the error) and one warm ProxSuite
   update + solve of that step's QP (eq. 31) on a bare workspace, with no Python around them. Our
   step's median over the floor's median is ``ratio_to_floor`` (below 1 is possible: the allocator
-  skips ProxSuite when the closed form already meets every limit, which is exact). The stricter
-  ``ratio_to_closed_form_floor`` compares with Pinocchio + the LAPACK solve of that shortcut.
-* **replay** — the same VF-FASA + QP steps replayed on the logged (true) states, timed in wall
-  and thread CPU time, to tell this code's tail from other processes' preemption.
+  skips ProxSuite when the closed form already meets every limit, which is exact). Also:
+  ``ratio_solved_to_floor`` (the median of the steps the QP solved exactly), ``ratio_p99_to_floor``
+  (the QP step's p99 over the floor's median) and ``ratio_pinv_to_closed_form_floor`` (the
+  pseudoinverse step over Pinocchio + the LAPACK solve it makes).
+* **replay** — every controller's :class:`vffasa.ControlStep` (with the QP) replayed on its run's
+  logged (true) states, timed in wall and thread CPU time, to tell this code's tail from other
+  processes' preemption (``replay_cpu_max_us`` per controller; ``replay`` in full for VF-FASA).
 * **real-time factor** — simulated time over wall time of the whole VF-FASA + QP run (plant,
   noise, logging included), and where that wall time goes.
 * **scaling** — the VF-FASA + QP step on :func:`vffasa.segmented.segmented` robots with
@@ -43,8 +46,10 @@ from scipy.linalg import lapack
 from vffasa import robots
 from vffasa._proxsuite import proxsuite
 from vffasa.allocation import make_allocator, mapping_matrix
+from vffasa.control_step import ControlStep
 from vffasa.controllers import make_controller
 from vffasa.errors import PhysicalInertiaWarning
+from vffasa.measurement import Contacts, MeasuredState
 from vffasa.metrics import step_time_stats
 from vffasa.paper import STEP_MEAN_MS, VFFASA_WITHIN_4MS_PCT
 from vffasa.segmented import segmented
@@ -196,29 +201,32 @@ def _floor(robot: Any, run: Any, alloc: Any) -> dict[str, float]:
     }
 
 
-def _replay(robot: Any, run: Any, scenario: Any) -> dict[str, float]:
-    """The VF-FASA + QP step replayed on the run's logged states, timed in wall and CPU time.
+def _replay(robot: Any, run: Any, scenario: Any, controller: str = "vf-fasa") -> dict[str, float]:
+    """The control step (``controller`` + QP) replayed on a run's logged states, wall and CPU time.
 
-    A step whose wall time exceeds its own thread's CPU time by more than 0.5 ms was preempted
-    (another process got the core: with 4 ms scheduler ticks a preempted step shows ~4 ms). The
-    CPU-time tail is what this code costs; the wall-time tail includes the machine's other load.
+    Each logged control tick is fed to a fresh :class:`vffasa.ControlStep` as a driver would
+    (:class:`vffasa.MeasuredState`, :class:`vffasa.Contacts` at the logged foot points). A step
+    whose wall time exceeds its own thread's CPU time by more than 0.5 ms was preempted (another
+    process got the core: with 4 ms scheduler ticks a preempted step shows ~4 ms). The CPU-time
+    tail is what this code costs; the wall-time tail includes the machine's other load.
     """
     a = run.arrays
-    ctrl = make_controller("vf-fasa", robot)
-    alloc = make_allocator("qp", robot)
+    step = ControlStep(robot, make_controller(controller, robot), make_allocator("qp", robot))
     feet = robot.foot_names
     ticks = np.flatnonzero(np.isfinite(a["step_time"]))
     wall = np.empty(ticks.size)
     cpu = np.empty(ticks.size)
     clock, cpu_clock = time.perf_counter, time.thread_time
+    reference = scenario.reference_function(robot)
     for i, k in enumerate(ticks):
         mask = a["stance"][k]
-        stance = [f for f, s in zip(feet, mask, strict=True) if s]
-        q, v, anchors = a["q"][k], a["v"][k], a["anchors"][k][mask]
-        ref = scenario.reference(float(a["t"][k]), robot)
+        contacts = Contacts.flat(
+            [f for f, s in zip(feet, mask, strict=True) if s], a["anchors"][k][mask]
+        )
+        state = MeasuredState.from_arrays(a["q"][k], a["v"][k], robot.torso_joints)
+        ref = reference(float(a["t"][k]))
         c0, t0 = cpu_clock(), clock()
-        dyn = robot.dynamics(q, v, stance=stance, foot_positions=anchors)
-        alloc.allocate(dyn, ctrl.virtual_force(dyn, ref).u_hat)
+        step(state, contacts, ref)
         t1, c1 = clock(), cpu_clock()
         wall[i], cpu[i] = t1 - t0, c1 - c0
     wall, cpu = wall[WARMUP:] * 1e6, cpu[WARMUP:] * 1e6
@@ -277,6 +285,15 @@ def run_bench(
             row["allocation_status"] = {
                 codes[i]: int(np.sum(status == i)) for i in range(len(codes)) if np.any(status == i)
             }
+            if allocator == "qp":
+                solved = st[status == codes.index("solved")]
+                row["solved_median_us"] = (
+                    float(np.median(solved[WARMUP:]) * 1e6) if solved.size else None
+                )
+                replay = _replay(robot, run, scenario, name)
+                row["replay_cpu_max_us"] = replay["cpu_max_us"]
+                if name == "vf-fasa":
+                    results["replay"] = replay
             results["controllers" if allocator == "qp" else "pinv"][name] = row
             table[f"{name}/{allocator}"] = row
             if name == "vf-fasa" and allocator == "qp":
@@ -290,12 +307,16 @@ def run_bench(
                     "plant_and_loop_share_pct": 100.0 * (wall - control) / wall,
                 }
                 floor = _floor(robot, run, alloc)
-                results["replay"] = _replay(robot, run, scenario)
             note(f"{name}/{allocator}")
     vf = results["controllers"]["vf-fasa"]
     results["floor_us"] = floor["floor_us"]
     results["floor"] = floor
     results["ratio_to_floor"] = vf["median_us"] / floor["floor_us"]
+    results["ratio_solved_to_floor"] = (vf["solved_median_us"] or math.nan) / floor["floor_us"]
+    results["ratio_p99_to_floor"] = vf["p99_us"] / floor["floor_us"]
+    results["ratio_pinv_to_closed_form_floor"] = (
+        results["pinv"]["vf-fasa"]["median_us"] / floor["floor_closed_form_us"]
+    )
     results["ratio_to_closed_form_floor"] = vf["median_us"] / floor["floor_closed_form_us"]
     results["realtime_factor"] = realtime["realtime_factor"]
     results["realtime"] = realtime
@@ -367,9 +388,16 @@ def format_table(res: dict[str, Any]) -> str:
         f"floor (bare Pinocchio {f['pinocchio_us']:.1f} µs + ProxSuite warm solve "
         f"{f['proxsuite_us']:.1f} µs): {f['floor_us']:.1f} µs; VF-FASA + QP median / floor = "
         f"{res['ratio_to_floor']:.2f}",
+        f"  QP-solved steps' median / floor = {res['ratio_solved_to_floor']:.2f}; "
+        f"p99 / floor = {res['ratio_p99_to_floor']:.2f}",
         f"closed-form floor (Pinocchio + LAPACK Cholesky {f['lapack_us']:.1f} µs, what a step "
         f"costs when the exact shortcut applies): {f['floor_closed_form_us']:.1f} µs; "
-        f"median / that = {res['ratio_to_closed_form_floor']:.2f}",
+        f"QP median / that = {res['ratio_to_closed_form_floor']:.2f}, pseudoinverse median / "
+        f"that = {res['ratio_pinv_to_closed_form_floor']:.2f}",
+        "slowest step in thread CPU time (replay, QP): "
+        + ", ".join(
+            f"{n} {res['controllers'][n]['replay_cpu_max_us']:.0f} µs" for n in CONTROLLER_ORDER
+        ),
         f"simulator real-time factor {rt['realtime_factor']:.2f} ({rt['sim_time_s']:.2f} s "
         f"simulated in {rt['wall_s']:.2f} s; control {rt['control_share_pct']:.0f} %, plant and "
         f"loop {rt['plant_and_loop_share_pct']:.0f} %)",
