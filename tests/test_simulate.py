@@ -146,6 +146,11 @@ def test_quick_reproduce_end_to_end(tmp_path):
     assert "**Corrected reading**" in report  # the verdict
     assert len(list((tmp_path / "runs").glob("*.npz"))) == 7
     assert len(list((tmp_path / "runs" / "published").glob("*.npz"))) == 2
+    # The reproduction's QP allocates with the paper's mu = 0.5 (section IV), the ground's.
+    from vffasa.sim.log import Run
+
+    meta = Run.load(tmp_path / "runs" / "vf-fasa_qp_low.npz").metadata
+    assert meta["allocator"]["mu"] == pytest.approx(0.5) == meta["mu"]
 
 
 def test_cli_simulate_selects_the_published_reading_by_robot_name(tmp_path):
