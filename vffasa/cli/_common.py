@@ -11,11 +11,13 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
+from vffasa.cli import _types as ct
+from vffasa.cli._warnings import one_line_warnings
 from vffasa.errors import VFFASAError
 from vffasa.experiment import DEFAULT_CONE_MARGIN, build_robot
+from vffasa.poles_io import read_poles
 from vffasa.robot import Robot
 from vffasa.sweep import BACKENDS
-from vffasa.tune import load_poles
 
 __all__ = [
     "Parser",
@@ -50,6 +52,8 @@ def parse_feet(text: str) -> dict[str, str]:
             name, frame = f"foot{i}", item.strip()
         if not name or not frame:
             raise argparse.ArgumentTypeError(f"bad foot {item!r}: expected NAME=FRAME")
+        if name in feet:
+            raise argparse.ArgumentTypeError(f"foot name {name!r} is given twice: {text!r}")
         feet[name] = frame
     if not feet:
         raise argparse.ArgumentTypeError("expected NAME=FRAME[,NAME=FRAME...]")
@@ -99,22 +103,22 @@ def add_ground_arguments(p: argparse.ArgumentParser, push: bool = True) -> None:
     """``--mu`` and ``--cone-margin`` (one ground μ for plant and allocator); ``--push``."""
     p.add_argument(
         "--mu",
-        type=float,
+        type=ct.positive_float,
         default=0.5,
         help="ground friction coefficient μ (default 0.5): the plant's true cone; the QP "
-        "allocator's cone is --cone-margin × μ",
+        "allocator's is (1 − --cone-margin) μ",
     )
     p.add_argument(
         "--cone-margin",
-        type=float,
+        type=ct.fraction,
         default=DEFAULT_CONE_MARGIN,
-        help=f"the QP allocator's μ as a fraction of the ground's (default {DEFAULT_CONE_MARGIN}: "
-        "commanded forces stay inside the true cone by that margin)",
+        help="how far inside the ground's friction cone the QP allocator's is, a fraction of μ "
+        f"(default {DEFAULT_CONE_MARGIN}; 0: the ground's μ)",
     )
     if push:
         p.add_argument(
             "--push",
-            type=float,
+            type=ct.finite_float,
             default=None,
             help="lateral push force [N], applied as given (default: the scenario's per-robot "
             "push, 100 N on the crocodile, scaled to other robots by weight and tipping ratio)",
@@ -129,7 +133,9 @@ def add_ground_arguments(p: argparse.ArgumentParser, push: bool = True) -> None:
 def add_backend_arguments(p: argparse.ArgumentParser) -> None:
     """Add ``--backend``, ``--workers`` and ``--scheduler`` (the sweep backends)."""
     p.add_argument("--backend", choices=BACKENDS, default="local", help="where runs execute")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: CPUs)")
+    p.add_argument(
+        "--workers", type=ct.positive_int, default=None, help="worker processes (default: CPUs)"
+    )
     p.add_argument(
         "--scheduler", default=None, help="dask scheduler address (default: a local cluster)"
     )
@@ -137,7 +143,7 @@ def add_backend_arguments(p: argparse.ArgumentParser) -> None:
 
 def load_poles_option(path: str | None) -> list[float] | None:
     """The poles of a ``--poles FILE`` option, or None without one."""
-    return None if path is None else load_poles(path)
+    return None if path is None else read_poles(path)
 
 
 def run_parsed(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:
@@ -150,7 +156,8 @@ def run_parsed(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> i
     args = parser.parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
-        return func(args)
+        with one_line_warnings():  # one line each, once per command
+            return func(args)
     except VFFASAError as exc:
         print(f"vffasa: error: {exc}".splitlines()[0], file=sys.stderr)
         return 2

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from vffasa.cli import _types as ct
 from vffasa.cli._common import load_poles_option
 from vffasa.reproduce import TABLE2_CHOICES, reproduce
 
@@ -18,8 +19,8 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--out", default="vffasa-reproduction", help="output directory")
     p.add_argument("--quick", action="store_true", help="a short version for smoke tests")
-    p.add_argument("--workers", type=int, default=None, help="worker processes")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=ct.positive_int, default=None, help="worker processes")
+    p.add_argument("--seed", type=ct.seed, default=0)
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(

@@ -9,12 +9,14 @@ import sys
 from typing import Any
 
 from vffasa.allocation import ALLOCATORS
+from vffasa.cli import _types as ct
 from vffasa.cli._common import add_ground_arguments, add_robot_arguments, load_poles_option
 from vffasa.cli.crawl import register_simulate_options, spec_fields
 from vffasa.controllers import CONTROLLERS
 from vffasa.errors import VFFASAError
 from vffasa.experiment import RunSpec, build_robot, execute
 from vffasa.paper import CONTROLLER_PARAMS
+from vffasa.sim.log import check_writable_file
 from vffasa.sim.noise import NOISE_LEVELS
 from vffasa.sim.scenarios import SCENARIOS
 
@@ -28,7 +30,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--allocator", choices=sorted(ALLOCATORS), default="qp")
     p.add_argument("--scenario", choices=SCENARIOS, default="paper")
     p.add_argument("--noise", choices=list(NOISE_LEVELS), default="low")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=ct.seed, default=0)
     add_robot_arguments(p)
     p.add_argument(
         "--controller-model",
@@ -37,7 +39,9 @@ def register(subparsers: Any) -> None:
         help="the controller's inertia: full M, or its diagonal as in the paper's simulation",
     )
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
-    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
+    p.add_argument(
+        "--duration", type=ct.positive_float, default=None, help="override the duration [s]"
+    )
     add_ground_arguments(p)
     p.add_argument("--velocity", choices=["true", "filtered"], default="true")
     register_simulate_options(p)
@@ -141,11 +145,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         controller_params=params,
         duration=args.duration,
         push_force=(0.0, args.push, 0.0) if args.push is not None else None,
-        scale_push=args.scale_push,
+        scale_push=True if args.scale_push else None,
         mu=args.mu,
         cone_margin=args.cone_margin,
         velocity=args.velocity,
     )
+    if args.csv:
+        check_writable_file(args.csv, "--csv")  # before the run, not after it
     observers = []
     view = None
     if args.view:

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from vffasa.cli import _types as ct
 from vffasa.cli._common import (
     add_backend_arguments,
     load_poles_option,
@@ -58,7 +59,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seeds", default="0", help="seeds, e.g. 0-24 or 1,2,5 (ranges inclusive)")
     p.add_argument("--push", default=None, help="lateral push magnitudes [N], e.g. 50,100,150")
     p.add_argument("--scenario", default="paper", help="scenario (default paper)")
-    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
+    p.add_argument(
+        "--duration", type=ct.positive_float, default=None, help="override the duration [s]"
+    )
     p.add_argument("--robot", default=None, help="built-in robot or URDF path")
     p.add_argument(
         "--controller-model",
@@ -78,6 +81,11 @@ def register(subparsers: Any) -> None:
     add_backend_arguments(p)
     p.add_argument("--resume", action="store_true", help="skip the runs already in --out")
     p.add_argument("--rerun-failed", action="store_true", help="with --resume, redo failed rows")
+    p.add_argument(
+        "--allow-grid-change",
+        action="store_true",
+        help="with --resume, accept a grid other than the one --out holds",
+    )
     p.add_argument("--force", action="store_true", help="start afresh even if --out has a sweep")
     p.add_argument("--dry-run", action="store_true", help="list the runs and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -126,6 +134,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         resume=args.resume,
         overwrite=args.force,
         rerun_failed=args.rerun_failed,
+        allow_grid_change=args.allow_grid_change,
         progress=not args.no_progress,
         plots=not args.no_plots,
     )
