@@ -28,7 +28,7 @@ HEAVY = (
 #: The ProxSuite loader must choose the build before the first import.
 LOADERS = {"_proxsuite.py": ("proxsuite",)}
 #: Modules whose function-level imports their owners are removing (docs/architecture.md).
-PENDING = ("sweep.py", "sweep/", "reproduce.py", "robots.py")
+PENDING = ("sweep.py", "sweep/")
 
 
 def _allowed(module: str, names: tuple[str, ...]) -> bool:

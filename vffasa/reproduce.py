@@ -28,6 +28,7 @@ with the QP in ``claims_qp``.
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 import os
@@ -40,8 +41,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from vffasa.controllers import CONTROLLERS as CONTROLLER_REGISTRY
 from vffasa.controllers import make_controller
-from vffasa.errors import ArgumentRangeError, ConfigurationError, PhysicalInertiaWarning
+from vffasa.errors import (
+    ArgumentRangeError,
+    ConfigurationError,
+    PhysicalInertiaWarning,
+    VFFASAError,
+)
 from vffasa.experiment import RunSpec, build_robot, execute
 from vffasa.limits import check_seed
 from vffasa.metrics import fault_reduction, step_time_stats
@@ -49,8 +56,9 @@ from vffasa.orphans import exit_when_parent_dies
 from vffasa.paper import CONTROLLER_PARAMS, FAULT_RESULTS, RESULTS
 from vffasa.progress import ProgressBar
 from vffasa.reproduce_crawl import crawl_reproduction
-from vffasa.sim.log import atomic_write, check_writable_directory, package_versions
-from vffasa.table2 import PAPER_PUSH_FORCES
+from vffasa.robots import load as load_robot
+from vffasa.sim.log import Run, atomic_write, check_writable_directory, package_versions
+from vffasa.table2 import PAPER_PUSH_FORCES, model_coupling, run_extras
 
 __all__ = [
     "PAPER",
@@ -107,9 +115,10 @@ CLAIMS = {
     "torso_torque_reduction": "raising the torso weights to 100 lowers the peak |τ_f1|",
 }
 
-#: The QP allocator's cone as a fraction of the ground's μ in the reproduction: 1, i.e. the paper's
-#: μ = 0.5 in the allocation (section IV), on the rigid plant's exact cone.
-PAPER_CONE_MARGIN = 1.0
+#: How far inside the ground's cone the reproduction's QP allocates (:data:`vffasa.experiment.
+#: DEFAULT_CONE_MARGIN`): 0, i.e. the paper's μ = 0.5 in the allocation (section IV), on the rigid
+#: plant's exact cone.
+PAPER_CONE_MARGIN = 0.0
 
 #: Controller parameters of the reproduction (:data:`vffasa.paper.CONTROLLER_PARAMS`).
 PAPER_CONTROLLER_PARAMS = CONTROLLER_PARAMS
@@ -133,12 +142,8 @@ class ReproduceResult:
 
 
 def _controller_params(name: str) -> dict[str, Any]:
-    from vffasa.controllers import CONTROLLERS as REGISTRY
-
     params = dict(PAPER_CONTROLLER_PARAMS.get(name, {}))
-    cls = REGISTRY[name]
-    import inspect
-
+    cls = CONTROLLER_REGISTRY[name]
     accepted = inspect.signature(cls.__init__).parameters
     return {k: v for k, v in params.items() if k in accepted}
 
@@ -214,8 +219,6 @@ def _specs(
 
 
 def _run_job(spec: RunSpec, log_path: str | None) -> tuple[RunSpec, dict[str, Any]]:
-    from vffasa.table2 import run_extras
-
     run, metrics = execute(spec, log_path)
     metrics["extras"] = run_extras(run)
     return spec, metrics
@@ -464,8 +467,6 @@ def reproduce(
 
     by_reading = {r: _reading_metrics(r, results[r]) for r in readings}
     main = by_reading[primary]
-    from vffasa.robots import load as load_robot
-    from vffasa.table2 import model_coupling
 
     coupling: dict[str, Any] = {}
     for r in readings:
@@ -490,7 +491,7 @@ def reproduce(
             "controller_params": {c: _controller_params(c) for c in CONTROLLERS},
             "velocity_source": "true plant velocity (the paper names no velocity noise)",
             "friction": "mu = 0.5, true circular cone in the plant; the QP's pyramids inscribed"
-            f" in mu x {PAPER_CONE_MARGIN} (the paper's mu in the allocation)",
+            f" in (1 - {PAPER_CONE_MARGIN}) mu (the paper's mu in the allocation)",
             "control_rate_hz": 500,
             "dt_s": 0.002,
         },
@@ -540,9 +541,6 @@ def _json_default(x: object) -> object:
 
 def _figures(out: Path, logs: Mapping[str, Path], metrics: Mapping[str, Any]) -> list[Path]:
     """The Fig. 4–7 analogues."""
-    from vffasa.errors import VFFASAError
-    from vffasa.sim.log import Run
-
     try:
         import vffasa.viz.plots as plots
     except (ImportError, VFFASAError):  # matplotlib missing: no figures, said in the report
@@ -587,9 +585,6 @@ def _figures(out: Path, logs: Mapping[str, Path], metrics: Mapping[str, Any]) ->
 
 def _virtual_force_figures(out: Path, logs: Mapping[str, Path], reading: str) -> list[Path]:
     """Fig. 6 analogues of one more reading (``fig6_virtual_forces_<alloc>_<reading>.png``)."""
-    from vffasa.errors import VFFASAError
-    from vffasa.sim.log import Run
-
     try:
         import vffasa.viz.plots as plots
     except (ImportError, VFFASAError):

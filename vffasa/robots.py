@@ -13,6 +13,7 @@ builds a salamander-like chain with any number of torso joints (:mod:`vffasa.seg
 
 from __future__ import annotations
 
+import importlib
 import importlib.metadata
 import importlib.util
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ from pathlib import Path
 from vffasa.errors import UnknownNameError, URDFError
 from vffasa.robot import Robot
 from vffasa.segmented import segmented
+from vffasa.srdf import reference_configuration
 
 __all__ = [
     "BUILTIN_ROBOTS",
@@ -145,8 +147,7 @@ def example_robot_data_dir() -> Path:
         URDFError: example-robot-data is not installed.
     """
     if importlib.util.find_spec("example_robot_data") is not None:  # versions with a Python API
-        import example_robot_data
-
+        example_robot_data = importlib.import_module("example_robot_data")  # optional package
         return Path(example_robot_data.getModelPath("solo_description/robots/solo12.urdf")) / (
             "example-robot-data/robots"
         )
@@ -179,8 +180,6 @@ def load(name: str) -> Robot:
     path = base / spec.urdf
     reference = None
     if spec.srdf is not None:
-        from vffasa.srdf import reference_configuration
-
         reference = reference_configuration(path, base / spec.srdf, "standing")
     return Robot.from_urdf(
         path,
