@@ -109,7 +109,7 @@ def add_ground_arguments(p: argparse.ArgumentParser, push: bool = True) -> None:
     )
     p.add_argument(
         "--cone-margin",
-        type=ct.fraction,
+        type=float,  # range-checked by RunSpec, with the API's message
         default=DEFAULT_CONE_MARGIN,
         help="how far inside the ground's friction cone the QP allocator's is, a fraction of μ "
         f"(default {DEFAULT_CONE_MARGIN}; 0: the ground's μ)",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from vffasa.cli import _types as ct
@@ -52,4 +53,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             f"{label:<35} {held}/{len(claims)} of the paper's claims hold: "
             + ", ".join(f"{k}={'yes' if v else 'no'}" for k, v in claims.items())
         )
+    statuses = [r.get("status") for r in m["runs"].values()]
+    if statuses and all(s == "failed" for s in statuses):
+        print(f"vffasa: error: every one of the {len(statuses)} runs failed", file=sys.stderr)
+        return 1  # a study in which nothing ran is not a success
     return 0
