@@ -15,9 +15,9 @@ from vffasa.cli import _types as ct
 from vffasa.cli._warnings import one_line_warnings
 from vffasa.errors import VFFASAError
 from vffasa.experiment import DEFAULT_CONE_MARGIN, build_robot
+from vffasa.poles_io import read_poles
 from vffasa.robot import Robot
 from vffasa.sweep import BACKENDS
-from vffasa.tune import load_poles
 
 __all__ = [
     "Parser",
@@ -72,7 +72,8 @@ def add_robot_arguments(p: argparse.ArgumentParser, positional: bool = False) ->
     p.add_argument(
         "--robot",
         default=None,
-        help="built-in robot (crocodile, crocodile-full, solo12, go2, anymal) or a URDF path",
+        help="built-in robot (crocodile, crocodile-published, crocodile-full, solo12, go2, "
+        "anymal) or a URDF path",
     )
     p.add_argument(
         "--torso-joints",
@@ -142,7 +143,7 @@ def add_backend_arguments(p: argparse.ArgumentParser) -> None:
 
 def load_poles_option(path: str | None) -> list[float] | None:
     """The poles of a ``--poles FILE`` option, or None without one."""
-    return None if path is None else load_poles(path)
+    return None if path is None else read_poles(path)
 
 
 def run_parsed(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:

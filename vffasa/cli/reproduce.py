@@ -8,7 +8,7 @@ from typing import Any
 
 from vffasa.cli import _types as ct
 from vffasa.cli._common import load_poles_option
-from vffasa.reproduce import reproduce
+from vffasa.reproduce import TABLE2_CHOICES, reproduce
 
 __all__ = ["cmd_reproduce", "register"]
 
@@ -24,6 +24,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=ct.seed, default=0)
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--table2",
+        choices=TABLE2_CHOICES,
+        default="both",
+        help="reading of Table II's front-link I_zz: corrected (x10 misprint, 128.845e-3 kg m^2), "
+        "published (1288.45e-3 as printed) or both side by side (default)",
+    )
     p.set_defaults(func=cmd_reproduce)
 
 
@@ -36,23 +43,25 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         seed=args.seed,
         poles=load_poles_option(args.poles),
         progress=not args.no_progress,
+        table2=args.table2,
     )
     m = result.metrics
     print(f"wrote {len(result.files)} files to {result.out} in {result.wall_time_s:.1f} s")
     print(f"report           {result.out / 'report.md'}")
-    for label, claims in (
-        ("claims (pinv, the paper's setting)", m["claims"]),
-        ("claims (qp)", m["claims_qp"]),
-        ("claims (pinv, full M)", m.get("claims_full_m") or {}),
-        ("claims (qp, full M)", m.get("claims_full_m_qp") or {}),
-    ):
-        if not claims:
-            continue
-        held = sum(1 for v in claims.values() if v)
-        print(
-            f"{label:<35} {held}/{len(claims)} of the paper's claims hold: "
-            + ", ".join(f"{k}={'yes' if v else 'no'}" for k, v in claims.items())
-        )
+    for reading, rm in (m.get("readings") or {"": m}).items():
+        for label, claims in (
+            ("pinv, the paper's setting", rm["claims"]),
+            ("qp", rm["claims_qp"]),
+            ("pinv, full M", rm.get("claims_full_m") or {}),
+            ("qp, full M", rm.get("claims_full_m_qp") or {}),
+        ):
+            if not claims:
+                continue
+            held = sum(1 for v in claims.values() if v)
+            print(
+                f"{'claims (' + reading + ', ' + label + ')':<46} {held}/{len(claims)} hold: "
+                + ", ".join(f"{k}={'yes' if v else 'no'}" for k, v in claims.items())
+            )
     statuses = [r.get("status") for r in m["runs"].values()]
     if statuses and all(s == "failed" for s in statuses):
         print(f"vffasa: error: every one of the {len(statuses)} runs failed", file=sys.stderr)

@@ -10,8 +10,9 @@ from vffasa.cli import _types as ct
 from vffasa.cli._common import add_backend_arguments, add_ground_arguments, run_standalone
 from vffasa.experiment import RunSpec
 from vffasa.paper import CONTROLLER_PARAMS
+from vffasa.poles_io import read_poles
 from vffasa.sweep import parse_ints
-from vffasa.tune import METHODS, Cost, TuneError, load_poles, tune, write_poles
+from vffasa.tune import METHODS, Cost, TuneError, tune, write_poles
 
 __all__ = ["cmd_tune", "main", "register"]
 
@@ -94,7 +95,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     )
     result = tune(
         base,
-        start=load_poles(args.start) if args.start else None,
+        start=read_poles(args.start) if args.start else None,
         train_seeds=parse_ints(args.seeds),
         heldout_seeds=parse_ints(args.heldout_seeds) if args.heldout_seeds else (),
         budget=args.budget,
