@@ -69,6 +69,8 @@ class RunSpec:
             ``cone_margin`` — the QP allocator's, unless ``allocator_params`` sets its own μ.
         cone_margin: How far inside the ground's cone the QP allocator's is, as a fraction of
             μ (0 ≤ margin < 1): the allocator uses (1 − margin) μ.
+        ideal_contacts: The ideal plant: every commanded foot force applied exactly (no slip, a
+            foot may pull); ``mu`` then still sets the allocator's cone.
         velocity: Controller velocity source ("true" or "filtered").
         label: Free text identifying the run in reports.
         terrain: ``crawl`` only: "flat", "rugged" or "slope" (its μ is ``mu``; with the QP
@@ -95,6 +97,7 @@ class RunSpec:
     scale_push: bool | None = None
     mu: float = 0.5
     cone_margin: float = DEFAULT_CONE_MARGIN
+    ideal_contacts: bool = False
     velocity: str = "true"
     label: str = ""
     terrain: str = "flat"
@@ -228,6 +231,7 @@ def execute(
         noise=spec.noise,
         seed=spec.seed,
         mu=spec.mu,
+        ideal_contacts=spec.ideal_contacts,
         velocity=spec.velocity,
         observers=observers,
     )

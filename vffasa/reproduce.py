@@ -37,7 +37,7 @@ import time
 import warnings
 from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -81,7 +81,8 @@ READING_TEXT = {
     " `urdf/crocodile_torso_published.urdf`)",
 }
 
-CONTROLLERS = ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc")
+#: VF-MPC is ours with a Riccati terminal cost; "vf-mpc-paper" the paper's statement of it.
+CONTROLLERS = ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc", "vf-mpc-paper")
 ALLOCATORS = ("pinv", "qp")
 NOISES = ("low", "high")
 #: Key of the VF-FASA runs with the full inertia matrix (the library default), beside the paper's.
@@ -91,12 +92,14 @@ LABELS = {
     "mf-pd": "MF-PD",
     "dc-pd": "DC-PD",
     "vf-mpc": "VF-MPC",
+    "vf-mpc-paper": "VF-MPC (paper's horizons, no terminal cost)",
     FULL_M: "VF-FASA, full M",
 }
-REPORT_ROWS = ("vf-fasa", FULL_M, "mf-pd", "dc-pd", "vf-mpc")
+REPORT_ROWS = ("vf-fasa", FULL_M, "mf-pd", "dc-pd", "vf-mpc", "vf-mpc-paper")
 
-#: The paper's numbers (section V, Table III; :mod:`vffasa.paper`).
-PAPER = RESULTS
+#: The paper's numbers (section V, Table III; :mod:`vffasa.paper`); its VF-MPC's numbers stand
+#: beside ours and beside the paper-literal statement of it ("vf-mpc-paper") alike.
+PAPER = {key: {**values, "vf-mpc-paper": values["vf-mpc"]} for key, values in RESULTS.items()}
 PAPER_FAULT = FAULT_RESULTS
 
 #: The paper's claims and how each is judged.
@@ -120,8 +123,9 @@ CLAIMS = {
 #: plant's exact cone.
 PAPER_CONE_MARGIN = 0.0
 
-#: Controller parameters of the reproduction (:data:`vffasa.paper.CONTROLLER_PARAMS`).
-PAPER_CONTROLLER_PARAMS = CONTROLLER_PARAMS
+#: Controller parameters of the reproduction (:data:`vffasa.paper.CONTROLLER_PARAMS`), the
+#: paper-literal VF-MPC with VF-MPC's.
+PAPER_CONTROLLER_PARAMS = {**CONTROLLER_PARAMS, "vf-mpc-paper": CONTROLLER_PARAMS["vf-mpc"]}
 
 
 @dataclass
@@ -370,6 +374,7 @@ def reproduce(
     figures: bool = True,
     on_progress: Callable[[str], None] | None = None,
     table2: str = "both",
+    full: bool = False,
 ) -> ReproduceResult:
     """Run the paper's experiments and write metrics, report, figures and logs to ``out``.
 
@@ -386,6 +391,9 @@ def reproduce(
         table2: Which reading of Table II's front-link I_zz to run: "both" (default: the whole
             grid on the corrected reading, the claims' runs on the published one), "corrected"
             or "published" (the whole grid on that reading alone).
+        full: Run the full claim map (:data:`vffasa.claim_map.FULL`, 5 seeds) instead of its
+            compact slice (:data:`vffasa.claim_map.COMPACT`), under each reading run; ``quick``
+            runs neither.
 
     Returns:
         The metrics and the list of files written.
@@ -426,7 +434,7 @@ def reproduce(
             ):
                 continue  # a smoke test: VF-FASA's paper runs under the second reading only
             jobs.append((reading, spec))
-    n_timing = (2 if quick else 4) * len(ALLOCATORS)
+    n_timing = (2 if quick else len(CONTROLLERS)) * len(ALLOCATORS)
     bar = ProgressBar(len(jobs) + n_timing + 1, "reproduce", enabled=progress)
     workers = workers or min(os.cpu_count() or 1, 4)
 
@@ -464,6 +472,14 @@ def reproduce(
         bar.update(1, "crawl")
 
     timing = _timing_pass(quick, seed, bar, READINGS[primary])
+    claim_maps: dict[str, Any] = {}
+    if not quick:
+        from vffasa.claim_map import COMPACT, FULL, run_claim_map
+
+        for r in readings:
+            grid = replace(FULL if full else COMPACT, robot=READINGS[r])
+            folder = out / "claim-map" if r == primary else out / "claim-map" / r
+            claim_maps[r] = run_claim_map(grid, folder, workers=workers, progress=progress)
 
     by_reading = {r: _reading_metrics(r, results[r]) for r in readings}
     main = by_reading[primary]
@@ -504,6 +520,7 @@ def reproduce(
         "claims_full_m": main["claims_full_m"],
         "claims_full_m_qp": main["claims_full_m_qp"],
         "readings": by_reading,
+        "claim_map": {r: cm.as_dict() for r, cm in claim_maps.items()},
         "model_coupling": coupling,
         "paper": {"values": PAPER, "fault": PAPER_FAULT, "push_forces": PAPER_PUSH_FORCES},
         "claim_criteria": CLAIMS,
@@ -525,7 +542,14 @@ def reproduce(
     metrics_path = out / "metrics.json"
     atomic_write(metrics_path, json.dumps(metrics, indent=2, default=_json_default).encode())
     report_path = out / "report.md"
-    atomic_write(report_path, render_report(metrics).encode())
+    report = render_report(metrics)
+    if claim_maps:
+        from vffasa.claim_map import render_markdown
+
+        for r, cm in claim_maps.items():
+            report += "\n" + render_markdown(cm, reading=f"{r} reading, robot `{READINGS[r]}`")
+            files.extend(cm.files)
+    atomic_write(report_path, report.encode())
     all_logs = sorted(p for r in readings for p in logs[r].values())
     files = [metrics_path, report_path, *files, *all_logs]
     return ReproduceResult(out, metrics, time.perf_counter() - t_start, files)
@@ -608,6 +632,8 @@ def _virtual_force_figures(out: Path, logs: Mapping[str, Path], reading: str) ->
 def _fmt(x: Any, digits: int = 3) -> str:
     if x is None:
         return "—"
+    if isinstance(x, Mapping):
+        return ", ".join(f"{k} {_fmt(v, digits)}" for k, v in x.items())
     if isinstance(x, bool):
         return "yes" if x else "no"
     if isinstance(x, float):
@@ -933,7 +959,13 @@ def render_report(metrics: Mapping[str, Any]) -> str:
     lines += [
         "## Fault tolerance (section V.C, VF-FASA, low noise)",
         "",
-        "The paper's controller model (diagonal M) and the full M, under each reading.",
+        "The paper's controller model (diagonal M) and the full M, under each reading."
+        " Two definitions side by side (`vffasa.metrics`, `docs/reproduction-notes.md`): *ours*"
+        " (steady state: the right-front f_z averaged over 3.5–4 s, the peak |τ_f1| over 2–4 s,"
+        " in both runs) and *the paper's reading* (its 175 N of a 202-N robot is no standing load"
+        " share: the W = I value is the peak over the whole run — standing, push and tracking, as"
+        " Fig. 7(a) shows them — and the weighted value the peak once the weights have reached"
+        " 100, 2.5–4 s). The paper's column gives its one number per quantity on both.",
         "",
     ]
     cols = [(r, a, v) for r in readings for v in ("", FULL_M) for a in ALLOCATORS]
@@ -948,14 +980,58 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         row(["---"] * (2 + len(cols))),
     ]
     for key, label, src in (
-        ("rf_fz_nominal_n", "right-front f_z at W = I [N] (3.5–4 s mean)", "fault-leg"),
-        ("rf_fz_weighted_n", "right-front f_z with w_rf = 100 [N]", "fault-leg"),
-        ("rf_fz_reduction_pct", "right-front f_z reduction [%]", "fault-leg"),
-        ("tau_f1_peak_nominal_nm", "peak |τ_f1| at W = I [N·m] (2–4 s)", "fault-torso"),
-        ("tau_f1_peak_weighted_nm", "peak |τ_f1| with w_torso = 100 [N·m]", "fault-torso"),
-        ("tau_f1_peak_reduction_pct", "peak |τ_f1| reduction [%]", "fault-torso"),
+        ("rf_fz_nominal_n", "ours: right-front f_z at W = I [N] (3.5–4 s mean)", "fault-leg"),
+        ("rf_fz_weighted_n", "ours: right-front f_z, w_rf = 100 [N] (3.5–4 s mean)", "fault-leg"),
+        ("rf_fz_reduction_pct", "ours: right-front f_z reduction [%]", "fault-leg"),
+        (
+            "rf_fz_peak_nominal_n",
+            "paper's reading: peak f_z,rf at W = I, whole run [N]",
+            "fault-leg",
+        ),
+        ("rf_fz_peak_nominal_t_s", "paper's reading: time of that peak [s]", "fault-leg"),
+        (
+            "rf_fz_peak_nominal_by_phase_n",
+            "paper's reading: peak f_z,rf at W = I in each phase [N]",
+            "fault-leg",
+        ),
+        (
+            "rf_fz_peak_weighted_n",
+            "paper's reading: peak f_z,rf, w_rf = 100, 2.5–4 s [N]",
+            "fault-leg",
+        ),
+        ("rf_fz_peak_reduction_pct", "paper's reading: right-front f_z reduction [%]", "fault-leg"),
+        ("tau_f1_peak_nominal_nm", "ours: peak |τ_f1| at W = I [N·m] (2–4 s)", "fault-torso"),
+        (
+            "tau_f1_peak_weighted_nm",
+            "ours: peak |τ_f1|, w_torso = 100 [N·m] (2–4 s)",
+            "fault-torso",
+        ),
+        ("tau_f1_peak_reduction_pct", "ours: peak |τ_f1| reduction [%]", "fault-torso"),
+        (
+            "tau_f1_run_peak_nominal_nm",
+            "paper's reading: peak |τ_f1| at W = I, whole run [N·m]",
+            "fault-torso",
+        ),
+        (
+            "tau_f1_run_peak_weighted_nm",
+            "paper's reading: peak |τ_f1|, w_torso = 100, 2.5–4 s [N·m]",
+            "fault-torso",
+        ),
+        (
+            "tau_f1_run_peak_reduction_pct",
+            "paper's reading: peak |τ_f1| reduction [%]",
+            "fault-torso",
+        ),
     ):
-        cells = [label, _fmt(PAPER_FAULT[key])]
+        paper_key = {
+            "rf_fz_peak_nominal_n": "rf_fz_nominal_n",
+            "rf_fz_peak_weighted_n": "rf_fz_weighted_n",
+            "rf_fz_peak_reduction_pct": "rf_fz_reduction_pct",
+            "tau_f1_run_peak_nominal_nm": "tau_f1_peak_nominal_nm",
+            "tau_f1_run_peak_weighted_nm": "tau_f1_peak_weighted_nm",
+            "tau_f1_run_peak_reduction_pct": "tau_f1_peak_reduction_pct",
+        }.get(key, key)
+        cells = [label, _fmt(PAPER_FAULT.get(paper_key))]
         for r, a, v in cols:
             fr = readings[r]["fault"].get("runs", {})
             cells.append(_fmt(fr.get(f"{src}/{v + '/' if v else ''}{a}", {}).get(key)))

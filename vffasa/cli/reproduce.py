@@ -20,6 +20,12 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--out", default="vffasa-reproduction", help="output directory")
     p.add_argument("--quick", action="store_true", help="a short version for smoke tests")
+    p.add_argument(
+        "--full",
+        action="store_true",
+        help="the full claim map (6 μ × 3 pushes × 2 allocators × 2 models × 5 seeds; resumable)"
+        " instead of its compact slice",
+    )
     p.add_argument("--workers", type=ct.positive_int, default=None, help="worker processes")
     p.add_argument("--seed", type=ct.seed, default=0)
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
@@ -44,9 +50,12 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         poles=load_poles_option(args.poles),
         progress=not args.no_progress,
         table2=args.table2,
+        full=args.full,
     )
     m = result.metrics
     print(f"wrote {len(result.files)} files to {result.out} in {result.wall_time_s:.1f} s")
+    for sentence in (m.get("claim_map") or {}).get("verdict", []):
+        print(f"claim map        {sentence}")
     print(f"report           {result.out / 'report.md'}")
     for reading, rm in (m.get("readings") or {"": m}).items():
         for label, claims in (
