@@ -21,6 +21,12 @@ Solution strategy per step, every branch bounded in time:
    feasible and ProxSuite's infeasibility test cannot misfire): the result is the input inside
    every limit whose B̂ u comes closest to û in the least-squares sense, status RELAXED, with the
    residual B̂ u − û. A feasible problem never gets the slack.
+
+   ProxSuite's own closest-feasible mode (``primal_infeasibility_solving``) is not used here: on
+   the 373 infeasible steps of the paper run (VF-FASA, low noise, seed 0) it returned status
+   PRIMAL_INFEASIBLE on 371, and on all 373 its answer leaves a cone or a limit, by up to 445 N,
+   because it shifts every constraint at once — the friction cones with the equality — where this
+   path keeps the limits hard and relaxes only B̂ u = û (``benchmarks/relaxed_vs_proxsuite.py``).
 4. If ProxSuite fails on both, the pseudoinverse clipped into the limits is returned, status
    FALLBACK.
 
