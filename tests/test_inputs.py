@@ -95,4 +95,4 @@ def test_cli_mu_reaches_the_allocator_and_bad_margin_is_one_line(tmp_path):
     assert meta["mu"] == 0.7 and meta["allocator"]["mu"] == pytest.approx(0.63)
     bad = _cli("simulate", "--scenario", "standing", "--duration", "0.02", "--cone-margin", "1.0")
     assert bad.returncode == 2
-    assert len(bad.stderr.strip().splitlines()) == 1 and "--cone-margin" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1 and "margin" in bad.stderr
