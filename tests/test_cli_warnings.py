@@ -18,8 +18,8 @@ pytestmark = pytest.mark.filterwarnings("default::vffasa.errors.PhysicalInertiaW
 def test_inertia_warning_of_two_loads_is_one_line_once():
     err = io.StringIO()
     with one_line_warnings(err):
-        robots.load("crocodile")
-        robots.load("crocodile")  # another load, another warning call: not shown again
+        robots.load("crocodile-published")  # Table II as printed: b_f1's inertia is invalid
+        robots.load("crocodile-published")  # another load, another warning call: not shown again
     lines = err.getvalue().splitlines()
     assert len(lines) == 1, lines
     assert lines[0].startswith("vffasa: warning: link 'b_f1'") and "triangle" in lines[0]
@@ -39,7 +39,8 @@ def test_view_shows_the_inertia_warning_once(tmp_path, capsys):
     from vffasa.cli import main
 
     log = tmp_path / "run.npz"
-    assert main(["simulate", "--duration", "0.05", "--noise", "none", "--out", str(log)]) == 0
+    args = ["simulate", "--robot", "crocodile-published", "--duration", "0.05", "--noise", "none"]
+    assert main([*args, "--out", str(log)]) == 0
     capsys.readouterr()
     assert main(["view", str(log), "--html", str(tmp_path / "r.html")]) == 0
     err = capsys.readouterr().err.splitlines()
