@@ -1,0 +1,140 @@
+"""The leg layer against Pinocchio's constrained dynamics of the full model (a KKT solve)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import vffasa
+from vffasa.errors import ConfigurationError
+from vffasa.leg_control import LegController, LegGains, SwingTarget
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _static_allocation(robot: vffasa.Robot, q: np.ndarray, lc: LegController) -> np.ndarray:
+    """Foot forces (n_feet, 3) and torso torques balancing gravity on base + torso rows."""
+    model, data = robot.full_model, robot.full_model.createData()
+    pin.computeJointJacobians(model, data, q)
+    pin.framesForwardKinematics(model, data, q)
+    G = pin.computeGeneralizedGravity(model, data, q)
+    Jc = np.vstack([pin.getFrameJacobian(model, data, f, LWA)[:3] for f in lc.frame_ids])
+    rows = np.r_[np.arange(6), lc.torso_v]
+    # Unknowns: 3 k forces and the torso torques; rows: base and torso of G = Jcᵀ f + S τ.
+    A = np.hstack([Jc[:, rows].T, np.eye(len(rows))[:, 6:]])
+    x = np.linalg.lstsq(A, G[rows], rcond=None)[0]
+    return x[: 3 * lc.n_feet].reshape(lc.n_feet, 3), x[3 * lc.n_feet :]
+
+
+@pytest.mark.parametrize("name", ["crocodile-full", "solo12"])
+def test_stance_torques_make_the_ground_carry_the_commanded_forces(name: str) -> None:
+    robot = vffasa.robots.load(name)
+    lc = LegController(robot)
+    model = robot.full_model
+    q = robot.reference_configuration.copy()
+    q[2] = 0.3
+    q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0.05, -0.03, 0.1)).coeffs()
+    v = np.zeros(model.nv)
+    forces, torso = _static_allocation(robot, q, lc)
+    cmd = lc.command(q, v, [True] * lc.n_feet, forces, torso)
+    assert not cmd.saturated.any()
+    # Constrained forward dynamics with every foot a rigid point contact: Pinocchio's KKT solve.
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q)
+    pin.framesForwardKinematics(model, data, q)
+    Jc = np.vstack([pin.getFrameJacobian(model, data, f, LWA)[:3] for f in lc.frame_ids])
+    tau = np.r_[np.zeros(6), cmd.torques]
+    a = pin.forwardDynamics(model, data, q, v, tau, Jc, np.zeros(Jc.shape[0]), 1e-12)
+    lam = np.asarray(data.lambda_c).reshape(lc.n_feet, 3)
+    np.testing.assert_allclose(lam, forces, atol=1e-6 * np.abs(forces).max())
+    assert np.abs(a).max() < 1e-6  # static balance: nothing moves
+
+
+def test_null_space_posture_does_not_change_the_foot_force() -> None:
+    robot = vffasa.robots.load("crocodile-full")
+    lc = LegController(robot)
+    q = robot.reference_configuration.copy()
+    q[2] = 0.2
+    q[lc.leg_q[0]] += np.array([0.1, -0.05, 0.08, 0.1])  # off the posture
+    v = np.zeros(robot.full_model.nv)
+    f = np.tile([0.0, 0.0, 70.0], (4, 1))
+    with_post = lc.command(q, v, [True] * 4, f, np.zeros(2))
+    lc0 = LegController(robot, LegGains(posture_kp=0.0, posture_kd=0.0))
+    without = lc0.command(q, v, [True] * 4, f, np.zeros(2))
+    d = with_post.leg_torques[0] - without.leg_torques[0]
+    assert np.abs(d).max() > 1e-3  # the posture term acts …
+    data = robot.full_model.createData()
+    J = pin.computeFrameJacobian(robot.full_model, data, q, lc.frame_ids[0], LWA)[:3, lc.leg_v[0]]
+    # … only in the leg's null space: no static foot force Δf has Jᵀ Δf = Δτ.
+    df = np.linalg.lstsq(J.T, d, rcond=None)[0]
+    assert np.linalg.norm(J.T @ df) < 1e-3 * np.linalg.norm(d)
+
+
+def test_efforts_are_clipped_and_reported() -> None:
+    robot = vffasa.robots.load("crocodile-full")
+    lc = LegController(robot)
+    q = robot.reference_configuration.copy()
+    q[2] = 0.2
+    f = np.tile([0.0, 0.0, 2000.0], (4, 1))
+    cmd = lc.command(q, np.zeros(robot.full_model.nv), [True] * 4, f, np.array([500.0, 0.0]))
+    assert cmd.saturated.any()
+    assert np.all(np.abs(cmd.torques) <= lc.effort_limit)
+    sat = cmd.saturated
+    np.testing.assert_array_equal(np.abs(cmd.torques[sat]), lc.effort_limit[sat])
+    with pytest.raises(ConfigurationError):
+        lc.command(q, np.zeros(robot.full_model.nv), [True] * 4, f * np.nan, np.zeros(2))
+
+
+def test_swing_feed_forward_accelerates_a_free_leg_as_asked() -> None:
+    """A leg of a robot whose base is held (all other feet and the base fixed): the ID term."""
+    robot = vffasa.robots.load("solo12")
+    # No impedance, no posture, an undamped pseudoinverse (λ = 1e-3 m would bias a by λ²/σ²).
+    gains = LegGains(swing_kp=0.0, swing_kd=0.0, posture_kp=0.0, posture_kd=0.0, damping=1e-7)
+    lc = LegController(robot, gains)
+    model = robot.full_model
+    q = robot.reference_configuration.copy()
+    q[2] = 0.3
+    rng = np.random.default_rng(2)
+    v = np.zeros(model.nv)
+    v[lc.leg_v[0]] = rng.normal(size=3)
+    a_d = np.array([1.0, -2.0, 3.0])
+    cmd = lc.command(
+        q,
+        v,
+        [False, True, True, True],
+        np.zeros((4, 3)),
+        np.zeros(0),
+        {0: SwingTarget(np.zeros(3), np.zeros(3), a_d)},
+    )
+    # Oracle: ABA of the leg with the base and the other legs welded (a fixed-base sub-model).
+    lock = [j for j in range(1, model.njoints) if model.joints[j].idx_v not in lc.leg_v[0]]
+    sub = pin.buildReducedModel(model, lock, q)
+    qs = q[lc.leg_q[0]]
+    vs = v[lc.leg_v[0]]
+    acc = pin.aba(sub, sub.createData(), qs, vs, cmd.torques[lc.leg_v[0] - 6])
+    sd = sub.createData()
+    fid = sub.getFrameId(model.frames[lc.frame_ids[0]].name)
+    pin.forwardKinematics(sub, sd, qs, vs, acc)
+    pin.updateFramePlacements(sub, sd)
+    foot_acc = pin.getFrameClassicalAcceleration(sub, sd, fid, LWA).linear
+    np.testing.assert_allclose(foot_acc, a_d, atol=1e-8)
+
+
+def test_leg_layer_cost() -> None:
+    robot = vffasa.robots.load("crocodile-full")
+    lc = LegController(robot)
+    q = robot.reference_configuration.copy()
+    q[2] = 0.2
+    v = np.zeros(robot.full_model.nv)
+    f = np.tile([0.0, 0.0, 70.0], (4, 1))
+    target = {1: SwingTarget(np.zeros(3), np.zeros(3), np.zeros(3))}
+    for _ in range(20):
+        lc.command(q, v, [True, False, True, True], f, np.zeros(2), target)
+    t0 = time.perf_counter()
+    for _ in range(200):
+        lc.command(q, v, [True, False, True, True], f, np.zeros(2), target)
+    per_call = (time.perf_counter() - t0) / 200
+    assert per_call < 2e-3  # generous: ~0.1 ms on a 2-core EPYC; a cap against a per-leg loop

@@ -1,0 +1,268 @@
+"""Joint torques for the whole robot: stance legs, swing legs and the joints that are neither.
+
+The controller and the allocator work on the reduced model (legs massless and locked). A robot —
+or the MuJoCo plant — has legs with mass and takes joint torques. :class:`LegController` maps the
+allocation to every joint of Pinocchio's *full* model, so the same code drives MuJoCo or a robot:
+
+* **Stance leg** (foot force f [N], the ground's force on the foot in {w}, from the allocator):
+  ``τ = −J_legᵀ f + h_leg + N (K_p,n (q_ref − q) − K_d,n q̇)``. The first term is the massless
+  leg of the paper (section II.A); ``h_leg`` (the leg's rows of Pinocchio's C(q, v) v + G(q))
+  holds the leg's own weight and velocity terms, so the ground sees f and not f plus the leg's
+  weight; the last term is a posture PD projected on the null space N = I − J⁺J of the foot
+  Jacobian, which exists when a leg has more joints than the foot has directions (the
+  crocodile's 4-DoF legs): it holds the leg's redundant motion at the reference pose without
+  changing the foot force (N τ lies in null(J), orthogonal to range(Jᵀ)).
+* **Swing leg** (a target foot position, velocity and acceleration in {w}): a Cartesian impedance
+  ``F = K_p (p_d − p) + K_d (ṗ_d − ṗ)`` plus the inverse-dynamics feed-forward of the leg,
+  ``τ = J_legᵀ F + M_ll J⁺ (a_d − J̇ v) + h_leg + N (posture PD)``, with M_ll the leg's block of
+  the mass matrix (the base's acceleration is not known ahead and is left out).
+* **Other joints** (head, tail; neither torso nor leg): ``τ = K_p,j (q_ref − q) − K_d,j q̇ + h_j``,
+  PD to the reference pose plus their gravity and bias rows.
+* **Torso joints**: the allocator's torques, unchanged.
+
+Every joint torque is then clipped at the URDF's effort limit; :attr:`LegCommand.saturated` says
+which were (the plant only ever sees what an actuator can give). Jacobians, M and h come from one
+``pin.computeAllTerms`` call; the legs are stacked (legs of equal joint count are one batch of
+small matrix products), so the cost of the layer is a few Pinocchio calls and ~20 numpy
+operations, independent of the number of legs.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from vffasa.errors import ConfigurationError, URDFError
+from vffasa.legs import LegKinematics
+from vffasa.robot import Robot
+
+__all__ = ["LegCommand", "LegController", "LegGains", "SwingTarget"]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True, slots=True)
+class LegGains:
+    """Gains of :class:`LegController`.
+
+    Attributes:
+        swing_kp: Cartesian stiffness of a swing foot [N/m].
+        swing_kd: Cartesian damping of a swing foot [N s/m].
+        posture_kp: Null-space posture stiffness [N m/rad].
+        posture_kd: Null-space posture damping [N m s/rad].
+        joint_kp: Stiffness of the joints that are neither torso nor leg [N m/rad].
+        joint_kd: Their damping [N m s/rad].
+        damping: Damping λ of the pseudoinverse J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ [m].
+    """
+
+    swing_kp: float = 1500.0
+    swing_kd: float = 60.0
+    posture_kp: float = 20.0
+    posture_kd: float = 1.0
+    joint_kp: float = 60.0
+    joint_kd: float = 2.0
+    damping: float = 1e-3
+
+
+@dataclass(frozen=True, slots=True)
+class SwingTarget:
+    """Where a swing foot should be.
+
+    Attributes:
+        position: World position (3,) [m].
+        velocity: World velocity (3,) [m/s].
+        acceleration: World acceleration (3,) [m/s²].
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class LegCommand:
+    """Joint torques of the whole robot for one control step.
+
+    Attributes:
+        torques: Every joint's torque after clipping, in Pinocchio's velocity order without the
+            base (nv − 6,) [N m].
+        unclipped: The same before clipping [N m].
+        saturated: Which joints hit their effort limit (nv − 6,).
+        leg_torques: Each foot's leg joint torques after clipping (n_feet, n_leg) [N m]
+            (legs of different sizes: padded with NaN).
+        foot_positions: World foot positions the torques were computed at (n_feet, 3) [m].
+        elapsed: Wall time of :meth:`LegController.command` [s].
+    """
+
+    torques: np.ndarray
+    unclipped: np.ndarray
+    saturated: np.ndarray
+    leg_torques: np.ndarray
+    foot_positions: np.ndarray
+    elapsed: float
+
+
+class LegController:
+    """Joint torques of every joint of a robot's full model from the allocation (module docstring).
+
+    Args:
+        robot: A robot whose URDF has legs (crocodile-full, solo12, go2, anymal, ...).
+        gains: Gains (default :class:`LegGains`).
+        posture: Reference joint positions by name (default: the robot's reference
+            configuration) for the null-space posture and the other joints.
+
+    Raises:
+        URDFError: A foot without leg joints.
+        ConfigurationError: Non-finite or negative gains.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        gains: LegGains | None = None,
+        posture: Mapping[str, float] | None = None,
+    ) -> None:
+        self.robot = robot
+        self.gains = gains or LegGains()
+        for name in LegGains.__slots__:
+            value = getattr(self.gains, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ConfigurationError(f"leg gain {name} = {value}; expected finite and >= 0")
+        self.kinematics = LegKinematics(robot)
+        model = robot.full_model
+        self.model = model
+        self.data = model.createData()
+        legs = self.kinematics.legs
+        sizes = {len(leg.idx_v) for leg in legs}
+        if len(sizes) != 1:
+            raise URDFError(
+                f"legs of {robot.name} have {sorted(sizes)} joints; the leg layer needs legs of "
+                "equal joint count"
+            )
+        self.n_leg = sizes.pop()
+        self.n_feet = len(legs)
+        self.frame_ids = [leg.frame_id for leg in legs]
+        self.leg_v = np.array([leg.idx_v for leg in legs], dtype=int)  # (n_feet, n_leg)
+        self.leg_q = np.array([leg.idx_q for leg in legs], dtype=int)
+        torso = {model.getJointId(n) for n in robot.torso_joints}
+        self.torso_v = np.array([model.joints[j].idx_v for j in sorted(torso)], dtype=int)
+        self._torso_order = np.array(
+            [model.joints[model.getJointId(n)].idx_v for n in robot.torso_joints], dtype=int
+        )
+        in_leg = set(self.leg_v.ravel().tolist())
+        other = [
+            j
+            for j in range(2, model.njoints)
+            if j not in torso and model.joints[j].idx_v not in in_leg
+        ]
+        self.other_v = np.array([model.joints[j].idx_v for j in other], dtype=int)
+        self.other_q = np.array([model.joints[j].idx_q for j in other], dtype=int)
+        #: Names of the joints neither torso nor leg (head, tail).
+        self.other_joints = tuple(str(model.names[j]) for j in other)
+        q_ref = np.asarray(robot.reference_configuration, dtype=float).copy()
+        for name, value in (posture or {}).items():
+            if not model.existJointName(name):
+                raise ConfigurationError(f"posture names an unknown joint {name!r}")
+            q_ref[model.joints[model.getJointId(name)].idx_q] = float(value)
+        self.q_ref = q_ref
+        eff = np.asarray(model.effortLimit, dtype=float)[6:].copy()
+        eff[~(eff > 0) | (eff > 1e300)] = np.inf
+        #: Effort limit of every joint (nv − 6,) [N m].
+        self.effort_limit = eff
+        self._eye = np.eye(3)
+
+    def command(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        stance: Sequence[bool],
+        forces: np.ndarray,
+        torso_torques: np.ndarray,
+        swing: Mapping[int, SwingTarget] | None = None,
+    ) -> LegCommand:
+        """Joint torques for one step.
+
+        Args:
+            q: Measured full-model configuration (nq,).
+            v: Measured full-model velocity (nv,).
+            stance: Whether each robot foot is in stance (n_feet,).
+            forces: World ground forces on the feet (n_feet, 3) [N]; rows of swing feet ignored.
+            torso_torques: The allocator's torso torques (n_torso,) [N m], in the robot's order.
+            swing: Targets of swing feet by foot index; a swing foot without one holds its
+                posture (null-space PD and bias compensation only).
+
+        Returns:
+            The clipped torques of every joint and which saturated.
+
+        Raises:
+            ConfigurationError: Non-finite inputs or wrong shapes.
+        """
+        t0 = time.perf_counter()
+        model, data, g = self.model, self.data, self.gains
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        forces = np.asarray(forces, dtype=float).reshape(self.n_feet, 3)
+        torso_torques = np.asarray(torso_torques, dtype=float)
+        for label, x in (("q", q), ("v", v), ("forces", forces), ("torso", torso_torques)):
+            if not np.all(np.isfinite(x)):
+                raise ConfigurationError(f"leg layer input {label} is not finite: {x}")
+        mask = np.asarray(stance, dtype=bool)
+        pin.computeAllTerms(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        J = np.stack([pin.getFrameJacobian(model, data, f, _LWA)[:3] for f in self.frame_ids])
+        rows = np.arange(self.n_feet)[:, None, None]
+        J_leg = J[rows, np.arange(3)[None, :, None], self.leg_v[:, None, :]]  # (k, 3, n_leg)
+        nle = data.nle
+        h_leg = nle[self.leg_v]  # (k, n_leg)
+        lam2 = g.damping * g.damping
+        JJt = J_leg @ np.swapaxes(J_leg, 1, 2) + lam2 * self._eye
+        J_pinv = np.swapaxes(np.linalg.solve(JJt, J_leg), 1, 2)  # (k, n_leg, 3)
+        null = np.eye(self.n_leg) - J_pinv @ J_leg  # (k, n_leg, n_leg)
+        e_post = self.q_ref[self.leg_q] - q[self.leg_q]
+        tau_post = g.posture_kp * e_post - g.posture_kd * v[self.leg_v]
+        tau = h_leg + np.einsum("kij,kj->ki", null, tau_post)
+        f_stance = np.where(mask[:, None], forces, 0.0)
+        tau -= np.einsum("kij,ki->kj", J_leg, f_stance)
+        feet = np.stack([data.oMf[f].translation for f in self.frame_ids])
+        if swing:
+            idx = [i for i in swing if not mask[i]]
+            if idx:
+                pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+                M = data.M
+                for i in idx:
+                    target = swing[i]
+                    pos = np.asarray(target.position, dtype=float)
+                    vel = np.asarray(target.velocity, dtype=float)
+                    acc = np.asarray(target.acceleration, dtype=float)
+                    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
+                        raise ConfigurationError(f"swing target of foot {i} is not finite")
+                    p_dot = J[i] @ v
+                    drift = pin.getFrameClassicalAcceleration(
+                        model, data, self.frame_ids[i], _LWA
+                    ).linear
+                    force = g.swing_kp * (pos - feet[i]) + g.swing_kd * (vel - p_dot)
+                    lv = self.leg_v[i]
+                    M_ll = np.triu(M[np.ix_(lv, lv)]) + np.triu(M[np.ix_(lv, lv)], 1).T
+                    tau[i] += J_leg[i].T @ force + M_ll @ (J_pinv[i] @ (acc - drift))
+        full = np.zeros(model.nv - 6)
+        full[self.leg_v - 6] = tau
+        if self.other_v.size:
+            e = self.q_ref[self.other_q] - q[self.other_q]
+            full[self.other_v - 6] = (
+                g.joint_kp * e - g.joint_kd * v[self.other_v] + nle[self.other_v]
+            )
+        full[self._torso_order - 6] = torso_torques
+        clipped = np.clip(full, -self.effort_limit, self.effort_limit)
+        saturated = np.abs(full) > self.effort_limit
+        return LegCommand(
+            torques=clipped,
+            unclipped=full,
+            saturated=saturated,
+            leg_torques=clipped[self.leg_v - 6],
+            foot_positions=feet,
+            elapsed=time.perf_counter() - t0,
+        )
