@@ -55,14 +55,15 @@ def test_stance_torques_make_the_ground_carry_the_commanded_forces(name: str) ->
 
 def test_null_space_posture_does_not_change_the_foot_force() -> None:
     robot = vffasa.robots.load("crocodile-full")
-    lc = LegController(robot)
+    # An undamped pseudoinverse: with λ = 1e-3 m, N leaks λ²/σ_min² ≈ 2e-3 into range(Jᵀ).
+    lc = LegController(robot, LegGains(damping=1e-7))
     q = robot.reference_configuration.copy()
     q[2] = 0.2
     q[lc.leg_q[0]] += np.array([0.1, -0.05, 0.08, 0.1])  # off the posture
     v = np.zeros(robot.full_model.nv)
     f = np.tile([0.0, 0.0, 70.0], (4, 1))
     with_post = lc.command(q, v, [True] * 4, f, np.zeros(2))
-    lc0 = LegController(robot, LegGains(posture_kp=0.0, posture_kd=0.0))
+    lc0 = LegController(robot, LegGains(posture_frequency=0.0, damping=1e-7))
     without = lc0.command(q, v, [True] * 4, f, np.zeros(2))
     d = with_post.leg_torques[0] - without.leg_torques[0]
     assert np.abs(d).max() > 1e-3  # the posture term acts …
@@ -70,7 +71,7 @@ def test_null_space_posture_does_not_change_the_foot_force() -> None:
     J = pin.computeFrameJacobian(robot.full_model, data, q, lc.frame_ids[0], LWA)[:3, lc.leg_v[0]]
     # … only in the leg's null space: no static foot force Δf has Jᵀ Δf = Δτ.
     df = np.linalg.lstsq(J.T, d, rcond=None)[0]
-    assert np.linalg.norm(J.T @ df) < 1e-3 * np.linalg.norm(d)
+    assert np.linalg.norm(J.T @ df) < 1e-6 * np.linalg.norm(d)
 
 
 def test_efforts_are_clipped_and_reported() -> None:
@@ -92,7 +93,7 @@ def test_swing_feed_forward_accelerates_a_free_leg_as_asked() -> None:
     """A leg of a robot whose base is held (all other feet and the base fixed): the ID term."""
     robot = vffasa.robots.load("solo12")
     # No impedance, no posture, an undamped pseudoinverse (λ = 1e-3 m would bias a by λ²/σ²).
-    gains = LegGains(swing_kp=0.0, swing_kd=0.0, posture_kp=0.0, posture_kd=0.0, damping=1e-7)
+    gains = LegGains(swing_frequency=0.0, posture_frequency=0.0, damping=1e-7)
     lc = LegController(robot, gains)
     model = robot.full_model
     q = robot.reference_configuration.copy()

@@ -105,3 +105,26 @@ def test_measure_reads_mujoco_and_adds_the_rigid_paths_noise() -> None:
     np.testing.assert_array_equal(q_a[legs], q[legs])
     assert 1e-4 < np.abs(q_a[:3] - q[:3]).max() < 0.06  # σ = 10 mm
     assert 1e-4 < np.abs(c_b.positions - contacts.positions).max() < 0.03  # σ = 5 mm
+
+
+def test_acceleration_map_against_finite_differences() -> None:
+    """MuJoCo's qacc mapped to Pinocchio's v̇ equals ABA of the full model at the same state."""
+    robot = vffasa.robots.load("crocodile-full")
+    mj = build_mujoco_model(robot)
+    smap = MuJoCoStateMap(mj)
+    data = mujoco.MjData(mj.model)
+    rng = np.random.default_rng(5)
+    q, v = _random_state(robot, rng)
+    q[2] = 3.0  # in the air: no contacts
+    smap.to_mujoco(q, v, data)
+    data.qpos[smap.mj_q] = 0.0  # away from the joint limits
+    q[smap.pin_q] = 0.0
+    tau = rng.normal(size=robot.full_model.nv - 6)
+    data.ctrl[:] = 0.0
+    data.qfrc_applied[:] = smap.generalized_force_to_mujoco(np.r_[np.zeros(6), tau], data)
+    mujoco.mj_forward(mj.model, data)
+    full = robot.full_model
+    # MuJoCo adds joint damping as a passive force: give Pinocchio the same.
+    tau_total = np.r_[np.zeros(6), tau] - np.asarray(full.damping) * v
+    a_pin = pin.aba(full, full.createData(), q, v, tau_total)
+    np.testing.assert_allclose(smap.acceleration_to_pinocchio(data, v), a_pin, rtol=1e-8, atol=1e-8)

@@ -5,19 +5,21 @@ or the MuJoCo plant — has legs with mass and takes joint torques. :class:`LegC
 allocation to every joint of Pinocchio's *full* model, so the same code drives MuJoCo or a robot:
 
 * **Stance leg** (foot force f [N], the ground's force on the foot in {w}, from the allocator):
-  ``τ = −J_legᵀ f + h_leg + N (K_p,n (q_ref − q) − K_d,n q̇)``. The first term is the massless
-  leg of the paper (section II.A); ``h_leg`` (the leg's rows of Pinocchio's C(q, v) v + G(q))
-  holds the leg's own weight and velocity terms, so the ground sees f and not f plus the leg's
-  weight; the last term is a posture PD projected on the null space N = I − J⁺J of the foot
+  ``τ = −J_legᵀ f + h_leg + N M_ll (ω_n² (q_ref − q) − 2 ζ_n ω_n q̇)``. The first term is the
+  massless leg of the paper (section II.A); ``h_leg`` (the leg's rows of Pinocchio's
+  C(q, v) v + G(q)) holds the leg's own weight and velocity terms, so the ground sees f and
+  not f plus the leg's weight; the last term is a posture PD projected on the null space N = I − J⁺J of the foot
   Jacobian, which exists when a leg has more joints than the foot has directions (the
   crocodile's 4-DoF legs): it holds the leg's redundant motion at the reference pose without
   changing the foot force (N τ lies in null(J), orthogonal to range(Jᵀ)).
 * **Swing leg** (a target foot position, velocity and acceleration in {w}): a Cartesian impedance
-  ``F = K_p (p_d − p) + K_d (ṗ_d − ṗ)`` plus the inverse-dynamics feed-forward of the leg,
-  ``τ = J_legᵀ F + M_ll J⁺ (a_d − J̇ v) + h_leg + N (posture PD)``, with M_ll the leg's block of
-  the mass matrix (the base's acceleration is not known ahead and is left out).
-* **Other joints** (head, tail; neither torso nor leg): ``τ = K_p,j (q_ref − q) − K_d,j q̇ + h_j``,
-  PD to the reference pose plus their gravity and bias rows.
+  about the swing trajectory plus the inverse-dynamics feed-forward of the leg,
+  ``τ = M_ll J⁺ (a_d + ω_s² (p_d − p) + 2 ζ_s ω_s (ṗ_d − ṗ) − J̇ v) + h_leg + N (posture PD)``,
+  with M_ll the leg's block of the mass matrix (the base's acceleration is not known ahead and is
+  left out). The impedance is shaped by the leg's inertia (:class:`LegGains`).
+* **Other joints** (head, tail; neither torso nor leg):
+  ``τ = M_jj (ω_j² (q_ref − q) − 2 ζ_j ω_j q̇) + h_j``, PD to the reference pose plus their
+  gravity and bias rows.
 * **Torso joints**: the allocator's torques, unchanged.
 
 Every joint torque is then clipped at the URDF's effort limit; :attr:`LegCommand.saturated` says
@@ -29,6 +31,7 @@ operations, independent of the number of legs.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -38,7 +41,7 @@ import pinocchio as pin
 
 from vffasa.errors import ConfigurationError, URDFError
 from vffasa.legs import LegKinematics
-from vffasa.robot import Robot
+from vffasa.robot import Robot, point_jacobians
 
 __all__ = ["LegCommand", "LegController", "LegGains", "SwingTarget"]
 
@@ -47,25 +50,36 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 @dataclass(frozen=True, slots=True)
 class LegGains:
-    """Gains of :class:`LegController`.
+    """Gains of :class:`LegController`, as natural frequencies shaped by the legs' own inertia.
+
+    A PD on a 0.15-kg ankle with fixed N m/rad gains is either too soft for a 1-kg knee or
+    unstable at a 2-ms control period (an explicit damping gain above 2 I / dt diverges). Every
+    PD here is therefore written as an acceleration, ω² e + 2 ζ ω ė, multiplied by the inertia it
+    acts on (the leg's block M_ll of the mass matrix, or a joint's diagonal entry), so each loop
+    has the stated frequency whatever the link masses, and stays stable while ω dt ≪ 1.
 
     Attributes:
-        swing_kp: Cartesian stiffness of a swing foot [N/m].
-        swing_kd: Cartesian damping of a swing foot [N s/m].
-        posture_kp: Null-space posture stiffness [N m/rad].
-        posture_kd: Null-space posture damping [N m s/rad].
-        joint_kp: Stiffness of the joints that are neither torso nor leg [N m/rad].
-        joint_kd: Their damping [N m s/rad].
+        swing_frequency: Natural frequency of a swing foot's Cartesian impedance [Hz].
+        swing_damping: Its damping ratio.
+        posture_frequency: Natural frequency of the null-space posture PD [Hz].
+        posture_damping: Its damping ratio.
+        joint_frequency: Natural frequency of the head/tail joints' PD [Hz].
+        joint_damping: Its damping ratio.
         damping: Damping λ of the pseudoinverse J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ [m].
     """
 
-    swing_kp: float = 1500.0
-    swing_kd: float = 60.0
-    posture_kp: float = 20.0
-    posture_kd: float = 1.0
-    joint_kp: float = 60.0
-    joint_kd: float = 2.0
+    swing_frequency: float = 8.0
+    swing_damping: float = 1.0
+    posture_frequency: float = 3.0
+    posture_damping: float = 1.0
+    joint_frequency: float = 4.0
+    joint_damping: float = 1.0
     damping: float = 1e-3
+
+    def pd(self, which: str) -> tuple[float, float]:
+        """(ω², 2 ζ ω) of ``"swing"``, ``"posture"`` or ``"joint"`` [1/s², 1/s]."""
+        w = 2.0 * np.pi * float(getattr(self, f"{which}_frequency"))
+        return w * w, 2.0 * float(getattr(self, f"{which}_damping")) * w
 
 
 @dataclass(frozen=True, slots=True)
@@ -173,7 +187,28 @@ class LegController:
         eff[~(eff > 0) | (eff > 1e300)] = np.inf
         #: Effort limit of every joint (nv − 6,) [N m].
         self.effort_limit = eff
-        self._eye = np.eye(3)
+        # Precomputed index maps, so that one step is a handful of array operations.
+        nv = model.nv
+        frames = [model.frames[f] for f in self.frame_ids]
+        self._foot_anchor = [
+            (int(fr.parentJoint), np.asarray(fr.placement.translation, dtype=float).copy())
+            for fr in frames
+        ]
+        self._foot_mask = np.zeros((self.n_feet, 1, nv))
+        for i, fr in enumerate(frames):
+            for s_ in model.supports[fr.parentJoint]:
+                if s_ > 0:
+                    jm = model.joints[s_]
+                    self._foot_mask[i, 0, jm.idx_v : jm.idx_v + jm.nv] = 1.0
+        k, nl = self.n_feet, self.n_leg
+        kk = np.arange(k)[:, None, None]
+        self._j_leg_index = (kk * 3 + np.arange(3)[None, :, None]) * nv + self.leg_v[:, None, :]
+        a, b = self.leg_v[:, :, None], self.leg_v[:, None, :]
+        self._m_leg_index = np.minimum(a, b) * nv + np.maximum(a, b)
+        self._eye_leg = np.eye(nl)
+        self._lam2_eye = self.gains.damping**2 * np.eye(3)
+        self._posture_kp, self._posture_kd = self.gains.pd("posture")
+        self._q_ref_leg = self.q_ref[self.leg_q]
 
     def command(
         self,
@@ -207,32 +242,33 @@ class LegController:
         v = np.asarray(v, dtype=float)
         forces = np.asarray(forces, dtype=float).reshape(self.n_feet, 3)
         torso_torques = np.asarray(torso_torques, dtype=float)
-        for label, x in (("q", q), ("v", v), ("forces", forces), ("torso", torso_torques)):
-            if not np.all(np.isfinite(x)):
-                raise ConfigurationError(f"leg layer input {label} is not finite: {x}")
+        # One scalar check: a NaN or ±inf anywhere makes the sum non-finite.
+        if not math.isfinite(float(q.sum() + v.sum() + forces.sum() + torso_torques.sum())):
+            for label, x in (("q", q), ("v", v), ("forces", forces), ("torso", torso_torques)):
+                if not np.all(np.isfinite(x)):
+                    raise ConfigurationError(f"leg layer input {label} is not finite: {x}")
         mask = np.asarray(stance, dtype=bool)
-        pin.computeAllTerms(model, data, q, v)
-        pin.updateFramePlacements(model, data)
-        J = np.stack([pin.getFrameJacobian(model, data, f, _LWA)[:3] for f in self.frame_ids])
-        rows = np.arange(self.n_feet)[:, None, None]
-        J_leg = J[rows, np.arange(3)[None, :, None], self.leg_v[:, None, :]]  # (k, 3, n_leg)
-        nle = data.nle
+        pin.crba(model, data, q)  # upper triangle of M
+        nle = pin.nonLinearEffects(model, data, q, v)
+        pin.computeJointJacobians(model, data, q)
+        feet = np.array([data.oMi[j].act(p) for j, p in self._foot_anchor])
+        J = point_jacobians(data.J, feet, self._foot_mask)  # (k, 3, nv), world-aligned
+        J_leg = J.reshape(-1)[self._j_leg_index]  # (k, 3, n_leg)
+        M_ll = data.M.reshape(-1)[self._m_leg_index]  # (k, n_leg, n_leg), from the upper triangle
         h_leg = nle[self.leg_v]  # (k, n_leg)
-        lam2 = g.damping * g.damping
-        JJt = J_leg @ np.swapaxes(J_leg, 1, 2) + lam2 * self._eye
-        J_pinv = np.swapaxes(np.linalg.solve(JJt, J_leg), 1, 2)  # (k, n_leg, 3)
-        null = np.eye(self.n_leg) - J_pinv @ J_leg  # (k, n_leg, n_leg)
-        e_post = self.q_ref[self.leg_q] - q[self.leg_q]
-        tau_post = g.posture_kp * e_post - g.posture_kd * v[self.leg_v]
-        tau = h_leg + np.einsum("kij,kj->ki", null, tau_post)
-        f_stance = np.where(mask[:, None], forces, 0.0)
-        tau -= np.einsum("kij,ki->kj", J_leg, f_stance)
-        feet = np.stack([data.oMf[f].translation for f in self.frame_ids])
+        J_t = J_leg.transpose(0, 2, 1)
+        J_pinv = J_t @ np.linalg.inv(J_leg @ J_t + self._lam2_eye)  # (k, n_leg, 3)
+        null = self._eye_leg - J_pinv @ J_leg  # (k, n_leg, n_leg)
+        a_post = (
+            self._posture_kp * (self._q_ref_leg - q[self.leg_q]) - self._posture_kd * v[self.leg_v]
+        )
+        f_stance = forces * mask[:, None]
+        tau = h_leg + (null @ (M_ll @ a_post[:, :, None]) - J_t @ f_stance[:, :, None])[:, :, 0]
         if swing:
             idx = [i for i in swing if not mask[i]]
             if idx:
                 pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-                M = data.M
+                kp, kd = g.pd("swing")
                 for i in idx:
                     target = swing[i]
                     pos = np.asarray(target.position, dtype=float)
@@ -244,17 +280,15 @@ class LegController:
                     drift = pin.getFrameClassicalAcceleration(
                         model, data, self.frame_ids[i], _LWA
                     ).linear
-                    force = g.swing_kp * (pos - feet[i]) + g.swing_kd * (vel - p_dot)
-                    lv = self.leg_v[i]
-                    M_ll = np.triu(M[np.ix_(lv, lv)]) + np.triu(M[np.ix_(lv, lv)], 1).T
-                    tau[i] += J_leg[i].T @ force + M_ll @ (J_pinv[i] @ (acc - drift))
+                    a_cmd = acc + kp * (pos - feet[i]) + kd * (vel - p_dot) - drift
+                    tau[i] += M_ll[i] @ (J_pinv[i] @ a_cmd)
         full = np.zeros(model.nv - 6)
         full[self.leg_v - 6] = tau
         if self.other_v.size:
+            kp, kd = g.pd("joint")
             e = self.q_ref[self.other_q] - q[self.other_q]
-            full[self.other_v - 6] = (
-                g.joint_kp * e - g.joint_kd * v[self.other_v] + nle[self.other_v]
-            )
+            m_jj = data.M[self.other_v, self.other_v]
+            full[self.other_v - 6] = m_jj * (kp * e - kd * v[self.other_v]) + nle[self.other_v]
         full[self._torso_order - 6] = torso_torques
         clipped = np.clip(full, -self.effort_limit, self.effort_limit)
         saturated = np.abs(full) > self.effort_limit

@@ -148,6 +148,17 @@ class MuJoCoStateMap:
         T[self.mj_v, self.pin_v] = 1.0
         return T
 
+    def acceleration_to_pinocchio(self, data: mujoco.MjData, v: np.ndarray) -> np.ndarray:
+        """Pinocchio's v̇ (nv,) from MuJoCo's ``qacc``: ``T⁻¹ (qacc − Ṫ v)``."""
+        qacc = data.qacc
+        w, x, y, z = data.qpos[3:7]
+        R = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+        out = np.empty(self.full.nv)
+        out[0:3] = R.T @ qacc[0:3] - np.cross(v[3:6], v[0:3])
+        out[3:6] = qacc[3:6]
+        out[self.pin_v] = qacc[self.mj_v]
+        return out
+
     def bias_to_pinocchio(self, data: mujoco.MjData, v: np.ndarray, M_mj: np.ndarray) -> np.ndarray:
         """Pinocchio's ``C v + G`` from MuJoCo's ``qfrc_bias``: ``Tᵀ (qfrc_bias + M_mj Ṫ v)``.
 

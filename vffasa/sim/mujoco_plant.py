@@ -1,0 +1,288 @@
+"""The full-body plant: MuJoCo with legs, soft contacts and joint torques.
+
+Where :class:`vffasa.sim.plant.Plant` integrates the controller's own reduced model on ideal
+point feet, :class:`MuJoCoPlant` steps MuJoCo's model of the whole URDF
+(:mod:`vffasa.sim.mujoco_model`): it takes one torque per joint (motors clipped at the URDF's
+effort limits), applies pushes through ``xfrc_applied`` and decides contact itself:
+
+* a foot is **in contact** when one of its geoms touches the ground with a normal force above
+  ``contact_threshold`` [N] (MuJoCo's soft contacts report micro-forces at first touch);
+* its **measured force** is the sum over its contacts of ``mj_contactForce`` rotated to {w} —
+  the ground's force on the foot, the quantity the allocator commands;
+* it **slips** when its foot frame moves tangentially to the ground faster than
+  ``slip_speed`` [m/s] while in contact; the tangential path length while in contact is
+  accumulated as its **slip distance** [m].
+
+Touchdown and lift-off therefore come from MuJoCo, not from a plan; the closed loop
+(:mod:`vffasa.sim.mujoco_loop`) decides from them which feet the allocator sees.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from vffasa.errors import ConfigurationError, ScenarioError
+from vffasa.legs import LegKinematics
+from vffasa.robot import Robot
+from vffasa.sim.mujoco_model import MuJoCoModel, MuJoCoSettings, build_mujoco_model
+from vffasa.sim.mujoco_state import MuJoCoStateMap
+from vffasa.sim.terrain import Terrain
+
+__all__ = ["FootContacts", "MuJoCoPlant", "MuJoCoPush"]
+
+
+@dataclass(frozen=True, slots=True)
+class MuJoCoPush:
+    """A force on a body point of the MuJoCo model.
+
+    Attributes:
+        body: MuJoCo body index.
+        local_point: Point of application in the body frame [m].
+        force: Force in {w} [N].
+    """
+
+    body: int
+    local_point: np.ndarray
+    force: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class FootContacts:
+    """The feet's contact with the ground after one MuJoCo step.
+
+    Attributes:
+        in_contact: Whether each foot touches the ground (n_feet,).
+        forces: Ground force on each foot in {w} (n_feet, 3) [N] (``mj_contactForce``).
+        normals: Contact normal of each foot in {w}, pointing up (n_feet, 3) (+z when none).
+        positions: World position of each foot frame (n_feet, 3) [m].
+        slip_speed: Tangential speed of each foot frame while in contact (n_feet,) [m/s].
+        slipping: Whether each foot slips (n_feet,).
+        other_contacts: Number of ground contacts of geoms that are not feet (knees, torso).
+    """
+
+    in_contact: np.ndarray
+    forces: np.ndarray
+    normals: np.ndarray
+    positions: np.ndarray
+    slip_speed: np.ndarray
+    slipping: np.ndarray
+    other_contacts: int
+
+
+class MuJoCoPlant:
+    """MuJoCo's model of the robot's whole URDF, stepped under joint torques.
+
+    Args:
+        robot: The robot (its URDF must have legs).
+        terrain: The ground (default flat with friction ``mu``).
+        mu: Friction coefficient (default: the terrain's).
+        settings: MuJoCo solver options.
+        contact_threshold: Normal force above which a foot is in contact [N].
+        slip_speed: Tangential foot speed above which a foot in contact slips [m/s].
+
+    Raises:
+        MuJoCoModelError: MuJoCo refuses the URDF.
+        URDFError: The URDF has no legs.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        terrain: Terrain | None = None,
+        mu: float | None = None,
+        settings: MuJoCoSettings | None = None,
+        contact_threshold: float = 0.5,
+        slip_speed: float = 0.01,
+    ) -> None:
+        self.robot = robot
+        self.mj: MuJoCoModel = build_mujoco_model(robot, terrain, mu, settings)
+        self.model = self.mj.model
+        self.data = mujoco.MjData(self.model)
+        self.map = MuJoCoStateMap(self.mj)
+        self.terrain = self.mj.terrain
+        self.mu = self.mj.mu
+        self.dt = float(self.model.opt.timestep)
+        self.contact_threshold = float(contact_threshold)
+        self.slip_speed = float(slip_speed)
+        #: Depth [m] the feet start in the ground (:meth:`reset`).
+        self.start_penetration = 0.001
+        self.n_feet = len(robot.feet)
+        self.slip_distance = np.zeros(self.n_feet)
+        self.last_step_time = float("nan")
+        self._geom_foot = self.mj.geom_foot
+        self._ground = self.mj.ground_geom
+        self._sites = np.array(self.mj.foot_sites, dtype=int)
+        self._up = np.array([0.0, 0.0, 1.0])
+        self._vel6 = np.zeros(6)
+        self.kinematics = LegKinematics(robot)
+        self.contacts = self._read_contacts()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def name(self) -> str:
+        """The plant's name in run logs."""
+        return "mujoco"
+
+    def reset_full(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Set Pinocchio full-model state ``(q, v)`` and recompute the contacts."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.map.to_mujoco(q, v, self.data)
+        mujoco.mj_forward(self.model, self.data)
+        self.slip_distance[:] = 0.0
+        self.contacts = self._read_contacts()
+
+    def reset(self, q_reduced: np.ndarray, foot_positions: np.ndarray) -> np.ndarray:
+        """Stand the robot: base and torso of ``q_reduced``, legs by IK onto ``foot_positions``.
+
+        Args:
+            q_reduced: Configuration of the controller's model (base pose, torso joints).
+            foot_positions: World foot targets (n_feet, 3) [m], on the terrain.
+
+        Returns:
+            The full-model configuration it starts from.
+
+        Raises:
+            ScenarioError: A foot the legs cannot reach from that base pose.
+        """
+        self.kinematics.reset()
+        # Feet placed a little into the ground (a soft contact's static penetration under weight,
+        # ~1 mm at the default solref), so MuJoCo's first step already has them in contact.
+        targets = np.asarray(foot_positions, dtype=float).copy()
+        targets[:, 2] -= self.start_penetration
+        sol = self.kinematics.solve(q_reduced, targets)
+        if not sol.converged.all():
+            bad = [f for f, ok in zip(sol.stance, sol.converged, strict=True) if not ok]
+            raise ScenarioError(
+                f"MuJoCo plant: feet {bad} cannot reach their start points from base height "
+                f"{float(q_reduced[2]):.3f} m (IK residuals {sol.residuals.round(4).tolist()} m)"
+            )
+        self.reset_full(sol.q, np.zeros(self.robot.full_model.nv))
+        return sol.q
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pinocchio full-model ``(q, v)`` of MuJoCo's state."""
+        return self.map.to_pinocchio(self.data)
+
+    # ------------------------------------------------------------------ stepping
+    def push(self, body_of_joint: str | None, local_point: np.ndarray, force: np.ndarray) -> None:
+        """Apply a world force [N] at a point [m] of the body carrying a joint for the next step.
+
+        ``body_of_joint`` names the Pinocchio joint whose child body is pushed (None: the root).
+        """
+        if body_of_joint is None:
+            body = self.mj.root_body
+        else:
+            jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, body_of_joint)
+            if jid < 0:
+                raise ScenarioError(f"MuJoCo plant: no joint {body_of_joint!r} to push")
+            body = int(self.model.jnt_bodyid[jid])
+        d = self.data
+        point = d.xpos[body] + d.xmat[body].reshape(3, 3) @ np.asarray(local_point, dtype=float)
+        f = np.asarray(force, dtype=float)
+        d.xfrc_applied[body, 0:3] += f
+        d.xfrc_applied[body, 3:6] += np.cross(point - d.xipos[body], f)
+
+    def step(self, joint_torques: np.ndarray) -> FootContacts:
+        """One MuJoCo step under joint torques (Pinocchio's velocity order without the base).
+
+        Pushes set by :meth:`push` act during this step and are then cleared.
+
+        Raises:
+            ConfigurationError: Torques of the wrong size or not finite (nothing is stepped).
+        """
+        tau = np.asarray(joint_torques, dtype=float)
+        if tau.shape != (self.robot.full_model.nv - 6,) or not np.all(np.isfinite(tau)):
+            raise ConfigurationError(
+                f"MuJoCo plant: joint torques of shape {tau.shape} "
+                f"(finite: {bool(np.all(np.isfinite(tau)))}); expected "
+                f"({self.robot.full_model.nv - 6},) finite [N m]"
+            )
+        self.data.ctrl[:] = self.map.joint_vector_to_ctrl(tau)
+        t0 = time.perf_counter()
+        mujoco.mj_step(self.model, self.data)
+        #: Wall time of the last ``mj_step`` [s].
+        self.last_step_time = time.perf_counter() - t0
+        self.data.xfrc_applied[:] = 0.0
+        contacts = self._read_contacts()
+        self.slip_distance += np.where(contacts.in_contact, contacts.slip_speed * self.dt, 0.0)
+        self.contacts = contacts
+        return contacts
+
+    def applied_torques(self) -> np.ndarray:
+        """The joint torques the motors applied in the last step (after clipping) [N m]."""
+        out = np.zeros(self.robot.full_model.nv - 6)
+        out[:] = self.data.actuator_force[self.map.actuator]
+        return out
+
+    # ------------------------------------------------------------------ contacts
+    def _read_contacts(self) -> FootContacts:
+        m, d = self.model, self.data
+        n = self.n_feet
+        forces = np.zeros((n, 3))
+        normals = np.zeros((n, 3))
+        other = 0
+        ncon = int(d.ncon)
+        if ncon:
+            con = d.contact
+            g1 = np.asarray(con.geom1)[:ncon]
+            g2 = np.asarray(con.geom2)[:ncon]
+            ground1 = g1 == self._ground
+            ground2 = g2 == self._ground
+            foot = np.where(ground1, self._geom_foot[g2], self._geom_foot[g1])
+            on_ground = ground1 | ground2
+            other = int(np.count_nonzero(on_ground & (foot < 0)))
+            sel = np.nonzero(on_ground & (foot >= 0))[0]
+            if sel.size:
+                # Elliptic cones: efc_force at a contact's address is its force in the contact
+                # frame (normal, then the two tangents) — what mj_contactForce copies out — the
+                # force of geom1 on geom2, with the frame's normal pointing from geom1 to geom2.
+                adr = np.asarray(con.efc_address)[sel]
+                local = d.efc_force[adr[:, None] + np.arange(3)]  # (c, 3)
+                frame = np.asarray(con.frame)[sel].reshape(-1, 3, 3)
+                sign = np.where(ground1[sel], 1.0, -1.0)[:, None]
+                world = sign * np.einsum("cji,cj->ci", frame, local)
+                onehot = np.zeros((sel.size, n))
+                onehot[np.arange(sel.size), foot[sel]] = 1.0
+                forces = onehot.T @ world
+                normals = onehot.T @ (sign * frame[:, 0])
+        sq = (normals * normals).sum(axis=1)
+        none = sq == 0.0
+        sq[none] = 1.0
+        normals /= np.sqrt(sq)[:, None]
+        normals[none] = self._up
+        in_contact = (forces * normals).sum(axis=1) > self.contact_threshold
+        positions = d.site_xpos[self._sites]
+        speed = np.zeros(n)
+        vel = self._vel6
+        for k in np.nonzero(in_contact)[0].tolist():
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self._sites[k], vel, 0)
+            lin = vel[3:]
+            nk = normals[k]
+            tangential = lin - (lin @ nk) * nk
+            speed[k] = math.sqrt(float(tangential @ tangential))
+        return FootContacts(
+            in_contact=in_contact,
+            forces=forces,
+            normals=normals,
+            positions=positions,
+            slip_speed=speed,
+            slipping=in_contact & (speed > self.slip_speed),
+            other_contacts=other,
+        )
+
+    def body_of_joint(self, joint: str) -> int:
+        """MuJoCo body index moved by a Pinocchio joint name."""
+        jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+        if jid < 0:
+            raise ScenarioError(f"MuJoCo plant: no joint {joint!r}")
+        return int(self.model.jnt_bodyid[jid])
+
+    def feet_named(self, stance: Sequence[bool]) -> tuple[str, ...]:
+        """Names of the feet flagged in ``stance``."""
+        return tuple(f for f, s in zip(self.robot.foot_names, stance, strict=True) if s)
