@@ -66,7 +66,8 @@ def test_example_robot_data_quadrupeds_build(name: str) -> None:
     assert all(len(g) >= 1 for g in mj.foot_geoms)
     # Only placeholder links (< 1e-4 kg, singular inertia) lose their inertial.
     urdf_mass = pin.computeTotalMass(robot.full_model)
-    assert urdf_mass - PLACEHOLDER_MASS * len(mj.dropped_inertials) <= mj.mass <= urdf_mass + 1e-12
+    lower = urdf_mass - PLACEHOLDER_MASS * len(mj.dropped_inertials)
+    assert lower - 1e-12 <= mj.mass <= urdf_mass + 1e-12
 
 
 def test_height_field_and_slope_match_the_terrain(croc: vffasa.Robot) -> None:

@@ -7,11 +7,11 @@ allocation to every joint of Pinocchio's *full* model, so the same code drives M
 * **Stance leg** (foot force f [N], the ground's force on the foot in {w}, from the allocator):
   ``τ = −J_legᵀ f + h_leg + N M_ll (ω_n² (q_ref − q) − 2 ζ_n ω_n q̇)``. The first term is the
   massless leg of the paper (section II.A); ``h_leg`` (the leg's rows of Pinocchio's
-  C(q, v) v + G(q)) holds the leg's own weight and velocity terms, so the ground sees f and
-  not f plus the leg's weight; the last term is a posture PD projected on the null space N = I − J⁺J of the foot
-  Jacobian, which exists when a leg has more joints than the foot has directions (the
-  crocodile's 4-DoF legs): it holds the leg's redundant motion at the reference pose without
-  changing the foot force (N τ lies in null(J), orthogonal to range(Jᵀ)).
+  C(q, v) v + G(q)) holds the leg's own weight and velocity terms, so the ground sees f and not
+  f plus the leg's weight; the last term is a posture PD projected on the null space
+  N = I − J⁺J of the foot Jacobian, which exists when a leg has more joints than the foot has
+  directions (the crocodile's 4-DoF legs): it holds the leg's redundant motion at the reference
+  pose without changing the foot force (N τ lies in null(J), orthogonal to range(Jᵀ)).
 * **Swing leg** (a target foot position, velocity and acceleration in {w}): a Cartesian impedance
   about the swing trajectory plus the inverse-dynamics feed-forward of the leg,
   ``τ = M_ll J⁺ (a_d + ω_s² (p_d − p) + 2 ζ_s ω_s (ṗ_d − ṗ) − J̇ v) + h_leg + N (posture PD)``,
