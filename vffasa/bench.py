@@ -27,20 +27,28 @@ The scripts in ``benchmarks/`` call :func:`run_bench`.
 
 from __future__ import annotations
 
-import argparse
-import json
+import importlib.metadata as md
 import math
 import os
 import platform
-import sys
 import time
 import warnings
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
+from scipy.linalg import lapack
 
-from vffasa.errors import PhysicalInertiaWarning, VFFASAError
+from vffasa import robots
+from vffasa._proxsuite import proxsuite
+from vffasa.allocation import make_allocator, mapping_matrix
+from vffasa.controllers import make_controller
+from vffasa.errors import PhysicalInertiaWarning
+from vffasa.metrics import step_time_stats
+from vffasa.paper import STEP_MEAN_MS, VFFASA_WITHIN_4MS_PCT
+from vffasa.segmented import segmented
+from vffasa.sim import make_scenario, simulate
 
 __all__ = [
     "CONTROLLER_ORDER",
@@ -48,19 +56,13 @@ __all__ = [
     "SCALING_SIZES",
     "fit_exponent",
     "machine_info",
-    "register",
     "run_bench",
 ]
 
-#: Table III of the paper: mean step time [ms] (MATLAB, i7-9700).
-PAPER_MEAN_MS: dict[str, float] = {
-    "mf-pd": 0.207,
-    "dc-pd": 3.135,
-    "vf-mpc": 808.5,
-    "vf-fasa": 3.143,
-}
-#: Share of the paper's VF-FASA cycles within 250 Hz (4 ms) [%].
-PAPER_VFFASA_WITHIN_4MS = 92.7
+#: Table III (:mod:`vffasa.paper`): mean step time [ms] (MATLAB, i7-9700), and the share of
+#: VF-FASA's cycles within 250 Hz (4 ms) [%].
+PAPER_MEAN_MS = STEP_MEAN_MS
+PAPER_VFFASA_WITHIN_4MS = VFFASA_WITHIN_4MS_PCT
 CONTROLLER_ORDER: tuple[str, ...] = ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc")
 SCALING_SIZES: tuple[int, ...] = (2, 4, 8, 16, 32)
 WARMUP = 10
@@ -78,7 +80,6 @@ def machine_info() -> dict[str, Any]:
     except OSError:
         pass
     versions: dict[str, str] = {}
-    import importlib.metadata as md
 
     for dist in ("pin", "proxsuite", "numpy", "scipy", "vffasa"):
         try:
@@ -107,16 +108,10 @@ def fit_exponent(sizes: list[int] | np.ndarray, times: list[float] | np.ndarray)
 
 
 def _stats(step_time: np.ndarray) -> dict[str, float]:
-    from vffasa.metrics import step_time_stats
-
     return step_time_stats(step_time, warmup=WARMUP)
 
 
 def _run(robot: Any, controller: str, allocator: str, scenario: Any, noise: str, seed: int):
-    from vffasa.allocation import make_allocator
-    from vffasa.controllers import make_controller
-    from vffasa.sim import simulate
-
     ctrl = make_controller(controller, robot)
     alloc = make_allocator(allocator, robot)
     t0 = time.perf_counter()
@@ -134,12 +129,6 @@ def _floor(robot: Any, run: Any, alloc: Any) -> dict[str, float]:
     workspace. Infeasible steps are left out: warm-starting a bare workspace through them costs
     milliseconds (a known ProxSuite trap), which would flatter the ratio.
     """
-    import pinocchio as pin
-    from scipy.linalg import lapack
-
-    from vffasa._proxsuite import proxsuite
-    from vffasa.allocation import mapping_matrix
-
     a = run.arrays
     solved = run.metadata["status_codes"].index("solved")
     ticks = np.flatnonzero(np.isfinite(a["step_time"]) & (a["status"] == solved))[WARMUP:]
@@ -214,9 +203,6 @@ def _replay(robot: Any, run: Any, scenario: Any) -> dict[str, float]:
     (another process got the core: with 4 ms scheduler ticks a preempted step shows ~4 ms). The
     CPU-time tail is what this code costs; the wall-time tail includes the machine's other load.
     """
-    from vffasa.allocation import make_allocator
-    from vffasa.controllers import make_controller
-
     a = run.arrays
     ctrl = make_controller("vf-fasa", robot)
     alloc = make_allocator("qp", robot)
@@ -267,9 +253,6 @@ def run_bench(
     Returns:
         A JSON-serializable dict (see the module docstring and ``vffasa bench --json``).
     """
-    from vffasa import robots
-    from vffasa.sim import make_scenario
-
     note = progress or (lambda _label: None)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalInertiaWarning)
@@ -338,9 +321,6 @@ def scaling(
     note: Callable[[str], None],
 ) -> dict[str, Any]:
     """VF-FASA + QP step time on segmented robots of each size, and the fitted exponent."""
-    from vffasa.segmented import segmented
-    from vffasa.sim import make_scenario
-
     points = []
     for n in sizes:
         robot = segmented(n)
@@ -414,51 +394,3 @@ def format_table(res: dict[str, Any]) -> str:
         f"Python {m['python']}, " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()),
     ]
     return "\n".join(lines)
-
-
-def _cmd_bench(args: argparse.Namespace) -> int:
-    from vffasa.progress import ProgressBar
-
-    total = 2 * len(CONTROLLER_ORDER) + len(SCALING_SIZES)
-    bar = ProgressBar(total, "bench", enabled=not args.no_progress)
-    try:
-        res = run_bench(
-            quick=args.quick, noise=args.noise, seed=args.seed, progress=lambda s: bar.update(1, s)
-        )
-    except KeyError as exc:  # a run that produced no step times
-        raise VFFASAError(f"bench: a run produced no control steps ({exc})") from None
-    if args.json:
-        json.dump(res, sys.stdout, indent=2, default=float)
-        sys.stdout.write("\n")
-    else:
-        print(format_table(res))
-    return 0
-
-
-def register(subparsers: Any) -> None:
-    """Add the ``bench`` sub-command to the ``vffasa`` command's subparsers."""
-    p = subparsers.add_parser(
-        "bench", help="time the control step of every controller (the paper's Table III)"
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--quick", action="store_true", help="short runs (well under 30 s)")
-    p.add_argument("--noise", default="low", choices=("none", "low", "high"))
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=_cmd_bench)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run ``bench`` on its own (``python -m vffasa.bench``)."""
-    parser = argparse.ArgumentParser(prog="vffasa")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return int(args.func(args))
-    except VFFASAError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())
