@@ -139,3 +139,31 @@ def test_leg_layer_cost() -> None:
         lc.command(q, v, [True, False, True, True], f, np.zeros(2), target)
     per_call = (time.perf_counter() - t0) / 200
     assert per_call < 2e-3  # generous: ~0.1 ms on a 2-core EPYC; a cap against a per-leg loop
+
+
+def test_as_a_control_steps_leg_layer_on_mujoco() -> None:
+    """ControlStep(..., legs=LegController): the driver's loop, measured joints in, torques out."""
+    from vffasa.allocation import QPAllocator
+    from vffasa.control_step import ControlStep
+    from vffasa.controllers import VFFASA, Reference
+    from vffasa.sim.mujoco_plant import MuJoCoPlant
+
+    robot = vffasa.robots.load("crocodile-full")
+    plant = MuJoCoPlant(robot)
+    plant.reset(robot.standing_configuration(), robot.nominal_foot_positions())
+    step = ControlStep(robot, VFFASA(robot), QPAllocator(robot, mu=0.45), legs=LegController(robot))
+    ref = Reference.hold(np.r_[np.zeros(5), robot.standing_height, robot.torso_reference()])
+    smap = plant.map
+    for _ in range(250):  # 0.5 s
+        contacts = plant.contacts
+        state, meas, _, _ = smap.measure(plant.data, contacts.in_contact, contacts.normals)
+        out = step(state, meas, ref)
+        tau = np.zeros(robot.full_model.nv - 6)
+        names = list(smap.joint_names)
+        tau[[names.index(n) for n in out.joint_names]] = out.joint_torques
+        tau[[names.index(n) for n in robot.torso_joints]] = out.torso_torques
+        contacts = plant.step(tau)
+    weight = pin.computeTotalMass(robot.full_model) * 9.81
+    assert contacts.in_contact.all()
+    assert abs(contacts.forces[:, 2].sum() - weight) < 0.01 * weight
+    assert abs(plant.state()[0][2] - robot.standing_height) < 1e-3

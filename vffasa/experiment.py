@@ -22,8 +22,11 @@ from vffasa.allocation import make_allocator
 from vffasa.controllers import make_controller
 from vffasa.errors import PhysicalInertiaWarning, ScenarioError, UnknownNameError, VFFASAError
 from vffasa.metrics import run_metrics
+from vffasa.option import OptionError
 from vffasa.robot import Robot
 from vffasa.sim import make_scenario, simulate
+from vffasa.sim.mujoco_loop import simulate_mujoco
+from vffasa.sim.plant_kind import PlantKind
 from vffasa.srdf import reference_configuration
 
 __all__ = ["DEFAULT_CONE_MARGIN", "RunSpec", "allocator_mu", "build_robot", "execute"]
@@ -65,6 +68,8 @@ class RunSpec:
         slope_deg: ``crawl`` on a slope: angle [deg].
         slope_direction: ``crawl`` on a slope: "up", "down" or "across".
         cycles: ``crawl``: number of gait cycles.
+        plant: "rigid" (the reduced model on point feet) or "mujoco" (the whole URDF on MuJoCo,
+            :mod:`vffasa.sim.mujoco_loop`).
     """
 
     controller: str = "vf-fasa"
@@ -90,6 +95,7 @@ class RunSpec:
     slope_deg: float = 20.0
     slope_direction: str = "up"
     cycles: int = 3
+    plant: str = "rigid"
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-serializable form."""
@@ -102,6 +108,8 @@ class RunSpec:
         The label, when given, stands for the controller (variants of one controller).
         """
         base = f"{self.label or self.controller}/{self.allocator}/{self.noise}"
+        if self.plant != "rigid":
+            base = f"{base}@{self.plant}"
         return base if self.scenario == "paper" else f"{self.scenario}/{base}"
 
 
@@ -199,17 +207,38 @@ def execute(
         scenario = make_scenario(
             spec.scenario, robot, spec.duration, spec.push_force, scale_push=spec.scale_push
         )
-    run = simulate(
-        robot,
-        controller,
-        allocator,
-        scenario,
-        noise=spec.noise,
-        seed=spec.seed,
-        mu=spec.mu,
-        velocity=spec.velocity,
-        observers=observers,
-    )
+    try:
+        plant = PlantKind.parse(spec.plant)
+    except OptionError as exc:
+        raise ScenarioError(str(exc)) from None
+    if plant is PlantKind.MUJOCO:
+        if spec.velocity != "true":
+            raise ScenarioError(
+                f"velocity source {spec.velocity!r} on the MuJoCo plant; it measures MuJoCo's "
+                "joint velocities (expected 'true')"
+            )
+        run = simulate_mujoco(
+            robot,
+            controller,
+            allocator,
+            scenario,
+            noise=spec.noise,
+            seed=spec.seed,
+            mu=spec.mu,
+            observers=observers,
+        )
+    else:
+        run = simulate(
+            robot,
+            controller,
+            allocator,
+            scenario,
+            noise=spec.noise,
+            seed=spec.seed,
+            mu=spec.mu,
+            velocity=spec.velocity,
+            observers=observers,
+        )
     run.metadata["spec"] = spec.as_dict()
     metrics = run_metrics(run)
     if log_path is not None:

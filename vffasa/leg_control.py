@@ -41,7 +41,8 @@ import pinocchio as pin
 
 from vffasa.errors import ConfigurationError, URDFError
 from vffasa.legs import LegKinematics
-from vffasa.robot import Robot, point_jacobians
+from vffasa.measurement import MeasuredState
+from vffasa.robot import Dynamics, Robot, point_jacobians
 
 __all__ = ["LegCommand", "LegController", "LegGains", "SwingTarget"]
 
@@ -209,6 +210,63 @@ class LegController:
         self._lam2_eye = self.gains.damping**2 * np.eye(3)
         self._posture_kp, self._posture_kd = self.gains.pd("posture")
         self._q_ref_leg = self.q_ref[self.leg_q]
+        # For the LegMapping interface: the full model's 1-DoF joints in q/v order.
+        self._joint_names = tuple(str(model.names[j]) for j in range(2, model.njoints))
+        torso_set = set(self.torso_v.tolist())
+        self._non_torso = np.array(
+            [i for i in range(model.nv - 6) if i + 6 not in torso_set], dtype=int
+        )
+        self._non_torso_names = tuple(self._joint_names[i] for i in self._non_torso)
+        self._state_maps: dict[tuple[str, ...], np.ndarray] = {}
+        self._swing: dict[int, SwingTarget] = {}
+
+    # ---------------------------------------------------------- ControlStep's LegMapping
+    def set_swing(self, swing: Mapping[int, SwingTarget] | None) -> None:
+        """Swing targets :meth:`joint_torques` uses from now on (by foot index; None: none)."""
+        self._swing = dict(swing or {})
+
+    def reset(self) -> None:
+        """Forget swing targets (a :class:`vffasa.control_step.LegMapping` method)."""
+        self._swing = {}
+
+    def joint_torques(
+        self, state: MeasuredState, dynamics: Dynamics, forces: np.ndarray
+    ) -> tuple[tuple[str, ...], np.ndarray]:
+        """Every joint's torque except the torso's, as a control step's leg layer.
+
+        Implements :class:`vffasa.control_step.LegMapping`: ``state`` must measure every joint of
+        the URDF (a robot driver does), ``forces`` are the stance feet's (rows of
+        ``dynamics.stance``); the swing feet follow :meth:`set_swing`'s targets.
+
+        Raises:
+            ConfigurationError: A joint of the URDF that the measurement lacks.
+        """
+        q, v = self._full_state(state)
+        stance = [f in dynamics.stance for f in self.robot.foot_names]
+        f_all = np.zeros((self.n_feet, 3))
+        for row, name in enumerate(dynamics.stance):
+            f_all[self.robot.foot_names.index(name)] = forces[row]
+        cmd = self.command(q, v, stance, f_all, np.zeros(self.robot.n_torso), self._swing)
+        return self._non_torso_names, cmd.torques[self._non_torso]
+
+    def _full_state(self, state: MeasuredState) -> tuple[np.ndarray, np.ndarray]:
+        index = self._state_maps.get(state.joint_names)
+        if index is None:
+            position = {n: i for i, n in enumerate(state.joint_names)}
+            missing = [n for n in self._joint_names if n not in position]
+            if missing:
+                raise ConfigurationError(
+                    f"the leg layer needs every joint of the URDF measured; missing {missing}"
+                )
+            index = np.array([position[n] for n in self._joint_names], dtype=int)
+            self._state_maps[state.joint_names] = index
+        q = np.empty(self.model.nq)
+        v = np.empty(self.model.nv)
+        q[0:3], q[3:7] = state.base_position, state.base_quaternion
+        v[0:3], v[3:6] = state.base_linear_velocity, state.base_angular_velocity
+        q[7:] = np.asarray(state.joint_positions, dtype=float)[index]
+        v[6:] = np.asarray(state.joint_velocities, dtype=float)[index]
+        return q, v
 
     def command(
         self,

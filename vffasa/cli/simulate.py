@@ -16,6 +16,7 @@ from vffasa.errors import VFFASAError
 from vffasa.experiment import RunSpec, build_robot, execute
 from vffasa.paper import CONTROLLER_PARAMS
 from vffasa.sim.noise import NOISE_LEVELS
+from vffasa.sim.plant_kind import PlantKind
 from vffasa.sim.scenarios import SCENARIOS
 
 __all__ = ["cmd_simulate", "print_metrics", "register"]
@@ -40,6 +41,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
     add_ground_arguments(p)
     p.add_argument("--velocity", choices=["true", "filtered"], default="true")
+    p.add_argument(
+        "--plant",
+        choices=PlantKind.values(),
+        default="rigid",
+        help="rigid: the reduced model on point feet; mujoco: the whole URDF (legs, soft "
+        "contacts, joint torques) on MuJoCo",
+    )
     register_simulate_options(p)
     p.add_argument("--out", default=None, help="write the run log (.npz)")
     p.add_argument("--csv", default=None, help="also export the log as CSV")
@@ -145,6 +153,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         mu=args.mu,
         cone_margin=args.cone_margin,
         velocity=args.velocity,
+        plant=args.plant,
     )
     observers = []
     view = None

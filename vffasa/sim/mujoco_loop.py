@@ -28,8 +28,9 @@ step and the acceleration MuJoCo integrated over it, in Pinocchio's coordinates)
 
 Start: MuJoCo cannot start a body with legs with its torso in the ground, so a scenario whose start
 height is below ``min_start_fraction`` × the standing height (the paper's stand-up from 0 mm)
-starts from that fraction instead (the reference rises from there); the legs are put on the
-ground by inverse kinematics. ``metadata["start_height"]`` records it.
+starts from that fraction instead (the reference rises from there); a crawl starts at the first
+instant its planned stand-up reaches that height (the log's time starts there). The legs are put
+on the ground by inverse kinematics. ``metadata["start_height"]`` records it.
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ from vffasa.leg_control import LegController, LegGains, SwingTarget
 from vffasa.measurement import MeasuredState
 from vffasa.robot import Robot
 from vffasa.sim.falls import FallDetector
+from vffasa.sim.gait import CrawlPlan
 from vffasa.sim.log import Run, package_versions
 from vffasa.sim.mujoco_model import MuJoCoSettings
 from vffasa.sim.mujoco_plant import MuJoCoPlant
@@ -124,8 +126,10 @@ def simulate_mujoco(
     full = robot.full_model
     n_joints = full.nv - 6
 
+    t_start = 0.0
     if gait is not None:
-        q0 = gait.initial_configuration()
+        t_start = _gait_start(gait, min_start_fraction * robot.standing_height)
+        q0 = gait.configuration(t_start)
         anchors0 = gait.initial_anchors.copy()
     else:
         q0 = robot.standing_configuration(scenario.start_height)
@@ -136,7 +140,7 @@ def simulate_mujoco(
     liftoff = plant.contacts.positions.copy()
     last_contact = plant.contacts.positions.copy()
 
-    n_steps = round(scenario.duration / dt)
+    n_steps = round((scenario.duration - t_start) / dt)
     recorder = RunRecorder(robot, n_steps, robot if gait is not None else None)
     extra = {
         "joint_torques": np.zeros((n_steps, n_joints)),
@@ -173,7 +177,7 @@ def simulate_mujoco(
     report_every = max(1, n_steps // 100)
 
     for k in range(n_steps):
-        t = k * dt
+        t = t_start + k * dt
         contacts = plant.contacts
         last_contact[contacts.in_contact] = contacts.positions[contacts.in_contact]
         q_true, v_true = plant.state()
@@ -277,6 +281,17 @@ def simulate_mujoco(
     return recorder.run(
         _metadata(robot, step, scenario, plant, legs, noise, seed, dt, mu, end_status, message)
     )
+
+
+def _gait_start(gait: CrawlPlan, height: float) -> float:
+    """First time [s] (1-ms grid) at which the planned base is ``height`` above the ground."""
+    t, end = 0.0, gait.params.stand_time
+    while t < end:
+        q = gait.configuration(t)
+        if q[2] - gait.terrain.height(q[0], q[1]) >= height:
+            return t
+        t += 1e-3
+    return end
 
 
 def _reduced_velocity(v_full: np.ndarray, torso_v_full: np.ndarray) -> np.ndarray:

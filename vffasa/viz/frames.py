@@ -338,8 +338,15 @@ def compute_frames(
     q_ref = np.zeros((m, robot.nq))
     support: list[np.ndarray] = []
     inside = np.zeros(m, dtype=bool)
+    # A MuJoCo log carries the plant's whole configuration: draw the legs as simulated.
+    logged = run.arrays.get("q_full")
+    if logged is not None and np.shape(logged) != (n, robot.full_model.nq):
+        logged = None
     for i in range(m):
-        q_full[i], residual[i] = poser.pose(q[i], feet[i])
+        if logged is None:
+            q_full[i], residual[i] = poser.pose(q[i], feet[i])
+        else:
+            q_full[i] = logged[idx[i]]
         com[i] = robot.center_of_mass(q[i])
         q_ref[i] = configuration_from_paper(x_ref[i])
         pts = feet[i][stance[i]]
