@@ -14,12 +14,14 @@ from typing import Any, NoReturn
 from vffasa.errors import VFFASAError
 from vffasa.experiment import DEFAULT_CONE_MARGIN, build_robot
 from vffasa.robot import Robot
+from vffasa.sim.plant_kind import PlantKind
 from vffasa.sweep import BACKENDS
 from vffasa.tune import load_poles
 
 __all__ = [
     "Parser",
     "add_backend_arguments",
+    "add_plant_argument",
     "add_robot_arguments",
     "load_poles_option",
     "parse_feet",
@@ -38,6 +40,17 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def add_plant_argument(p: argparse.ArgumentParser) -> None:
+    """Add ``--plant {rigid,mujoco}``: the reduced model on point feet, or MuJoCo's full body."""
+    p.add_argument(
+        "--plant",
+        choices=PlantKind.values(),
+        default="rigid",
+        help="rigid: the controller's reduced model on point feet; mujoco: the whole URDF (legs, "
+        "soft contacts, joint torques) on MuJoCo",
+    )
 
 
 def parse_feet(text: str) -> dict[str, str]:

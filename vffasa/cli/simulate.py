@@ -9,14 +9,18 @@ import sys
 from typing import Any
 
 from vffasa.allocation import ALLOCATORS
-from vffasa.cli._common import add_ground_arguments, add_robot_arguments, load_poles_option
+from vffasa.cli._common import (
+    add_ground_arguments,
+    add_plant_argument,
+    add_robot_arguments,
+    load_poles_option,
+)
 from vffasa.cli.crawl import register_simulate_options, spec_fields
 from vffasa.controllers import CONTROLLERS
 from vffasa.errors import VFFASAError
 from vffasa.experiment import RunSpec, build_robot, execute
 from vffasa.paper import CONTROLLER_PARAMS
 from vffasa.sim.noise import NOISE_LEVELS
-from vffasa.sim.plant_kind import PlantKind
 from vffasa.sim.scenarios import SCENARIOS
 
 __all__ = ["cmd_simulate", "print_metrics", "register"]
@@ -41,13 +45,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
     add_ground_arguments(p)
     p.add_argument("--velocity", choices=["true", "filtered"], default="true")
-    p.add_argument(
-        "--plant",
-        choices=PlantKind.values(),
-        default="rigid",
-        help="rigid: the reduced model on point feet; mujoco: the whole URDF (legs, soft "
-        "contacts, joint torques) on MuJoCo",
-    )
+    add_plant_argument(p)
     register_simulate_options(p)
     p.add_argument("--out", default=None, help="write the run log (.npz)")
     p.add_argument("--csv", default=None, help="also export the log as CSV")

@@ -12,6 +12,7 @@ import numpy as np
 
 from vffasa.cli._common import (
     add_backend_arguments,
+    add_plant_argument,
     load_poles_option,
     parse_list,
     run_standalone,
@@ -60,6 +61,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--scenario", default="paper", help="scenario (default paper)")
     p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
     p.add_argument("--robot", default=None, help="built-in robot or URDF path")
+    add_plant_argument(p)
     p.add_argument(
         "--controller-model",
         choices=["full", "diagonal"],
@@ -94,6 +96,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             scenario=args.scenario,
             robot=args.robot or "crocodile",
             duration=args.duration,
+            plant=args.plant,
         )
         axes: dict[str, list[Any]] = {
             "allocator": parse_list(args.allocators),

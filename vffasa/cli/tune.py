@@ -6,7 +6,12 @@ import argparse
 from collections.abc import Sequence
 from typing import Any
 
-from vffasa.cli._common import add_backend_arguments, add_ground_arguments, run_standalone
+from vffasa.cli._common import (
+    add_backend_arguments,
+    add_ground_arguments,
+    add_plant_argument,
+    run_standalone,
+)
 from vffasa.experiment import RunSpec
 from vffasa.paper import CONTROLLER_PARAMS
 from vffasa.sweep import parse_ints
@@ -32,6 +37,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--allocator", default="qp", help="allocator (pinv, qp)")
     add_ground_arguments(p)
     p.add_argument("--robot", default=None, help="built-in robot or URDF path")
+    add_plant_argument(p)
     p.add_argument(
         "--controller-model",
         choices=["full", "diagonal"],
@@ -70,6 +76,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         mu=args.mu,
         cone_margin=args.cone_margin,
         scale_push=args.scale_push,
+        plant=args.plant,
     )
     weights = None
     if args.state_weights:
