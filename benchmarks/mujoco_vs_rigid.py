@@ -123,9 +123,21 @@ def main(out: Path) -> dict[str, object]:
     extra: dict[str, object] = {}
     for plant in PLANTS:
         nominal, _ = _run(
-            robot, "vf-fasa", "qp", False, make_scenario("fault-nominal", robot), plant
+            robot,
+            "vf-fasa",
+            "qp",
+            False,
+            make_scenario("fault-nominal", robot, push_force=(0.0, 100.0, 0.0)),
+            plant,
         )
-        leg, _ = _run(robot, "vf-fasa", "qp", False, make_scenario("fault-leg", robot), plant)
+        leg, _ = _run(
+            robot,
+            "vf-fasa",
+            "qp",
+            False,
+            make_scenario("fault-leg", robot, push_force=(0.0, 100.0, 0.0)),
+            plant,
+        )
         fault = fault_reduction(run_metrics(leg), run_metrics(nominal))
         crawl_run, wall = _run(
             robot, "vf-fasa", "qp", False, make_scenario("crawl", robot, cycles=3), plant

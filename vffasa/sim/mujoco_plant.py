@@ -10,8 +10,9 @@ effort limits), applies pushes through ``xfrc_applied`` and decides contact itse
 * its **measured force** is the sum over its contacts of ``mj_contactForce`` rotated to {w} —
   the ground's force on the foot, the quantity the allocator commands;
 * it **slips** when its foot frame moves tangentially to the ground faster than
-  ``slip_speed`` [m/s] while in contact; the tangential path length while in contact is
-  accumulated as its **slip distance** [m].
+  ``slip_speed`` [m/s] while in contact (its displacement over the step, tangential to the
+  contact normal, over dt); the tangential path length while in contact is accumulated as its
+  **slip distance** [m].
 
 Touchdown and lift-off therefore come from MuJoCo, not from a plan; the closed loop
 (:mod:`vffasa.sim.mujoco_loop`) decides from them which feet the allocator sees.
@@ -19,7 +20,6 @@ Touchdown and lift-off therefore come from MuJoCo, not from a plan; the closed l
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -61,7 +61,8 @@ class FootContacts:
         forces: Ground force on each foot in {w} (n_feet, 3) [N] (``mj_contactForce``).
         normals: Contact normal of each foot in {w}, pointing up (n_feet, 3) (+z when none).
         positions: World position of each foot frame (n_feet, 3) [m].
-        slip_speed: Tangential speed of each foot frame while in contact (n_feet,) [m/s].
+        slip_speed: Tangential speed of each foot frame over the last step while in contact
+            (n_feet,) [m/s] (0 for feet not in contact).
         slipping: Whether each foot slips (n_feet,).
         other_contacts: Number of ground contacts of geoms that are not feet (knees, torso).
     """
@@ -119,7 +120,7 @@ class MuJoCoPlant:
         self._ground = self.mj.ground_geom
         self._sites = np.array(self.mj.foot_sites, dtype=int)
         self._up = np.array([0.0, 0.0, 1.0])
-        self._vel6 = np.zeros(6)
+        self._last_positions = np.array(self.data.site_xpos[self._sites])
         self.kinematics = LegKinematics(robot)
         self.contacts = self._read_contacts()
 
@@ -135,6 +136,7 @@ class MuJoCoPlant:
         self.map.to_mujoco(q, v, self.data)
         mujoco.mj_forward(self.model, self.data)
         self.slip_distance[:] = 0.0
+        self._last_positions = np.array(self.data.site_xpos[self._sites])
         self.contacts = self._read_contacts()
 
     def reset(self, q_reduced: np.ndarray, foot_positions: np.ndarray) -> np.ndarray:
@@ -222,7 +224,7 @@ class MuJoCoPlant:
 
     # ------------------------------------------------------------------ contacts
     def _read_contacts(self) -> FootContacts:
-        m, d = self.model, self.data
+        d = self.data
         n = self.n_feet
         forces = np.zeros((n, 3))
         normals = np.zeros((n, 3))
@@ -243,7 +245,8 @@ class MuJoCoPlant:
                 # frame (normal, then the two tangents) — what mj_contactForce copies out — the
                 # force of geom1 on geom2, with the frame's normal pointing from geom1 to geom2.
                 adr = np.asarray(con.efc_address)[sel]
-                local = d.efc_force[adr[:, None] + np.arange(3)]  # (c, 3)
+                efc = d.efc_force
+                local = np.stack([efc[adr], efc[adr + 1], efc[adr + 2]], axis=1)  # (c, 3)
                 frame = np.asarray(con.frame)[sel].reshape(-1, 3, 3)
                 sign = np.where(ground1[sel], 1.0, -1.0)[:, None]
                 world = sign * np.einsum("cji,cj->ci", frame, local)
@@ -258,14 +261,11 @@ class MuJoCoPlant:
         normals[none] = self._up
         in_contact = (forces * normals).sum(axis=1) > self.contact_threshold
         positions = d.site_xpos[self._sites]
-        speed = np.zeros(n)
-        vel = self._vel6
-        for k in np.nonzero(in_contact)[0].tolist():
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self._sites[k], vel, 0)
-            lin = vel[3:]
-            nk = normals[k]
-            tangential = lin - (lin @ nk) * nk
-            speed[k] = math.sqrt(float(tangential @ tangential))
+        # Slip: the foot frames' displacement over the step, tangential to the ground.
+        step = positions - self._last_positions
+        step -= (step * normals).sum(axis=1)[:, None] * normals
+        speed = np.sqrt((step * step).sum(axis=1)) / self.dt * in_contact
+        self._last_positions = positions
         return FootContacts(
             in_contact=in_contact,
             forces=forces,

@@ -154,7 +154,13 @@ class MuJoCoStateMap:
         w, x, y, z = data.qpos[3:7]
         R = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
         out = np.empty(self.full.nv)
-        out[0:3] = R.T @ qacc[0:3] - np.cross(v[3:6], v[0:3])
+        w_, v_ = v[3:6].tolist(), v[0:3].tolist()  # ω × v_b, without np.cross's overhead
+        cross = (
+            w_[1] * v_[2] - w_[2] * v_[1],
+            w_[2] * v_[0] - w_[0] * v_[2],
+            w_[0] * v_[1] - w_[1] * v_[0],
+        )
+        out[0:3] = R.T @ qacc[0:3] - np.array(cross)
         out[3:6] = qacc[3:6]
         out[self.pin_v] = qacc[self.mj_v]
         return out
