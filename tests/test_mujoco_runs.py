@@ -109,10 +109,10 @@ def _edge_run(robot: vffasa.Robot, fraction: float, duration: float = 1.0) -> tu
 def test_slip_of_a_foot_at_the_cone_edge_with_and_without_margin(croc: vffasa.Robot) -> None:
     """rf at the edge of the true cone (margin 0) and at the default margin (0.9 μ), 1 s each."""
     slip_edge, ratio_edge = _edge_run(croc, 1.0)
-    slip_margin, ratio_margin = _edge_run(croc, DEFAULT_CONE_MARGIN)
+    slip_margin, ratio_margin = _edge_run(croc, 1.0 - DEFAULT_CONE_MARGIN)
     print(
         f"rf slip in 1 s: at the cone's edge {slip_edge:.2f} mm, "
-        f"at {DEFAULT_CONE_MARGIN} mu {slip_margin:.2f} mm"
+        f"{DEFAULT_CONE_MARGIN:.0%} inside it {slip_margin:.2f} mm"
     )
     assert ratio_edge == pytest.approx(0.5) and ratio_margin == pytest.approx(0.45)
     # MuJoCo's soft friction creeps under any tangential load, more the nearer the edge.
