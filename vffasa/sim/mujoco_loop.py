@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -56,6 +56,7 @@ from vffasa.sim.log import Run, package_versions
 from vffasa.sim.mujoco_model import MuJoCoSettings
 from vffasa.sim.mujoco_plant import MuJoCoPlant
 from vffasa.sim.noise import NoiseModel
+from vffasa.sim.plant import PlantStep
 from vffasa.sim.recorder import STATUS_CODES, RunRecorder
 from vffasa.sim.scenarios import Scenario
 from vffasa.sim.schedules import PushSchedule, WeightSchedule
@@ -251,8 +252,13 @@ def simulate_mujoco(
             v_red_true,
             ref,
             command,
-            (contacts_next.forces, applied[torso_v_full - 6], contacts_next.slipping),
-            (stance, contacts.positions),
+            PlantStep(
+                contacts_next.forces,
+                applied[torso_v_full - 6],
+                contacts_next.slipping,
+                cmd.saturated[torso_v_full - 6],
+            ),
+            _Feet(stance, contacts.positions),
             w,
         )
         logs["step_time"][k] = t2 - t0
@@ -292,6 +298,14 @@ def _gait_start(gait: CrawlPlan, height: float) -> float:
             return t
         t += 1e-3
     return end
+
+
+@dataclass(frozen=True, slots=True)
+class _Feet:
+    """The stance set the allocator saw and the measured foot points, for the recorder."""
+
+    stance: np.ndarray
+    anchors: np.ndarray
 
 
 def _reduced_velocity(v_full: np.ndarray, torso_v_full: np.ndarray) -> np.ndarray:

@@ -9,13 +9,15 @@ times; ``com`` when asked for).
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 
 from vffasa.allocation.base import AllocationStatus, Weights
 from vffasa.controllers.base import Reference
 from vffasa.robot import Robot
 from vffasa.sim.log import Run
-from vffasa.sim.plant import PlantStep, RigidPlant
+from vffasa.sim.plant import PlantStep
 from vffasa.state import base_rotation, paper_configuration, paper_from_pinocchio
 
 __all__ = ["STATUS_CODES", "RunRecorder"]
@@ -23,6 +25,20 @@ __all__ = ["STATUS_CODES", "RunRecorder"]
 #: Allocation status ↔ the integer code stored in logs (-1: no control tick at that sample).
 STATUS_CODES: tuple[str, ...] = tuple(s.value for s in AllocationStatus)
 _STATUS_INDEX = {status: i for i, status in enumerate(AllocationStatus)}
+
+
+class FootState(Protocol):
+    """What the recorder logs of a plant after a step: its stance set and foot points."""
+
+    @property
+    def stance(self) -> np.ndarray:
+        """Stance mask (n_feet,)."""
+        ...
+
+    @property
+    def anchors(self) -> np.ndarray:
+        """World foot points (n_feet, 3) [m]."""
+        ...
 
 
 class RunRecorder:
@@ -80,7 +96,7 @@ class RunRecorder:
         reference: Reference,
         command: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
         applied: PlantStep,
-        plant: RigidPlant,
+        plant: FootState,
         weights: Weights,
     ) -> np.ndarray:
         """Log plant step ``k`` and return the base rotation ^wR_b at q (for the fall check).
