@@ -9,7 +9,9 @@ controller at every step):
    noise of :mod:`vffasa.sim.noise` on the base, the torso angles and the stance feet's positions;
 2. the stance set the allocator sees: the feet MuJoCo has in contact, minus a planned swing foot
    in the first half of its swing (it is lifting off); a foot that touches down early enters it,
-   one that lands late stays out of it until it touches. When it is empty (the robot jumped or
+   one that lands late stays out of it until it touches (its leg reaching 10 mm below the
+   foothold), and a foot that leaves the ground at the end of its unload ramp is held where it
+   last touched until its swing starts. When it is empty (the robot jumped or
    bounced) nothing is allocated and every leg reaches for where its foot last touched;
 3. reduced model (base + torso, legs locked) → ``controller.virtual_force`` →
    ``allocator.allocate`` (with MuJoCo's contact normals), plus actuation noise on forces and
@@ -172,6 +174,7 @@ def simulate_mujoco(
     )
     com_data = full.createData()
     planned_swing_start = np.full(n_feet, np.nan)
+    landing = np.zeros(n_feet, dtype=bool)  # swung and not yet touched down
     zero3 = np.zeros(3)
     command = (np.zeros(nv), np.zeros(6 + nj), np.zeros((n_feet, 3)), np.zeros(nj))
     end_status, message = "ok", ""
@@ -195,10 +198,15 @@ def simulate_mujoco(
             for i in range(n_feet):
                 if planned[i]:
                     planned_swing_start[i] = np.nan
-                    if not stance[i]:  # late: reach down to the foothold
+                    if stance[i]:
+                        landing[i] = False
+                    elif landing[i]:  # a late touchdown: reach down to the foothold
                         p = gait.ground_point(i, t) - 0.01 * contacts.normals[i]
                         swing[i] = SwingTarget(p, zero3, zero3)
+                    else:  # unloaded before its swing and off the ground: hold it there
+                        swing[i] = SwingTarget(last_contact[i], zero3, zero3)
                     continue
+                landing[i] = True
                 if math.isnan(planned_swing_start[i]):
                     planned_swing_start[i] = t
                     liftoff[i] = contacts.positions[i]
@@ -373,9 +381,14 @@ def _mujoco_version() -> str:
 
 
 def _swing_target(
-    gait: object, i: int, t: float, start: np.ndarray, h: float = 1e-3
+    gait: CrawlPlan, i: int, t: float, start: np.ndarray, h: float = 1e-3
 ) -> SwingTarget:
-    """The gait's swing point of foot ``i`` at ``t`` with central-difference rates."""
-    f = gait.swing_position  # type: ignore[attr-defined]
-    p0, p1, p2 = f(i, t - h, start=start), f(i, t, start=start), f(i, t + h, start=start)
-    return SwingTarget(p1, (p2 - p0) / (2 * h), (p2 - 2 * p1 + p0) / (h * h))
+    """The gait's swing point of foot ``i`` at ``t`` with forward-difference rates.
+
+    Forward differences stay inside the swing: at lift-off the planned point jumps from the
+    planned foothold to where the foot really was (``start``), and a central difference across
+    that step would ask for an acceleration of thousands of m/s².
+    """
+    f = gait.swing_position
+    p0, p1, p2 = f(i, t, start=start), f(i, t + h, start=start), f(i, t + 2 * h, start=start)
+    return SwingTarget(p0, (4 * p1 - 3 * p0 - p2) / (2 * h), (p2 - 2 * p1 + p0) / (h * h))
