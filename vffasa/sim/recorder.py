@@ -15,6 +15,7 @@ import numpy as np
 
 from vffasa.allocation.base import AllocationStatus, Weights
 from vffasa.controllers.base import Reference
+from vffasa.limits import check_log_fits
 from vffasa.robot import Robot
 from vffasa.sim.log import Run
 from vffasa.sim.plant import PlantStep
@@ -50,9 +51,14 @@ class RunRecorder:
         com_of: When given, the robot whose whole-body CoM is logged as ``com`` (N, 3) [m].
     """
 
-    def __init__(self, robot: Robot, n_steps: int, com_of: Robot | None = None) -> None:
+    def __init__(
+        self, robot: Robot, n_steps: int, com_of: Robot | None = None, dt: float = 0.002
+    ) -> None:
         n_feet, nj, nv = len(robot.feet), robot.n_torso, robot.nv
         n = 6 + nj
+        # the arrays below, per step: 8-byte floats plus the int8 status and two bool masks
+        floats = 5 + robot.nq + 2 * nv + 5 * n + 10 * n_feet + 3 * nj
+        check_log_fits(n_steps * dt, dt, 8 * floats + 1 + 2 * n_feet)  # before allocating
         self.feet = robot.foot_names
         self.com_of = com_of
         self.arrays: dict[str, np.ndarray] = {
