@@ -90,7 +90,7 @@ def test_height_field_and_slope_match_the_terrain(croc: vffasa.Robot) -> None:
 def test_a_urdf_mujoco_refuses_is_one_line_naming_the_link() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        robot = vffasa.robots.load("crocodile")
+        robot = vffasa.robots.load("crocodile-published")
     with pytest.raises(MuJoCoModelError) as info:
         build_mujoco_model(robot)
     message = str(info.value)

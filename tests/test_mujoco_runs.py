@@ -5,6 +5,7 @@ Default runs stay at ≤ 1.8 s of simulated time; the 3-cycle crawl is marked sl
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import replace
 
@@ -74,7 +75,8 @@ def _edge_run(robot: vffasa.Robot, fraction: float, duration: float = 1.0) -> tu
 
     The squeeze is a pair of equal and opposite tangential forces on the diagonal feet rf and lh,
     along the line between them: zero net force and zero net moment, so the torso's balance is
-    the controller's allocation; rf's commanded |f_t| / f_n is exactly ``fraction`` × μ.
+    the controller's allocation; the squeeze is sized so that rf's commanded |f_t| / f_n (the
+    allocation's own tangential force plus the squeeze) is exactly ``fraction`` × μ.
 
     Returns:
         rf's slip distance [mm] and its largest commanded |f_t| / f_n.
@@ -98,7 +100,10 @@ def _edge_run(robot: vffasa.Robot, fraction: float, duration: float = 1.0) -> tu
         f = out.force_map(robot.foot_names)
         d = contacts.positions[rf, :2] - contacts.positions[lh, :2]
         d /= np.linalg.norm(d)
-        squeeze = fraction * 0.5 * min(f[rf, 2], f[lh, 2])
+        # |f_t,rf + T d| = fraction μ f_n,rf: the squeeze T on top of the allocation's own f_t.
+        a_t, r = f[rf, :2], fraction * 0.5 * f[rf, 2]
+        ad = float(a_t @ d)
+        squeeze = -ad + math.sqrt(max(ad * ad - float(a_t @ a_t) + r * r, 0.0))
         f[rf, :2] += squeeze * d
         f[lh, :2] -= squeeze * d
         worst = max(worst, float(np.hypot(*f[rf, :2]) / f[rf, 2]))
@@ -131,7 +136,7 @@ def test_three_cycle_crawl_walks_the_commanded_distance(croc: vffasa.Robot) -> N
 
 def test_bad_input_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     cases = [
-        ["--robot", "crocodile"],  # MuJoCo refuses Table II's b_f1 inertia
+        ["--robot", "crocodile-published"],  # MuJoCo refuses the printed b_f1 inertia
         [
             "--robot",
             str(vffasa.robots.urdf_dir() / "crocodile.urdf"),
@@ -146,7 +151,10 @@ def test_bad_input_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str]) ->
     for argv, word in zip(cases, expect, strict=True):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            code = main(["simulate", "--plant", "mujoco", "--duration", "0.1", *argv])
+            try:
+                code = main(["simulate", "--plant", "mujoco", "--duration", "0.1", *argv])
+            except SystemExit as exc:  # argparse rejects some values itself, also with exit 2
+                code = exc.code
         err = capsys.readouterr().err.strip()
         assert code == 2, argv
         assert len(err.splitlines()) == 1 and word in err.lower(), err

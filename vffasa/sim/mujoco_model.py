@@ -266,7 +266,7 @@ def _compile_error(robot: Robot, exc: Exception) -> MuJoCoModelError:
     if "A + B >= C" in text:
         hint = (
             " (the triangle inequality, which every rigid body satisfies); give the link a "
-            "physically valid inertia — for the paper's robot use 'crocodile-full'"
+            "physically valid inertia — for the paper's robot with legs use 'crocodile-full'"
         )
     where = f" at link {element!r}" if element else ""
     return MuJoCoModelError(
