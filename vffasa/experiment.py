@@ -33,7 +33,6 @@ from vffasa.option import OptionError
 from vffasa.robot import Robot
 from vffasa.sim import make_scenario, simulate
 from vffasa.sim.log import check_writable_file
-from vffasa.sim.mujoco_loop import simulate_mujoco
 from vffasa.sim.plant_kind import PlantKind
 from vffasa.srdf import reference_configuration
 
@@ -233,6 +232,9 @@ def execute(
     except OptionError as exc:
         raise ScenarioError(str(exc)) from None
     if plant is PlantKind.MUJOCO:
+        # Imported here: no rigid-plant run or command should pay for importing MuJoCo.
+        from vffasa.sim.mujoco_loop import simulate_mujoco
+
         if spec.velocity != "true":
             raise ScenarioError(
                 f"velocity source {spec.velocity!r} on the MuJoCo plant; it measures MuJoCo's "
