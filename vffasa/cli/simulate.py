@@ -10,7 +10,12 @@ from typing import Any
 
 from vffasa.allocation import ALLOCATORS
 from vffasa.cli import _types as ct
-from vffasa.cli._common import add_ground_arguments, add_robot_arguments, load_poles_option
+from vffasa.cli._common import (
+    add_ground_arguments,
+    add_plant_argument,
+    add_robot_arguments,
+    load_poles_option,
+)
 from vffasa.cli.crawl import register_simulate_options, spec_fields
 from vffasa.controllers import CONTROLLERS
 from vffasa.errors import VFFASAError
@@ -44,6 +49,7 @@ def register(subparsers: Any) -> None:
     )
     add_ground_arguments(p)
     p.add_argument("--velocity", choices=["true", "filtered"], default="true")
+    add_plant_argument(p)
     register_simulate_options(p)
     p.add_argument("--out", default=None, help="write the run log (.npz)")
     p.add_argument("--csv", default=None, help="also export the log as CSV")
@@ -149,6 +155,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         mu=args.mu,
         cone_margin=args.cone_margin,
         velocity=args.velocity,
+        plant=args.plant,
     )
     if args.csv:
         check_writable_file(args.csv, "--csv")  # before the run, not after it

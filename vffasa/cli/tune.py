@@ -7,7 +7,12 @@ from collections.abc import Sequence
 from typing import Any
 
 from vffasa.cli import _types as ct
-from vffasa.cli._common import add_backend_arguments, add_ground_arguments, run_standalone
+from vffasa.cli._common import (
+    add_backend_arguments,
+    add_ground_arguments,
+    add_plant_argument,
+    run_standalone,
+)
 from vffasa.experiment import RunSpec
 from vffasa.paper import CONTROLLER_PARAMS
 from vffasa.poles_io import read_poles
@@ -36,6 +41,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--allocator", default="qp", help="allocator (pinv, qp)")
     add_ground_arguments(p)
     p.add_argument("--robot", default=None, help="built-in robot or URDF path")
+    add_plant_argument(p)
     p.add_argument(
         "--controller-model",
         choices=["full", "diagonal"],
@@ -80,6 +86,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         mu=args.mu,
         cone_margin=args.cone_margin,
         scale_push=True if args.scale_push else None,
+        plant=args.plant,
     )
     weights = None
     if args.state_weights:
