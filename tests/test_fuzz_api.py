@@ -193,3 +193,24 @@ def test_hostile_table_in_fresh_interpreters():
     assert out.stdout.rstrip().endswith(
         "0 of the cases did not end with one line and exit 2 and nothing left behind"
     ), out.stdout
+
+
+@FAST
+@given(
+    a=st.floats(-50.0, 50.0),
+    b=st.floats(-50.0, 50.0),
+)
+def test_angle_errors_are_the_short_way_round(a, b):
+    """state_error's angle part vs the argument of e^{i(a−b)} (an independent construction)."""
+    from vffasa.state import state_error
+
+    x = np.array([a, a, a, 1.0, 2.0, 3.0, a])
+    xr = np.array([b, b, b, 0.5, 2.5, 3.0, b])
+    err = state_error(x, xr)
+    expected = np.angle(np.exp(1j * (a - b)))
+    for e in err[:3]:
+        assert -math.pi <= e < math.pi
+        assert math.isclose(math.cos(e), math.cos(expected), abs_tol=1e-9)
+        assert math.isclose(math.sin(e), math.sin(expected), abs_tol=1e-9)
+    np.testing.assert_allclose(err[3:6], [0.5, -0.5, 0.0])
+    assert err[6] == pytest.approx(a - b)  # torso joints are not wrapped: they have limits
