@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -124,6 +125,13 @@ def cmd_tune(args: argparse.Namespace) -> int:
         )
     print("poles            " + ", ".join(f"{p:.3f}" for p in result.poles))
     print(f"poles file       {path}  (vffasa simulate --controller-model diagonal --poles {path})")
+    if (
+        cost.fall_penalty > 0
+        and min((c for _, c, _ in result.history), default=0.0) >= cost.fall_penalty
+    ):
+        # a failed or fallen run costs at least the penalty: no candidate ever completed a run
+        print("vffasa: error: every candidate's runs fell or failed", file=sys.stderr)
+        return 1
     return 0
 
 
