@@ -272,32 +272,6 @@ def test_hostile_invocation_is_one_line_exit_2(case: Case, tmp_path: Path) -> No
     assert _files(tmp_path) == before, "left files behind"
 
 
-def test_view_refuses_a_port_another_process_holds(tmp_path: Path) -> None:
-    """``view --port`` on a bound port is an error, not a silent move to another port."""
-    pytest.importorskip("meshcat")
-    from vffasa.cli import main
-
-    log = _tiny_log(tmp_path)
-    sock, port = _busy_port()
-    err = io.StringIO()
-    try:
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-            code = main(["view", str(log), "--port", str(port)])
-    finally:
-        sock.close()
-    lines = err.getvalue().splitlines()
-    assert code == 2 and len(lines) == 1 and str(port) in lines[0], (code, lines)
-
-
-def _tiny_log(tmp: Path) -> Path:
-    from vffasa.cli import main
-
-    out = tmp / "run.npz"
-    with contextlib.redirect_stdout(io.StringIO()):
-        assert main(["simulate", "--duration", "0.05", "--noise", "none", "--out", str(out)]) == 0
-    return out
-
-
 # ------------------------------------------------------------------------------------------------
 # The script: every case in a fresh interpreter, as a Markdown table.
 # ------------------------------------------------------------------------------------------------

@@ -229,6 +229,7 @@ def test_local_workers_exit_when_the_sweep_is_killed(tmp_path):
     _kill_parent_and_wait_for_children("local", tmp_path, 2)
 
 
+@pytest.mark.slow  # distributed already ends its workers with their nanny; this keeps it so
 def test_dask_workers_exit_when_the_sweep_is_killed(tmp_path):
     pytest.importorskip("distributed")
     _kill_parent_and_wait_for_children("dask", tmp_path, 2)

@@ -659,12 +659,12 @@ class Robot:
             or v.shape != self._v_shape
         ):
             return self.check_configuration(q), self.check_velocity(v)
-        ql = q.tolist()
-        if not (math.isfinite(sum(ql)) and math.isfinite(sum(v.tolist()))):
+        ql, vl = q.tolist(), v.tolist()
+        if not (math.isfinite(sum(ql)) and math.isfinite(sum(vl))):
             return self.check_configuration(q), self.check_velocity(v)  # raises, names the cause
         if max(abs(ql[0]), abs(ql[1]), abs(ql[2])) > MAX_BASE_POSITION:
             self.check_configuration(q)  # raises
-        if not float(v @ v) <= MAX_SPEED * MAX_SPEED:
+        if max(map(abs, vl), default=0.0) > MAX_SPEED:
             self.check_velocity(v)  # raises
         qx, qy, qz, qw = ql[3:7]
         norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)

@@ -90,8 +90,9 @@ def _check_inertial(path: Path, link: ET.Element) -> None:
             [c["ixz"], c["iyz"], c["izz"]],
         ]
     )
-    if mass > 0.0:
-        moments = np.linalg.eigvalsh(tensor)
+    scale = float(np.max(np.abs(tensor)))
+    if mass > 0.0 and scale > 0.0:
+        moments = np.linalg.eigvalsh(tensor / scale) * scale  # scaled: no overflow
         if moments[0] < -1e-12 * max(1.0, float(np.abs(moments).max())):
             raise URDFError(
                 f"{path}: link {name!r} has an inertia with a negative principal moment "
@@ -113,7 +114,7 @@ def _check_joint(path: Path, joint: ET.Element) -> None:
     if len(parts) != 3:
         raise URDFError(f"{path}: joint {name!r} has axis {text!r}; expected 3 numbers")
     axis = np.array([_number(p, f"joint {name!r}: axis component", path) for p in parts])
-    if float(np.linalg.norm(axis)) < 1e-9:
+    if float(np.max(np.abs(axis))) < 1e-9:  # no norm: huge components would overflow
         raise URDFError(f"{path}: joint {name!r} has a zero axis {text!r}; expected a direction")
     limit = joint.find("limit")
     if limit is not None and kind != "continuous":
