@@ -27,8 +27,8 @@ HEAVY = (
 )
 #: The ProxSuite loader must choose the build before the first import.
 LOADERS = {"_proxsuite.py": ("proxsuite",)}
-#: Modules whose function-level imports their owners are removing (docs/architecture.md).
-PENDING = ("sweep.py", "sweep/", "reproduce.py", "robots.py")
+#: Modules whose function-level imports their owners are still removing.
+PENDING = ("reproduce.py", "robots.py")
 
 
 def _allowed(module: str, names: tuple[str, ...]) -> bool:

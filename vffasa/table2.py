@@ -27,6 +27,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from vffasa.robot import Robot
+from vffasa.state import state_names
 
 __all__ = [
     "PAPER_PUSH_FORCES",
@@ -202,8 +203,6 @@ def model_coupling(robot: Robot, reference_point: str = "base-origin") -> ModelC
     Raises:
         ValueError: An unknown reference point.
     """
-    from vffasa.state import state_names
-
     if reference_point not in ("base-origin", "link-b-com"):
         raise ValueError(
             f"reference point {reference_point!r}; expected 'base-origin' or 'link-b-com'"

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from vffasa.errors import URDFError
+from vffasa.urdf_reader import read_xml
 
 __all__ = ["check_urdf"]
 
@@ -49,12 +50,7 @@ def check_urdf(path: str | Path) -> None:
         URDFError: The file is not XML, or the first problem found (the link or joint named).
     """
     path = Path(path)
-    try:
-        root = ET.parse(str(path)).getroot()
-    except (OSError, ET.ParseError) as exc:
-        raise URDFError(f"cannot read URDF {path}: {exc}") from None
-    if root.tag != "robot":
-        raise URDFError(f"{path} is not a URDF: root element is <{root.tag}>, expected <robot>")
+    root = read_xml(path)
     for kind in ("link", "joint"):
         names = Counter(el.get("name", "") for el in root.findall(kind))
         repeated = sorted(n for n, k in names.items() if k > 1)

@@ -6,11 +6,11 @@ is no longer in the model. :func:`link_inertials` reads them with yourdfpy, once
 (cached on path, size and modification time), for the inertia check
 (:mod:`vffasa.inertia`) and :meth:`vffasa.Robot.link_com`.
 
-:func:`read_urdf` first checks that the file exists, is well-formed XML and has a ``<robot>`` root
-(yourdfpy itself falls back to a recovering parser and returns an empty robot on broken XML), then
-parses it with yourdfpy without loading meshes (yourdfpy is imported then: it costs about 1 s).
-Every failure is a :class:`~vffasa.errors.URDFError`
-that names the file.
+:func:`read_xml` parses the file strictly (it exists, is well-formed XML, has a ``<robot>`` root);
+:mod:`vffasa.urdf_checks` reads the text as written from it. :func:`read_urdf` runs that check
+(yourdfpy itself falls back to a recovering parser and returns an empty robot on broken XML),
+then parses the file with yourdfpy without loading meshes (yourdfpy is imported then: about 1 s).
+Every failure is a :class:`~vffasa.errors.URDFError` that names the file.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from vffasa.errors import URDFError
 if TYPE_CHECKING:
     import yourdfpy
 
-__all__ = ["LinkInertial", "link_inertials", "read_urdf"]
+__all__ = ["LinkInertial", "link_inertials", "read_urdf", "read_xml"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,6 +58,23 @@ def _existing(path: str | Path) -> Path:
     return path
 
 
+def read_xml(path: str | Path) -> ET.Element:
+    """The URDF's XML root, parsed strictly (for checks that need the text as written).
+
+    Raises:
+        URDFError: A missing or unreadable file, XML that is not well-formed, or a root element
+            other than ``<robot>``.
+    """
+    path = _existing(path)
+    try:
+        root = ET.parse(str(path)).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise URDFError(f"cannot read URDF {path}: {exc}") from exc
+    if root.tag != "robot":
+        raise URDFError(f"{path} is not a URDF: root element is <{root.tag}>, expected <robot>")
+    return root
+
+
 def read_urdf(path: str | Path) -> yourdfpy.URDF:
     """Parse a URDF with yourdfpy (no meshes, no scene graph).
 
@@ -70,13 +87,8 @@ def read_urdf(path: str | Path) -> yourdfpy.URDF:
     # machine), so it is loaded on the first URDF read, not by ``import vffasa``.
     import yourdfpy
 
-    path = _existing(path)
-    try:
-        root = ET.parse(str(path)).getroot()
-    except (OSError, ET.ParseError) as exc:
-        raise URDFError(f"cannot read URDF {path}: {exc}") from exc
-    if root.tag != "robot":
-        raise URDFError(f"{path} is not a URDF: root element is <{root.tag}>, expected <robot>")
+    path = Path(path)
+    read_xml(path)
     try:
         return yourdfpy.URDF.load(
             str(path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
