@@ -8,8 +8,6 @@ import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numpy as np
-
 from vffasa.cli import _types as ct
 from vffasa.cli._common import (
     add_backend_arguments,
@@ -28,18 +26,9 @@ from vffasa.sweep import (
     run_sweep,
     specs_from_file,
 )
+from vffasa.sweep.rows import jsonable
 
 __all__ = ["cmd_sweep", "main", "print_summary", "register"]
-
-
-def _json_default(x: Any) -> Any:
-    if isinstance(x, (tuple, set)):
-        return list(x)
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    raise TypeError(f"{type(x).__name__} is not JSON-serializable")
 
 
 def register(subparsers: Any) -> None:
@@ -123,7 +112,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         )
     if args.dry_run:
         for i, s in enumerate(specs):
-            print(i, run_id(s), json.dumps(s.as_dict(), default=_json_default))
+            print(i, run_id(s), json.dumps(s.as_dict(), default=jsonable))
         return 0
     result = run_sweep(
         specs,
