@@ -41,6 +41,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from vffasa.claim_map import COMPACT, FULL, render_markdown, run_claim_map
+from vffasa.claims import CLAIMS, judge_claims
 from vffasa.controllers import CONTROLLERS as CONTROLLER_REGISTRY
 from vffasa.controllers import make_controller
 from vffasa.errors import (
@@ -102,21 +104,6 @@ REPORT_ROWS = ("vf-fasa", FULL_M, "mf-pd", "dc-pd", "vf-mpc", "vf-mpc-paper")
 PAPER = {key: {**values, "vf-mpc-paper": values["vf-mpc"]} for key, values in RESULTS.items()}
 PAPER_FAULT = FAULT_RESULTS
 
-#: The paper's claims and how each is judged.
-CLAIMS = {
-    "faster_standing_than_mfpd_and_vfmpc": (
-        "VF-FASA reaches p_z within 1 mm of 200 mm sooner than MF-PD and VF-MPC (a controller "
-        "that never gets there counts as infinitely slow)"
-    ),
-    "smaller_push_deviation_than_pds": (
-        "VF-FASA's peak |p_y| under the 100 N push is smaller than MF-PD's and DC-PD's"
-    ),
-    "lower_attitude_rmse_than_pds": (
-        "VF-FASA's tracking RMSE of roll, pitch and yaw is each lower than MF-PD's and DC-PD's"
-    ),
-    "rf_unloading_ge_95pct": "raising the right-front weights to 100 cuts its f_z by ≥ 95 %",
-    "torso_torque_reduction": "raising the torso weights to 100 lowers the peak |τ_f1|",
-}
 
 #: How far inside the ground's cone the reproduction's QP allocates (:data:`vffasa.experiment.
 #: DEFAULT_CONE_MARGIN`): 0, i.e. the paper's μ = 0.5 in the allocation (section IV), on the rigid
@@ -249,68 +236,6 @@ def _timing_pass(
             out[f"{c}/{a}"] = step_time_stats(run["step_time"])
             if progress is not None:
                 progress.update(1, f"timing {c}/{a}")
-    return out
-
-
-def _better(a: float | None, b: float | None) -> bool:
-    """Whether a < b, where None means 'never' (infinitely large)."""
-    if a is None:
-        return False
-    return b is None or a < b
-
-
-def judge_claims(
-    runs: Mapping[str, Mapping[str, Any]],
-    fault: Mapping[str, Any],
-    allocator: str,
-    vf_fasa: str = "vf-fasa",
-) -> dict[str, bool | None]:
-    """True/False for each of the paper's claims on one allocator at low noise (see CLAIMS).
-
-    Args:
-        runs: Metrics by "controller/allocator/noise".
-        fault: Fault reductions by "scenario/allocator" (or "scenario/variant/allocator").
-        allocator: "pinv" or "qp".
-        vf_fasa: Key of the VF-FASA runs to judge (the paper's diagonal model, or FULL_M).
-    """
-
-    def m(ctrl: str) -> Mapping[str, Any]:
-        key = vf_fasa if ctrl == "vf-fasa" else ctrl
-        return runs.get(f"{key}/{allocator}/low", {})
-
-    def ok(ctrl: str) -> bool:
-        return m(ctrl).get("status") == "ok"
-
-    def get(ctrl: str, section: str, key: str) -> Any:
-        return (m(ctrl).get(section) or {}).get(key)
-
-    out: dict[str, bool | None] = {}
-    if all(c in {k.split("/")[0] for k in runs} for c in ("vf-fasa", "mf-pd", "vf-mpc")):
-        vf = get("vf-fasa", "standing", "rise_time_s") if ok("vf-fasa") else None
-        out["faster_standing_than_mfpd_and_vfmpc"] = _better(
-            vf, get("mf-pd", "standing", "rise_time_s")
-        ) and _better(vf, get("vf-mpc", "standing", "rise_time_s"))
-    if all(c in {k.split("/")[0] for k in runs} for c in ("vf-fasa", "mf-pd", "dc-pd")):
-        vf_py = get("vf-fasa", "push", "peak_py_mm") if ok("vf-fasa") else None
-        out["smaller_push_deviation_than_pds"] = all(
-            _better(vf_py, get(c, "push", "peak_py_mm") if ok(c) else None)
-            for c in ("mf-pd", "dc-pd")
-        )
-        rm = {c: (get(c, "tracking", "rmse") or {}) if ok(c) else {} for c in CONTROLLERS}
-        out["lower_attitude_rmse_than_pds"] = bool(rm["vf-fasa"]) and all(
-            _better(rm["vf-fasa"].get(k), rm[c].get(k))
-            for c in ("mf-pd", "dc-pd")
-            for k in ("roll_deg", "pitch_deg", "yaw_deg")
-        )
-    prefix = "" if vf_fasa == "vf-fasa" else f"{vf_fasa}/"
-    leg = fault.get(f"fault-leg/{prefix}{allocator}", {})
-    torso = fault.get(f"fault-torso/{prefix}{allocator}", {})
-    if leg:
-        red = leg.get("rf_fz_reduction_pct")
-        out["rf_unloading_ge_95pct"] = red is not None and red >= 95.0
-    if torso:
-        red = torso.get("tau_f1_peak_reduction_pct")
-        out["torso_torque_reduction"] = red is not None and red > 0.0
     return out
 
 
@@ -474,8 +399,6 @@ def reproduce(
     timing = _timing_pass(quick, seed, bar, READINGS[primary])
     claim_maps: dict[str, Any] = {}
     if not quick:
-        from vffasa.claim_map import COMPACT, FULL, run_claim_map
-
         for r in readings:
             grid = replace(FULL if full else COMPACT, robot=READINGS[r])
             folder = out / "claim-map" if r == primary else out / "claim-map" / r
@@ -544,8 +467,6 @@ def reproduce(
     report_path = out / "report.md"
     report = render_report(metrics)
     if claim_maps:
-        from vffasa.claim_map import render_markdown
-
         for r, cm in claim_maps.items():
             report += "\n" + render_markdown(cm, reading=f"{r} reading, robot `{READINGS[r]}`")
             files.extend(cm.files)
