@@ -367,18 +367,20 @@ def test_dead_local_worker_is_retried_once_then_failed(tmp_path):
 
 
 @needs_dask
-def test_dead_dask_worker_is_retried_once_then_failed(tmp_path, dask_backend):
+def test_dead_dask_worker_is_retried_once_then_failed(tmp_path):
     import cloudpickle
 
+    # A cluster of its own: the killed worker must not leave the shared cluster recovering
+    # (retrying) while the next test compares its rows with the local backend's.
+    backend = make_backend("dask", workers=2)
     cloudpickle.register_pickle_by_value(sys.modules[__name__])
     try:
         specs = grid(RunSpec(), seeds=range(6))
         runner = Killer(str(tmp_path / "marker"))
-        result = run_sweep(
-            specs, tmp_path / "out", backend=dask_backend, runner=runner, progress=False
-        )
+        result = run_sweep(specs, tmp_path / "out", backend=backend, runner=runner, progress=False)
     finally:
         cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+        backend.close()
     check_deaths(result)
 
 
