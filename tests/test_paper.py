@@ -94,6 +94,16 @@ def test_table_iii_is_the_printed_one(text: str) -> None:
     assert paper.RESULTS["within_4ms_pct"]["vf-fasa"] == paper.VFFASA_WITHIN_4MS_PCT
 
 
+def test_push_foot_forces_are_the_printed_ones(text: str) -> None:
+    m = re.search(
+        r"left front leg force rises to approximately (\d+) N, while the right front "
+        r"leg force drops to about (\d+) N",
+        text,
+    )
+    assert m
+    assert {"lf_fz_max_n": float(m[1]), "rf_fz_min_n": float(m[2])} == paper.PUSH_FOOT_FORCES
+
+
 def test_the_older_names_are_the_same_objects() -> None:
     assert PAPER_POLES is paper.POLES and not PAPER_POLES.flags.writeable
     assert pd.PAPER_KP is paper.PD_KP and pd.MFPD_KD is paper.MFPD_KD

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "ALLOCATOR_CONE_MARGIN",
     "CONTROLLER_PARAMS",
     "CRAWL_PERIOD",
     "CRAWL_STRIDE",
@@ -35,6 +36,7 @@ __all__ = [
     "NOISE_STD",
     "PD_KP",
     "POLES",
+    "PUSH_FOOT_FORCES",
     "RESULTS",
     "STEP_MEAN_MS",
     "TORSO_TORQUE_MAX",
@@ -65,6 +67,9 @@ DT = 0.002
 
 #: Ground friction coefficient μ (eq. 31).
 MU = 0.5
+#: How far inside the ground's friction cone the allocator's cone sits, as a fraction of μ
+#: (:func:`vffasa.experiment.allocator_mu`): 0, the paper allocates with the ground's μ = 0.5.
+ALLOCATOR_CONE_MARGIN = 0.0
 #: Largest normal foot force f_max [N] (eq. 31).
 FOOT_FORCE_MAX = 300.0
 #: Largest torso joint torque magnitude τ_max [N m] (eq. 31).
@@ -127,6 +132,10 @@ FAULT_RESULTS: dict[str, float] = {
     "tau_f1_peak_weighted_nm": 4.6,
     "tau_f1_peak_reduction_pct": 62.0,
 }
+
+#: Section V.A: front foot vertical forces during the push [N] (read off the text,
+#: "approximately").
+PUSH_FOOT_FORCES: dict[str, float] = {"lf_fz_max_n": 80.0, "rf_fz_min_n": 15.0}
 
 #: Table III: mean control step time [ms] (MATLAB, Intel i7-9700).
 STEP_MEAN_MS: dict[str, float] = {

@@ -46,7 +46,7 @@ from vffasa.experiment import RunSpec, build_robot, execute
 from vffasa.limits import check_seed
 from vffasa.metrics import fault_reduction, step_time_stats
 from vffasa.orphans import exit_when_parent_dies
-from vffasa.paper import CONTROLLER_PARAMS, FAULT_RESULTS, RESULTS
+from vffasa.paper import ALLOCATOR_CONE_MARGIN, CONTROLLER_PARAMS, FAULT_RESULTS, RESULTS
 from vffasa.progress import ProgressBar
 from vffasa.reproduce_crawl import crawl_reproduction
 from vffasa.sim.log import atomic_write, check_writable_directory, package_versions
@@ -107,9 +107,10 @@ CLAIMS = {
     "torso_torque_reduction": "raising the torso weights to 100 lowers the peak |τ_f1|",
 }
 
-#: The QP allocator's cone as a fraction of the ground's μ in the reproduction: 1, i.e. the paper's
-#: μ = 0.5 in the allocation (section IV), on the rigid plant's exact cone.
-PAPER_CONE_MARGIN = 1.0
+#: How far the QP allocator's cone sits inside the ground's in the reproduction: 0, i.e. the
+#: paper's μ = 0.5 in the allocation (section IV), on the rigid plant's exact cone
+#: (:data:`vffasa.paper.ALLOCATOR_CONE_MARGIN`; a margin is now a fraction *inside* μ).
+PAPER_CONE_MARGIN = ALLOCATOR_CONE_MARGIN
 
 #: Controller parameters of the reproduction (:data:`vffasa.paper.CONTROLLER_PARAMS`).
 PAPER_CONTROLLER_PARAMS = CONTROLLER_PARAMS
@@ -490,7 +491,7 @@ def reproduce(
             "controller_params": {c: _controller_params(c) for c in CONTROLLERS},
             "velocity_source": "true plant velocity (the paper names no velocity noise)",
             "friction": "mu = 0.5, true circular cone in the plant; the QP's pyramids inscribed"
-            f" in mu x {PAPER_CONE_MARGIN} (the paper's mu in the allocation)",
+            f" in (1 - {PAPER_CONE_MARGIN}) x mu (the paper's mu in the allocation)",
             "control_rate_hz": 500,
             "dt_s": 0.002,
         },

@@ -26,6 +26,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from vffasa.paper import PUSH_FOOT_FORCES
 from vffasa.robot import Robot
 from vffasa.state import state_names
 
@@ -40,8 +41,9 @@ __all__ = [
     "virtual_force_summary",
 ]
 
-#: Section V.A: front foot vertical forces during the push [N] (read off the text, "approximately").
-PAPER_PUSH_FORCES = {"lf_fz_max_n": 80.0, "rf_fz_min_n": 15.0}
+#: Section V.A: front foot vertical forces during the push [N]
+#: (:data:`vffasa.paper.PUSH_FOOT_FORCES`).
+PAPER_PUSH_FORCES = PUSH_FOOT_FORCES
 
 _PHASES = ("standing", "push", "tracking", "fault")
 
