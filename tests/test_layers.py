@@ -26,9 +26,13 @@ HEAVY = (
     "vffasa.viz.plots",  # matplotlib
 )
 #: The ProxSuite loader must choose the build before the first import.
-LOADERS = {"_proxsuite.py": ("proxsuite",)}
+LOADERS = {
+    "_proxsuite.py": ("proxsuite",),
+    # The MuJoCo loop imports mujoco (~0.6 s): only MuJoCo runs pay for it.
+    "experiment.py": ("vffasa.sim.mujoco_loop",),
+}
 #: Modules whose function-level imports their owners are still removing.
-PENDING = ("reproduce.py", "robots.py")
+PENDING: tuple[str, ...] = ()
 
 
 def _allowed(module: str, names: tuple[str, ...]) -> bool:

@@ -28,6 +28,7 @@ with the QP in ``claims_qp``.
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 import os
@@ -36,12 +37,20 @@ import time
 import warnings
 from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from vffasa.claim_map import COMPACT, FULL, render_markdown, run_claim_map
+from vffasa.claims import CLAIMS, judge_claims
+from vffasa.controllers import CONTROLLERS as CONTROLLER_REGISTRY
 from vffasa.controllers import make_controller
-from vffasa.errors import ArgumentRangeError, ConfigurationError, PhysicalInertiaWarning
+from vffasa.errors import (
+    ArgumentRangeError,
+    ConfigurationError,
+    PhysicalInertiaWarning,
+    VFFASAError,
+)
 from vffasa.experiment import RunSpec, build_robot, execute
 from vffasa.limits import check_seed
 from vffasa.metrics import fault_reduction, step_time_stats
@@ -49,8 +58,9 @@ from vffasa.orphans import exit_when_parent_dies
 from vffasa.paper import ALLOCATOR_CONE_MARGIN, CONTROLLER_PARAMS, FAULT_RESULTS, RESULTS
 from vffasa.progress import ProgressBar
 from vffasa.reproduce_crawl import crawl_reproduction
-from vffasa.sim.log import atomic_write, check_writable_directory, package_versions
-from vffasa.table2 import PAPER_PUSH_FORCES
+from vffasa.robots import load as load_robot
+from vffasa.sim.log import Run, atomic_write, check_writable_directory, package_versions
+from vffasa.table2 import PAPER_PUSH_FORCES, model_coupling, run_extras
 
 __all__ = [
     "PAPER",
@@ -73,7 +83,8 @@ READING_TEXT = {
     " `urdf/crocodile_torso_published.urdf`)",
 }
 
-CONTROLLERS = ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc")
+#: VF-MPC is ours with a Riccati terminal cost; "vf-mpc-paper" the paper's statement of it.
+CONTROLLERS = ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc", "vf-mpc-paper")
 ALLOCATORS = ("pinv", "qp")
 NOISES = ("low", "high")
 #: Key of the VF-FASA runs with the full inertia matrix (the library default), beside the paper's.
@@ -83,37 +94,25 @@ LABELS = {
     "mf-pd": "MF-PD",
     "dc-pd": "DC-PD",
     "vf-mpc": "VF-MPC",
+    "vf-mpc-paper": "VF-MPC (paper's horizons, no terminal cost)",
     FULL_M: "VF-FASA, full M",
 }
-REPORT_ROWS = ("vf-fasa", FULL_M, "mf-pd", "dc-pd", "vf-mpc")
+REPORT_ROWS = ("vf-fasa", FULL_M, "mf-pd", "dc-pd", "vf-mpc", "vf-mpc-paper")
 
-#: The paper's numbers (section V, Table III; :mod:`vffasa.paper`).
-PAPER = RESULTS
+#: The paper's numbers (section V, Table III; :mod:`vffasa.paper`); its VF-MPC's numbers stand
+#: beside ours and beside the paper-literal statement of it ("vf-mpc-paper") alike.
+PAPER = {key: {**values, "vf-mpc-paper": values["vf-mpc"]} for key, values in RESULTS.items()}
 PAPER_FAULT = FAULT_RESULTS
 
-#: The paper's claims and how each is judged.
-CLAIMS = {
-    "faster_standing_than_mfpd_and_vfmpc": (
-        "VF-FASA reaches p_z within 1 mm of 200 mm sooner than MF-PD and VF-MPC (a controller "
-        "that never gets there counts as infinitely slow)"
-    ),
-    "smaller_push_deviation_than_pds": (
-        "VF-FASA's peak |p_y| under the 100 N push is smaller than MF-PD's and DC-PD's"
-    ),
-    "lower_attitude_rmse_than_pds": (
-        "VF-FASA's tracking RMSE of roll, pitch and yaw is each lower than MF-PD's and DC-PD's"
-    ),
-    "rf_unloading_ge_95pct": "raising the right-front weights to 100 cuts its f_z by ≥ 95 %",
-    "torso_torque_reduction": "raising the torso weights to 100 lowers the peak |τ_f1|",
-}
 
 #: How far the QP allocator's cone sits inside the ground's in the reproduction: 0, i.e. the
 #: paper's μ = 0.5 in the allocation (section IV), on the rigid plant's exact cone
 #: (:data:`vffasa.paper.ALLOCATOR_CONE_MARGIN`; a margin is now a fraction *inside* μ).
 PAPER_CONE_MARGIN = ALLOCATOR_CONE_MARGIN
 
-#: Controller parameters of the reproduction (:data:`vffasa.paper.CONTROLLER_PARAMS`).
-PAPER_CONTROLLER_PARAMS = CONTROLLER_PARAMS
+#: Controller parameters of the reproduction (:data:`vffasa.paper.CONTROLLER_PARAMS`), the
+#: paper-literal VF-MPC with VF-MPC's.
+PAPER_CONTROLLER_PARAMS = {**CONTROLLER_PARAMS, "vf-mpc-paper": CONTROLLER_PARAMS["vf-mpc"]}
 
 
 @dataclass
@@ -134,12 +133,8 @@ class ReproduceResult:
 
 
 def _controller_params(name: str) -> dict[str, Any]:
-    from vffasa.controllers import CONTROLLERS as REGISTRY
-
     params = dict(PAPER_CONTROLLER_PARAMS.get(name, {}))
-    cls = REGISTRY[name]
-    import inspect
-
+    cls = CONTROLLER_REGISTRY[name]
     accepted = inspect.signature(cls.__init__).parameters
     return {k: v for k, v in params.items() if k in accepted}
 
@@ -215,8 +210,6 @@ def _specs(
 
 
 def _run_job(spec: RunSpec, log_path: str | None) -> tuple[RunSpec, dict[str, Any]]:
-    from vffasa.table2 import run_extras
-
     run, metrics = execute(spec, log_path)
     metrics["extras"] = run_extras(run)
     return spec, metrics
@@ -243,68 +236,6 @@ def _timing_pass(
             out[f"{c}/{a}"] = step_time_stats(run["step_time"])
             if progress is not None:
                 progress.update(1, f"timing {c}/{a}")
-    return out
-
-
-def _better(a: float | None, b: float | None) -> bool:
-    """Whether a < b, where None means 'never' (infinitely large)."""
-    if a is None:
-        return False
-    return b is None or a < b
-
-
-def judge_claims(
-    runs: Mapping[str, Mapping[str, Any]],
-    fault: Mapping[str, Any],
-    allocator: str,
-    vf_fasa: str = "vf-fasa",
-) -> dict[str, bool | None]:
-    """True/False for each of the paper's claims on one allocator at low noise (see CLAIMS).
-
-    Args:
-        runs: Metrics by "controller/allocator/noise".
-        fault: Fault reductions by "scenario/allocator" (or "scenario/variant/allocator").
-        allocator: "pinv" or "qp".
-        vf_fasa: Key of the VF-FASA runs to judge (the paper's diagonal model, or FULL_M).
-    """
-
-    def m(ctrl: str) -> Mapping[str, Any]:
-        key = vf_fasa if ctrl == "vf-fasa" else ctrl
-        return runs.get(f"{key}/{allocator}/low", {})
-
-    def ok(ctrl: str) -> bool:
-        return m(ctrl).get("status") == "ok"
-
-    def get(ctrl: str, section: str, key: str) -> Any:
-        return (m(ctrl).get(section) or {}).get(key)
-
-    out: dict[str, bool | None] = {}
-    if all(c in {k.split("/")[0] for k in runs} for c in ("vf-fasa", "mf-pd", "vf-mpc")):
-        vf = get("vf-fasa", "standing", "rise_time_s") if ok("vf-fasa") else None
-        out["faster_standing_than_mfpd_and_vfmpc"] = _better(
-            vf, get("mf-pd", "standing", "rise_time_s")
-        ) and _better(vf, get("vf-mpc", "standing", "rise_time_s"))
-    if all(c in {k.split("/")[0] for k in runs} for c in ("vf-fasa", "mf-pd", "dc-pd")):
-        vf_py = get("vf-fasa", "push", "peak_py_mm") if ok("vf-fasa") else None
-        out["smaller_push_deviation_than_pds"] = all(
-            _better(vf_py, get(c, "push", "peak_py_mm") if ok(c) else None)
-            for c in ("mf-pd", "dc-pd")
-        )
-        rm = {c: (get(c, "tracking", "rmse") or {}) if ok(c) else {} for c in CONTROLLERS}
-        out["lower_attitude_rmse_than_pds"] = bool(rm["vf-fasa"]) and all(
-            _better(rm["vf-fasa"].get(k), rm[c].get(k))
-            for c in ("mf-pd", "dc-pd")
-            for k in ("roll_deg", "pitch_deg", "yaw_deg")
-        )
-    prefix = "" if vf_fasa == "vf-fasa" else f"{vf_fasa}/"
-    leg = fault.get(f"fault-leg/{prefix}{allocator}", {})
-    torso = fault.get(f"fault-torso/{prefix}{allocator}", {})
-    if leg:
-        red = leg.get("rf_fz_reduction_pct")
-        out["rf_unloading_ge_95pct"] = red is not None and red >= 95.0
-    if torso:
-        red = torso.get("tau_f1_peak_reduction_pct")
-        out["torso_torque_reduction"] = red is not None and red > 0.0
     return out
 
 
@@ -368,6 +299,7 @@ def reproduce(
     figures: bool = True,
     on_progress: Callable[[str], None] | None = None,
     table2: str = "both",
+    full: bool = False,
 ) -> ReproduceResult:
     """Run the paper's experiments and write metrics, report, figures and logs to ``out``.
 
@@ -384,6 +316,9 @@ def reproduce(
         table2: Which reading of Table II's front-link I_zz to run: "both" (default: the whole
             grid on the corrected reading, the claims' runs on the published one), "corrected"
             or "published" (the whole grid on that reading alone).
+        full: Run the full claim map (:data:`vffasa.claim_map.FULL`, 5 seeds) instead of its
+            compact slice (:data:`vffasa.claim_map.COMPACT`), under each reading run; ``quick``
+            runs neither.
 
     Returns:
         The metrics and the list of files written.
@@ -424,7 +359,7 @@ def reproduce(
             ):
                 continue  # a smoke test: VF-FASA's paper runs under the second reading only
             jobs.append((reading, spec))
-    n_timing = (2 if quick else 4) * len(ALLOCATORS)
+    n_timing = (2 if quick else len(CONTROLLERS)) * len(ALLOCATORS)
     bar = ProgressBar(len(jobs) + n_timing + 1, "reproduce", enabled=progress)
     workers = workers or min(os.cpu_count() or 1, 4)
 
@@ -462,11 +397,15 @@ def reproduce(
         bar.update(1, "crawl")
 
     timing = _timing_pass(quick, seed, bar, READINGS[primary])
+    claim_maps: dict[str, Any] = {}
+    if not quick:
+        for r in readings:
+            grid = replace(FULL if full else COMPACT, robot=READINGS[r])
+            folder = out / "claim-map" if r == primary else out / "claim-map" / r
+            claim_maps[r] = run_claim_map(grid, folder, workers=workers, progress=progress)
 
     by_reading = {r: _reading_metrics(r, results[r]) for r in readings}
     main = by_reading[primary]
-    from vffasa.robots import load as load_robot
-    from vffasa.table2 import model_coupling
 
     coupling: dict[str, Any] = {}
     for r in readings:
@@ -491,7 +430,7 @@ def reproduce(
             "controller_params": {c: _controller_params(c) for c in CONTROLLERS},
             "velocity_source": "true plant velocity (the paper names no velocity noise)",
             "friction": "mu = 0.5, true circular cone in the plant; the QP's pyramids inscribed"
-            f" in (1 - {PAPER_CONE_MARGIN}) x mu (the paper's mu in the allocation)",
+            f" in (1 - {PAPER_CONE_MARGIN}) mu (the paper's mu in the allocation)",
             "control_rate_hz": 500,
             "dt_s": 0.002,
         },
@@ -504,6 +443,7 @@ def reproduce(
         "claims_full_m": main["claims_full_m"],
         "claims_full_m_qp": main["claims_full_m_qp"],
         "readings": by_reading,
+        "claim_map": {r: cm.as_dict() for r, cm in claim_maps.items()},
         "model_coupling": coupling,
         "paper": {"values": PAPER, "fault": PAPER_FAULT, "push_forces": PAPER_PUSH_FORCES},
         "claim_criteria": CLAIMS,
@@ -525,7 +465,12 @@ def reproduce(
     metrics_path = out / "metrics.json"
     atomic_write(metrics_path, json.dumps(metrics, indent=2, default=_json_default).encode())
     report_path = out / "report.md"
-    atomic_write(report_path, render_report(metrics).encode())
+    report = render_report(metrics)
+    if claim_maps:
+        for r, cm in claim_maps.items():
+            report += "\n" + render_markdown(cm, reading=f"{r} reading, robot `{READINGS[r]}`")
+            files.extend(cm.files)
+    atomic_write(report_path, report.encode())
     all_logs = sorted(p for r in readings for p in logs[r].values())
     files = [metrics_path, report_path, *files, *all_logs]
     return ReproduceResult(out, metrics, time.perf_counter() - t_start, files)
@@ -541,9 +486,6 @@ def _json_default(x: object) -> object:
 
 def _figures(out: Path, logs: Mapping[str, Path], metrics: Mapping[str, Any]) -> list[Path]:
     """The Fig. 4–7 analogues."""
-    from vffasa.errors import VFFASAError
-    from vffasa.sim.log import Run
-
     try:
         import vffasa.viz.plots as plots
     except (ImportError, VFFASAError):  # matplotlib missing: no figures, said in the report
@@ -588,9 +530,6 @@ def _figures(out: Path, logs: Mapping[str, Path], metrics: Mapping[str, Any]) ->
 
 def _virtual_force_figures(out: Path, logs: Mapping[str, Path], reading: str) -> list[Path]:
     """Fig. 6 analogues of one more reading (``fig6_virtual_forces_<alloc>_<reading>.png``)."""
-    from vffasa.errors import VFFASAError
-    from vffasa.sim.log import Run
-
     try:
         import vffasa.viz.plots as plots
     except (ImportError, VFFASAError):
@@ -614,6 +553,8 @@ def _virtual_force_figures(out: Path, logs: Mapping[str, Path], reading: str) ->
 def _fmt(x: Any, digits: int = 3) -> str:
     if x is None:
         return "—"
+    if isinstance(x, Mapping):
+        return ", ".join(f"{k} {_fmt(v, digits)}" for k, v in x.items())
     if isinstance(x, bool):
         return "yes" if x else "no"
     if isinstance(x, float):
@@ -939,7 +880,13 @@ def render_report(metrics: Mapping[str, Any]) -> str:
     lines += [
         "## Fault tolerance (section V.C, VF-FASA, low noise)",
         "",
-        "The paper's controller model (diagonal M) and the full M, under each reading.",
+        "The paper's controller model (diagonal M) and the full M, under each reading."
+        " Two definitions side by side (`vffasa.metrics`, `docs/reproduction-notes.md`): *ours*"
+        " (steady state: the right-front f_z averaged over 3.5–4 s, the peak |τ_f1| over 2–4 s,"
+        " in both runs) and *the paper's reading* (its 175 N of a 202-N robot is no standing load"
+        " share: the W = I value is the peak over the whole run — standing, push and tracking, as"
+        " Fig. 7(a) shows them — and the weighted value the peak once the weights have reached"
+        " 100, 2.5–4 s). The paper's column gives its one number per quantity on both.",
         "",
     ]
     cols = [(r, a, v) for r in readings for v in ("", FULL_M) for a in ALLOCATORS]
@@ -954,14 +901,58 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         row(["---"] * (2 + len(cols))),
     ]
     for key, label, src in (
-        ("rf_fz_nominal_n", "right-front f_z at W = I [N] (3.5–4 s mean)", "fault-leg"),
-        ("rf_fz_weighted_n", "right-front f_z with w_rf = 100 [N]", "fault-leg"),
-        ("rf_fz_reduction_pct", "right-front f_z reduction [%]", "fault-leg"),
-        ("tau_f1_peak_nominal_nm", "peak |τ_f1| at W = I [N·m] (2–4 s)", "fault-torso"),
-        ("tau_f1_peak_weighted_nm", "peak |τ_f1| with w_torso = 100 [N·m]", "fault-torso"),
-        ("tau_f1_peak_reduction_pct", "peak |τ_f1| reduction [%]", "fault-torso"),
+        ("rf_fz_nominal_n", "ours: right-front f_z at W = I [N] (3.5–4 s mean)", "fault-leg"),
+        ("rf_fz_weighted_n", "ours: right-front f_z, w_rf = 100 [N] (3.5–4 s mean)", "fault-leg"),
+        ("rf_fz_reduction_pct", "ours: right-front f_z reduction [%]", "fault-leg"),
+        (
+            "rf_fz_peak_nominal_n",
+            "paper's reading: peak f_z,rf at W = I, whole run [N]",
+            "fault-leg",
+        ),
+        ("rf_fz_peak_nominal_t_s", "paper's reading: time of that peak [s]", "fault-leg"),
+        (
+            "rf_fz_peak_nominal_by_phase_n",
+            "paper's reading: peak f_z,rf at W = I in each phase [N]",
+            "fault-leg",
+        ),
+        (
+            "rf_fz_peak_weighted_n",
+            "paper's reading: peak f_z,rf, w_rf = 100, 2.5–4 s [N]",
+            "fault-leg",
+        ),
+        ("rf_fz_peak_reduction_pct", "paper's reading: right-front f_z reduction [%]", "fault-leg"),
+        ("tau_f1_peak_nominal_nm", "ours: peak |τ_f1| at W = I [N·m] (2–4 s)", "fault-torso"),
+        (
+            "tau_f1_peak_weighted_nm",
+            "ours: peak |τ_f1|, w_torso = 100 [N·m] (2–4 s)",
+            "fault-torso",
+        ),
+        ("tau_f1_peak_reduction_pct", "ours: peak |τ_f1| reduction [%]", "fault-torso"),
+        (
+            "tau_f1_run_peak_nominal_nm",
+            "paper's reading: peak |τ_f1| at W = I, whole run [N·m]",
+            "fault-torso",
+        ),
+        (
+            "tau_f1_run_peak_weighted_nm",
+            "paper's reading: peak |τ_f1|, w_torso = 100, 2.5–4 s [N·m]",
+            "fault-torso",
+        ),
+        (
+            "tau_f1_run_peak_reduction_pct",
+            "paper's reading: peak |τ_f1| reduction [%]",
+            "fault-torso",
+        ),
     ):
-        cells = [label, _fmt(PAPER_FAULT[key])]
+        paper_key = {
+            "rf_fz_peak_nominal_n": "rf_fz_nominal_n",
+            "rf_fz_peak_weighted_n": "rf_fz_weighted_n",
+            "rf_fz_peak_reduction_pct": "rf_fz_reduction_pct",
+            "tau_f1_run_peak_nominal_nm": "tau_f1_peak_nominal_nm",
+            "tau_f1_run_peak_weighted_nm": "tau_f1_peak_weighted_nm",
+            "tau_f1_run_peak_reduction_pct": "tau_f1_peak_reduction_pct",
+        }.get(key, key)
+        cells = [label, _fmt(PAPER_FAULT.get(paper_key))]
         for r, a, v in cols:
             fr = readings[r]["fault"].get("runs", {})
             cells.append(_fmt(fr.get(f"{src}/{v + '/' if v else ''}{a}", {}).get(key)))

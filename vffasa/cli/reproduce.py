@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from vffasa.cli import _types as ct
@@ -19,6 +20,12 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--out", default="vffasa-reproduction", help="output directory")
     p.add_argument("--quick", action="store_true", help="a short version for smoke tests")
+    p.add_argument(
+        "--full",
+        action="store_true",
+        help="the full claim map (6 μ × 3 pushes × 2 allocators × 2 models × 5 seeds; resumable)"
+        " instead of its compact slice",
+    )
     p.add_argument("--workers", type=ct.positive_int, default=None, help="worker processes")
     p.add_argument("--seed", type=ct.seed, default=0)
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
@@ -43,9 +50,12 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         poles=load_poles_option(args.poles),
         progress=not args.no_progress,
         table2=args.table2,
+        full=args.full,
     )
     m = result.metrics
     print(f"wrote {len(result.files)} files to {result.out} in {result.wall_time_s:.1f} s")
+    for sentence in (m.get("claim_map") or {}).get("verdict", []):
+        print(f"claim map        {sentence}")
     print(f"report           {result.out / 'report.md'}")
     for reading, rm in (m.get("readings") or {"": m}).items():
         for label, claims in (
@@ -61,4 +71,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
                 f"{'claims (' + reading + ', ' + label + ')':<46} {held}/{len(claims)} hold: "
                 + ", ".join(f"{k}={'yes' if v else 'no'}" for k, v in claims.items())
             )
+    statuses = [r.get("status") for r in m["runs"].values()]
+    if statuses and all(s == "failed" for s in statuses):
+        print(f"vffasa: error: every one of the {len(statuses)} runs failed", file=sys.stderr)
+        return 1  # a study in which nothing ran is not a success
     return 0

@@ -11,6 +11,7 @@ from typing import Any
 from vffasa.cli import _types as ct
 from vffasa.cli._common import (
     add_backend_arguments,
+    add_plant_argument,
     load_poles_option,
     parse_list,
     run_standalone,
@@ -52,6 +53,7 @@ def register(subparsers: Any) -> None:
         "--duration", type=ct.positive_float, default=None, help="override the duration [s]"
     )
     p.add_argument("--robot", default=None, help="built-in robot or URDF path")
+    add_plant_argument(p)
     p.add_argument(
         "--controller-model",
         choices=["full", "diagonal"],
@@ -91,6 +93,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             scenario=args.scenario,
             robot=args.robot or "crocodile",
             duration=args.duration,
+            plant=args.plant,
         )
         axes: dict[str, list[Any]] = {
             "allocator": parse_list(args.allocators),

@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Sequence
 from typing import Any
 
 from vffasa.cli import _types as ct
-from vffasa.cli._common import add_backend_arguments, add_ground_arguments, run_standalone
+from vffasa.cli._common import (
+    add_backend_arguments,
+    add_ground_arguments,
+    add_plant_argument,
+    run_standalone,
+)
 from vffasa.experiment import RunSpec
 from vffasa.paper import CONTROLLER_PARAMS
 from vffasa.poles_io import read_poles
@@ -36,6 +42,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--allocator", default="qp", help="allocator (pinv, qp)")
     add_ground_arguments(p)
     p.add_argument("--robot", default=None, help="built-in robot or URDF path")
+    add_plant_argument(p)
     p.add_argument(
         "--controller-model",
         choices=["full", "diagonal"],
@@ -80,6 +87,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         mu=args.mu,
         cone_margin=args.cone_margin,
         scale_push=True if args.scale_push else None,
+        plant=args.plant,
     )
     weights = None
     if args.state_weights:
@@ -124,6 +132,13 @@ def cmd_tune(args: argparse.Namespace) -> int:
         )
     print("poles            " + ", ".join(f"{p:.3f}" for p in result.poles))
     print(f"poles file       {path}  (vffasa simulate --controller-model diagonal --poles {path})")
+    if (
+        cost.fall_penalty > 0
+        and min((c for _, c, _ in result.history), default=0.0) >= cost.fall_penalty
+    ):
+        # a failed or fallen run costs at least the penalty: no candidate ever completed a run
+        print("vffasa: error: every candidate's runs fell or failed", file=sys.stderr)
+        return 1
     return 0
 
 
