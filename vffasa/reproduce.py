@@ -55,7 +55,7 @@ from vffasa.experiment import RunSpec, build_robot, execute
 from vffasa.limits import check_seed
 from vffasa.metrics import fault_reduction, step_time_stats
 from vffasa.orphans import exit_when_parent_dies
-from vffasa.paper import CONTROLLER_PARAMS, FAULT_RESULTS, RESULTS
+from vffasa.paper import ALLOCATOR_CONE_MARGIN, CONTROLLER_PARAMS, FAULT_RESULTS, RESULTS
 from vffasa.progress import ProgressBar
 from vffasa.reproduce_crawl import crawl_reproduction
 from vffasa.robots import load as load_robot
@@ -105,10 +105,10 @@ PAPER = {key: {**values, "vf-mpc-paper": values["vf-mpc"]} for key, values in RE
 PAPER_FAULT = FAULT_RESULTS
 
 
-#: How far inside the ground's cone the reproduction's QP allocates (:data:`vffasa.experiment.
-#: DEFAULT_CONE_MARGIN`): 0, i.e. the paper's μ = 0.5 in the allocation (section IV), on the rigid
-#: plant's exact cone.
-PAPER_CONE_MARGIN = 0.0
+#: How far the QP allocator's cone sits inside the ground's in the reproduction: 0, i.e. the
+#: paper's μ = 0.5 in the allocation (section IV), on the rigid plant's exact cone
+#: (:data:`vffasa.paper.ALLOCATOR_CONE_MARGIN`; a margin is now a fraction *inside* μ).
+PAPER_CONE_MARGIN = ALLOCATOR_CONE_MARGIN
 
 #: Controller parameters of the reproduction (:data:`vffasa.paper.CONTROLLER_PARAMS`), the
 #: paper-literal VF-MPC with VF-MPC's.
