@@ -72,7 +72,8 @@ def test_log_metadata_and_round_trip(croc, tmp_path):
     assert back.metadata["controller"]["name"] == "vf-fasa"
     assert back.metadata["spec"]["scenario"] == "standing"
     np.testing.assert_array_equal(back["q"], run["q"])
-    assert (tmp_path / "r.npz").stat().st_size < 5e6
+    assert back["t"].shape == (50,)  # 0.1 s at dt = 2 ms: every step, no more
+    np.testing.assert_allclose(np.diff(back["t"]), 0.002, rtol=1e-12)
 
 
 def _cli(*args):
@@ -146,6 +147,11 @@ def test_quick_reproduce_end_to_end(tmp_path):
     assert "**Corrected reading**" in report  # the verdict
     assert len(list((tmp_path / "runs").glob("*.npz"))) == 7
     assert len(list((tmp_path / "runs" / "published").glob("*.npz"))) == 2
+    # The reproduction's QP allocates with the paper's mu = 0.5 (section IV), the ground's.
+    from vffasa.sim.log import Run
+
+    meta = Run.load(tmp_path / "runs" / "vf-fasa_qp_low.npz").metadata
+    assert meta["allocator"]["mu"] == pytest.approx(0.5) == meta["mu"]
 
 
 def test_cli_simulate_selects_the_published_reading_by_robot_name(tmp_path):

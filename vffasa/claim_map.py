@@ -17,7 +17,7 @@ VF-MPC); MF-PD has no model. VF-MPC is the library's default (with its Riccati t
 **A cell and a seed** run what the claims need: the ``paper`` scenario with VF-FASA, MF-PD,
 DC-PD and VF-MPC, and VF-FASA's three fault runs (``fault-nominal``, ``fault-leg``,
 ``fault-torso``), all with the cell's push. The claims are judged per seed by
-:func:`vffasa.reproduce.judge_claims` on these runs' metrics (:func:`vffasa.metrics.run_metrics`,
+:func:`vffasa.claims.judge_claims` on these runs' metrics (:func:`vffasa.metrics.run_metrics`,
 :func:`vffasa.metrics.fault_reduction`) — the same code that judges the reproduction — and a
 claim **holds in a cell** when it holds in at least :data:`HOLD_FRACTION` of the seeds (4 of 5).
 
@@ -39,10 +39,10 @@ from typing import Any
 
 import numpy as np
 
+from vffasa.claims import CLAIMS, judge_claims
 from vffasa.errors import VFFASAError
 from vffasa.experiment import RunSpec, allocator_mu
 from vffasa.metrics import fault_reduction
-from vffasa.reproduce import CLAIMS, judge_claims
 from vffasa.sim.log import atomic_write
 from vffasa.sweep import run_id, run_sweep
 
@@ -499,7 +499,7 @@ def render_markdown(result: ClaimMapResult, heading: str = "##", reading: str = 
         f" the paper's μ = {PAPER_MU} in every cell (its cone inside it by the library's default"
         f" margin, at {allocator_mu(PAPER_MU):g}). The controller model is that of VF-FASA,"
         " DC-PD and VF-MPC alike; VF-MPC is the default one (Riccati terminal cost). Claims are"
-        " judged by `vffasa.reproduce.judge_claims`, as in the tables above.",
+        " judged by `vffasa.claims.judge_claims`, as in the tables above.",
         "",
         *(f"- {s}" for s in verdict(result)),
         "",
@@ -539,7 +539,6 @@ def write_figure(result: ClaimMapResult, path: str | Path) -> Path | None:
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-
     g = result.grid
     groups = _groups(result)
     cols = [(p, mu) for p in g.pushes_n for mu in g.mus]
@@ -572,7 +571,6 @@ def write_figure(result: ClaimMapResult, path: str | Path) -> Path | None:
         fontsize=10,
     )
     fig.tight_layout()
-
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120)
     plt.close(fig)

@@ -28,6 +28,7 @@ with the QP in ``claims_qp``.
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 import os
@@ -40,13 +41,26 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from vffasa.errors import PhysicalInertiaWarning
-from vffasa.experiment import RunSpec, execute
+from vffasa.claim_map import COMPACT, FULL, render_markdown, run_claim_map
+from vffasa.claims import CLAIMS, judge_claims
+from vffasa.controllers import CONTROLLERS as CONTROLLER_REGISTRY
+from vffasa.controllers import make_controller
+from vffasa.errors import (
+    ArgumentRangeError,
+    ConfigurationError,
+    PhysicalInertiaWarning,
+    VFFASAError,
+)
+from vffasa.experiment import RunSpec, build_robot, execute
+from vffasa.limits import check_seed
 from vffasa.metrics import fault_reduction, step_time_stats
-from vffasa.paper import CONTROLLER_PARAMS, FAULT_RESULTS, RESULTS
+from vffasa.orphans import exit_when_parent_dies
+from vffasa.paper import ALLOCATOR_CONE_MARGIN, CONTROLLER_PARAMS, FAULT_RESULTS, RESULTS
 from vffasa.progress import ProgressBar
-from vffasa.sim.log import atomic_write, package_versions
-from vffasa.table2 import PAPER_PUSH_FORCES
+from vffasa.reproduce_crawl import crawl_reproduction
+from vffasa.robots import load as load_robot
+from vffasa.sim.log import Run, atomic_write, check_writable_directory, package_versions
+from vffasa.table2 import PAPER_PUSH_FORCES, model_coupling, run_extras
 
 __all__ = [
     "PAPER",
@@ -90,25 +104,11 @@ REPORT_ROWS = ("vf-fasa", FULL_M, "mf-pd", "dc-pd", "vf-mpc", "vf-mpc-paper")
 PAPER = {key: {**values, "vf-mpc-paper": values["vf-mpc"]} for key, values in RESULTS.items()}
 PAPER_FAULT = FAULT_RESULTS
 
-#: The paper's claims and how each is judged.
-CLAIMS = {
-    "faster_standing_than_mfpd_and_vfmpc": (
-        "VF-FASA reaches p_z within 1 mm of 200 mm sooner than MF-PD and VF-MPC (a controller "
-        "that never gets there counts as infinitely slow)"
-    ),
-    "smaller_push_deviation_than_pds": (
-        "VF-FASA's peak |p_y| under the 100 N push is smaller than MF-PD's and DC-PD's"
-    ),
-    "lower_attitude_rmse_than_pds": (
-        "VF-FASA's tracking RMSE of roll, pitch and yaw is each lower than MF-PD's and DC-PD's"
-    ),
-    "rf_unloading_ge_95pct": "raising the right-front weights to 100 cuts its f_z by ≥ 95 %",
-    "torso_torque_reduction": "raising the torso weights to 100 lowers the peak |τ_f1|",
-}
 
-#: The QP allocator's cone margin in the reproduction: 0, i.e. the paper's μ = 0.5 in the
-#: allocation (section IV), on the rigid plant's exact cone (``allocator_mu`` = (1 − margin) μ).
-PAPER_CONE_MARGIN = 0.0
+#: How far the QP allocator's cone sits inside the ground's in the reproduction: 0, i.e. the
+#: paper's μ = 0.5 in the allocation (section IV), on the rigid plant's exact cone
+#: (:data:`vffasa.paper.ALLOCATOR_CONE_MARGIN`; a margin is now a fraction *inside* μ).
+PAPER_CONE_MARGIN = ALLOCATOR_CONE_MARGIN
 
 #: Controller parameters of the reproduction (:data:`vffasa.paper.CONTROLLER_PARAMS`), the
 #: paper-literal VF-MPC with VF-MPC's.
@@ -133,12 +133,8 @@ class ReproduceResult:
 
 
 def _controller_params(name: str) -> dict[str, Any]:
-    from vffasa.controllers import CONTROLLERS as REGISTRY
-
     params = dict(PAPER_CONTROLLER_PARAMS.get(name, {}))
-    cls = REGISTRY[name]
-    import inspect
-
+    cls = CONTROLLER_REGISTRY[name]
     accepted = inspect.signature(cls.__init__).parameters
     return {k: v for k, v in params.items() if k in accepted}
 
@@ -214,8 +210,6 @@ def _specs(
 
 
 def _run_job(spec: RunSpec, log_path: str | None) -> tuple[RunSpec, dict[str, Any]]:
-    from vffasa.table2 import run_extras
-
     run, metrics = execute(spec, log_path)
     metrics["extras"] = run_extras(run)
     return spec, metrics
@@ -242,68 +236,6 @@ def _timing_pass(
             out[f"{c}/{a}"] = step_time_stats(run["step_time"])
             if progress is not None:
                 progress.update(1, f"timing {c}/{a}")
-    return out
-
-
-def _better(a: float | None, b: float | None) -> bool:
-    """Whether a < b, where None means 'never' (infinitely large)."""
-    if a is None:
-        return False
-    return b is None or a < b
-
-
-def judge_claims(
-    runs: Mapping[str, Mapping[str, Any]],
-    fault: Mapping[str, Any],
-    allocator: str,
-    vf_fasa: str = "vf-fasa",
-) -> dict[str, bool | None]:
-    """True/False for each of the paper's claims on one allocator at low noise (see CLAIMS).
-
-    Args:
-        runs: Metrics by "controller/allocator/noise".
-        fault: Fault reductions by "scenario/allocator" (or "scenario/variant/allocator").
-        allocator: "pinv" or "qp".
-        vf_fasa: Key of the VF-FASA runs to judge (the paper's diagonal model, or FULL_M).
-    """
-
-    def m(ctrl: str) -> Mapping[str, Any]:
-        key = vf_fasa if ctrl == "vf-fasa" else ctrl
-        return runs.get(f"{key}/{allocator}/low", {})
-
-    def ok(ctrl: str) -> bool:
-        return m(ctrl).get("status") == "ok"
-
-    def get(ctrl: str, section: str, key: str) -> Any:
-        return (m(ctrl).get(section) or {}).get(key)
-
-    out: dict[str, bool | None] = {}
-    if all(c in {k.split("/")[0] for k in runs} for c in ("vf-fasa", "mf-pd", "vf-mpc")):
-        vf = get("vf-fasa", "standing", "rise_time_s") if ok("vf-fasa") else None
-        out["faster_standing_than_mfpd_and_vfmpc"] = _better(
-            vf, get("mf-pd", "standing", "rise_time_s")
-        ) and _better(vf, get("vf-mpc", "standing", "rise_time_s"))
-    if all(c in {k.split("/")[0] for k in runs} for c in ("vf-fasa", "mf-pd", "dc-pd")):
-        vf_py = get("vf-fasa", "push", "peak_py_mm") if ok("vf-fasa") else None
-        out["smaller_push_deviation_than_pds"] = all(
-            _better(vf_py, get(c, "push", "peak_py_mm") if ok(c) else None)
-            for c in ("mf-pd", "dc-pd")
-        )
-        rm = {c: (get(c, "tracking", "rmse") or {}) if ok(c) else {} for c in CONTROLLERS}
-        out["lower_attitude_rmse_than_pds"] = bool(rm["vf-fasa"]) and all(
-            _better(rm["vf-fasa"].get(k), rm[c].get(k))
-            for c in ("mf-pd", "dc-pd")
-            for k in ("roll_deg", "pitch_deg", "yaw_deg")
-        )
-    prefix = "" if vf_fasa == "vf-fasa" else f"{vf_fasa}/"
-    leg = fault.get(f"fault-leg/{prefix}{allocator}", {})
-    torso = fault.get(f"fault-torso/{prefix}{allocator}", {})
-    if leg:
-        red = leg.get("rf_fz_reduction_pct")
-        out["rf_unloading_ge_95pct"] = red is not None and red >= 95.0
-    if torso:
-        red = torso.get("tau_f1_peak_reduction_pct")
-        out["torso_torque_reduction"] = red is not None and red > 0.0
     return out
 
 
@@ -393,13 +325,22 @@ def reproduce(
 
     Raises:
         ConfigurationError: An unknown ``table2``.
+        ArgumentRangeError: A seed or worker count out of range (checked before anything runs).
+        PoleError: Poles VF-FASA cannot use (checked before anything runs).
+        OutputPathError: ``out`` cannot be written.
     """
-    from vffasa.errors import ConfigurationError
-
     if table2 not in TABLE2_CHOICES:
         raise ConfigurationError(f"table2={table2!r}; expected one of {', '.join(TABLE2_CHOICES)}")
     t_start = time.perf_counter()
     out = Path(out)
+    check_seed(seed)
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
+        raise ArgumentRangeError(f"workers must be a positive integer, got {workers!r}")
+    if poles is not None:  # a bad pole set fails here, not in a worker after the directory exists
+        make_controller("vf-fasa", build_robot("crocodile"), poles=poles)
+    check_writable_directory(out, "--out")
     (out / "runs").mkdir(parents=True, exist_ok=True)
     readings = ("corrected", "published") if table2 == "both" else (table2,)
     primary = readings[0]
@@ -438,11 +379,9 @@ def reproduce(
         if on_progress:
             on_progress(label)
 
-    from vffasa.reproduce_crawl import crawl_reproduction
-
     crawl: dict[str, Any] = {}
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=exit_when_parent_dies) as pool:
             crawl_future = pool.submit(crawl_reproduction, str(out), quick)  # the longest job
             futures = {pool.submit(_run_job, s, str(log_path(r, s))): r for r, s in jobs}
             for fut in as_completed(futures):
@@ -460,8 +399,6 @@ def reproduce(
     timing = _timing_pass(quick, seed, bar, READINGS[primary])
     claim_maps: dict[str, Any] = {}
     if not quick:
-        from vffasa.claim_map import COMPACT, FULL, run_claim_map
-
         for r in readings:
             grid = replace(FULL if full else COMPACT, robot=READINGS[r])
             folder = out / "claim-map" if r == primary else out / "claim-map" / r
@@ -469,8 +406,6 @@ def reproduce(
 
     by_reading = {r: _reading_metrics(r, results[r]) for r in readings}
     main = by_reading[primary]
-    from vffasa.robots import load as load_robot
-    from vffasa.table2 import model_coupling
 
     coupling: dict[str, Any] = {}
     for r in readings:
@@ -495,7 +430,7 @@ def reproduce(
             "controller_params": {c: _controller_params(c) for c in CONTROLLERS},
             "velocity_source": "true plant velocity (the paper names no velocity noise)",
             "friction": "mu = 0.5, true circular cone in the plant; the QP's pyramids inscribed"
-            f" in mu x (1 - {PAPER_CONE_MARGIN}) (the paper's mu in the allocation)",
+            f" in (1 - {PAPER_CONE_MARGIN}) mu (the paper's mu in the allocation)",
             "control_rate_hz": 500,
             "dt_s": 0.002,
         },
@@ -532,8 +467,6 @@ def reproduce(
     report_path = out / "report.md"
     report = render_report(metrics)
     if claim_maps:
-        from vffasa.claim_map import render_markdown
-
         for r, cm in claim_maps.items():
             report += "\n" + render_markdown(cm, reading=f"{r} reading, robot `{READINGS[r]}`")
             files.extend(cm.files)
@@ -553,9 +486,6 @@ def _json_default(x: object) -> object:
 
 def _figures(out: Path, logs: Mapping[str, Path], metrics: Mapping[str, Any]) -> list[Path]:
     """The Fig. 4–7 analogues."""
-    from vffasa.errors import VFFASAError
-    from vffasa.sim.log import Run
-
     try:
         import vffasa.viz.plots as plots
     except (ImportError, VFFASAError):  # matplotlib missing: no figures, said in the report
@@ -600,9 +530,6 @@ def _figures(out: Path, logs: Mapping[str, Path], metrics: Mapping[str, Any]) ->
 
 def _virtual_force_figures(out: Path, logs: Mapping[str, Path], reading: str) -> list[Path]:
     """Fig. 6 analogues of one more reading (``fig6_virtual_forces_<alloc>_<reading>.png``)."""
-    from vffasa.errors import VFFASAError
-    from vffasa.sim.log import Run
-
     try:
         import vffasa.viz.plots as plots
     except (ImportError, VFFASAError):

@@ -11,15 +11,19 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
+from vffasa.cli import _types as ct
+from vffasa.cli._warnings import one_line_warnings
 from vffasa.errors import VFFASAError
 from vffasa.experiment import DEFAULT_CONE_MARGIN, build_robot
 from vffasa.poles_io import read_poles
 from vffasa.robot import Robot
+from vffasa.sim.plant_kind import PlantKind
 from vffasa.sweep import BACKENDS
 
 __all__ = [
     "Parser",
     "add_backend_arguments",
+    "add_plant_argument",
     "add_robot_arguments",
     "load_poles_option",
     "parse_feet",
@@ -40,6 +44,17 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+def add_plant_argument(p: argparse.ArgumentParser) -> None:
+    """Add ``--plant {rigid,mujoco}``: the reduced model on point feet, or MuJoCo's full body."""
+    p.add_argument(
+        "--plant",
+        choices=PlantKind.values(),
+        default="rigid",
+        help="rigid: the controller's reduced model on point feet; mujoco: the whole URDF (legs, "
+        "soft contacts, joint torques) on MuJoCo",
+    )
+
+
 def parse_feet(text: str) -> dict[str, str]:
     """Parse ``rf=rf_foot,lf=lf_foot`` (or a bare ``frame`` list named by position)."""
     feet: dict[str, str] = {}
@@ -50,6 +65,8 @@ def parse_feet(text: str) -> dict[str, str]:
             name, frame = f"foot{i}", item.strip()
         if not name or not frame:
             raise argparse.ArgumentTypeError(f"bad foot {item!r}: expected NAME=FRAME")
+        if name in feet:
+            raise argparse.ArgumentTypeError(f"foot name {name!r} is given twice: {text!r}")
         feet[name] = frame
     if not feet:
         raise argparse.ArgumentTypeError("expected NAME=FRAME[,NAME=FRAME...]")
@@ -99,14 +116,14 @@ def add_ground_arguments(p: argparse.ArgumentParser, push: bool = True) -> None:
     """``--mu`` and ``--cone-margin`` (one ground μ for plant and allocator); ``--push``."""
     p.add_argument(
         "--mu",
-        type=float,
+        type=ct.positive_float,
         default=0.5,
         help="ground friction coefficient μ (default 0.5): the plant's true cone; the QP "
         "allocator's is (1 − --cone-margin) μ",
     )
     p.add_argument(
         "--cone-margin",
-        type=float,
+        type=float,  # range-checked by RunSpec, with the API's message
         default=DEFAULT_CONE_MARGIN,
         help="how far inside the ground's friction cone the QP allocator's is, a fraction of μ "
         f"(default {DEFAULT_CONE_MARGIN}; 0: the ground's μ)",
@@ -114,7 +131,7 @@ def add_ground_arguments(p: argparse.ArgumentParser, push: bool = True) -> None:
     if push:
         p.add_argument(
             "--push",
-            type=float,
+            type=ct.finite_float,
             default=None,
             help="lateral push force [N], applied as given (default: the scenario's per-robot "
             "push, 100 N on the crocodile, scaled to other robots by weight and tipping ratio)",
@@ -129,7 +146,9 @@ def add_ground_arguments(p: argparse.ArgumentParser, push: bool = True) -> None:
 def add_backend_arguments(p: argparse.ArgumentParser) -> None:
     """Add ``--backend``, ``--workers`` and ``--scheduler`` (the sweep backends)."""
     p.add_argument("--backend", choices=BACKENDS, default="local", help="where runs execute")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: CPUs)")
+    p.add_argument(
+        "--workers", type=ct.positive_int, default=None, help="worker processes (default: CPUs)"
+    )
     p.add_argument(
         "--scheduler", default=None, help="dask scheduler address (default: a local cluster)"
     )
@@ -150,7 +169,8 @@ def run_parsed(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> i
     args = parser.parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
-        return func(args)
+        with one_line_warnings():  # one line each, once per command
+            return func(args)
     except VFFASAError as exc:
         print(f"vffasa: error: {exc}".splitlines()[0], file=sys.stderr)
         return 2

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from vffasa.bench import CONTROLLER_ORDER, SCALING_SIZES, format_table, run_bench
+from vffasa.cli import _types as ct
 from vffasa.cli._common import run_standalone
 from vffasa.errors import VFFASAError
 from vffasa.progress import ProgressBar
@@ -24,7 +25,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quick", action="store_true", help="short runs (well under 30 s)")
     p.add_argument("--noise", default="low", choices=("none", "low", "high"))
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=ct.seed, default=0)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench)
 

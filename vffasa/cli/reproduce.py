@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
+from vffasa.cli import _types as ct
 from vffasa.cli._common import load_poles_option
 from vffasa.reproduce import TABLE2_CHOICES, reproduce
 
@@ -24,8 +26,8 @@ def register(subparsers: Any) -> None:
         help="the full claim map (6 μ × 3 pushes × 2 allocators × 2 models × 5 seeds; resumable)"
         " instead of its compact slice",
     )
-    p.add_argument("--workers", type=int, default=None, help="worker processes")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=ct.positive_int, default=None, help="worker processes")
+    p.add_argument("--seed", type=ct.seed, default=0)
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
@@ -70,4 +72,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
                 f"{'claims (' + reading + ', ' + label + ')':<46} {held}/{len(claims)} hold: "
                 + ", ".join(f"{k}={'yes' if v else 'no'}" for k, v in claims.items())
             )
+    statuses = [r.get("status") for r in m["runs"].values()]
+    if statuses and all(s == "failed" for s in statuses):
+        print(f"vffasa: error: every one of the {len(statuses)} runs failed", file=sys.stderr)
+        return 1  # a study in which nothing ran is not a success
     return 0

@@ -8,10 +8,10 @@ import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numpy as np
-
+from vffasa.cli import _types as ct
 from vffasa.cli._common import (
     add_backend_arguments,
+    add_plant_argument,
     load_poles_option,
     parse_list,
     run_standalone,
@@ -27,18 +27,9 @@ from vffasa.sweep import (
     run_sweep,
     specs_from_file,
 )
+from vffasa.sweep.rows import jsonable
 
 __all__ = ["cmd_sweep", "main", "print_summary", "register"]
-
-
-def _json_default(x: Any) -> Any:
-    if isinstance(x, (tuple, set)):
-        return list(x)
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    raise TypeError(f"{type(x).__name__} is not JSON-serializable")
 
 
 def register(subparsers: Any) -> None:
@@ -58,8 +49,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seeds", default="0", help="seeds, e.g. 0-24 or 1,2,5 (ranges inclusive)")
     p.add_argument("--push", default=None, help="lateral push magnitudes [N], e.g. 50,100,150")
     p.add_argument("--scenario", default="paper", help="scenario (default paper)")
-    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
+    p.add_argument(
+        "--duration", type=ct.positive_float, default=None, help="override the duration [s]"
+    )
     p.add_argument("--robot", default=None, help="built-in robot or URDF path")
+    add_plant_argument(p)
     p.add_argument(
         "--controller-model",
         choices=["full", "diagonal"],
@@ -78,6 +72,11 @@ def register(subparsers: Any) -> None:
     add_backend_arguments(p)
     p.add_argument("--resume", action="store_true", help="skip the runs already in --out")
     p.add_argument("--rerun-failed", action="store_true", help="with --resume, redo failed rows")
+    p.add_argument(
+        "--allow-grid-change",
+        action="store_true",
+        help="with --resume, accept a grid other than the one --out holds",
+    )
     p.add_argument("--force", action="store_true", help="start afresh even if --out has a sweep")
     p.add_argument("--dry-run", action="store_true", help="list the runs and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -94,6 +93,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             scenario=args.scenario,
             robot=args.robot or "crocodile",
             duration=args.duration,
+            plant=args.plant,
         )
         axes: dict[str, list[Any]] = {
             "allocator": parse_list(args.allocators),
@@ -115,7 +115,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         )
     if args.dry_run:
         for i, s in enumerate(specs):
-            print(i, run_id(s), json.dumps(s.as_dict(), default=_json_default))
+            print(i, run_id(s), json.dumps(s.as_dict(), default=jsonable))
         return 0
     result = run_sweep(
         specs,
@@ -126,6 +126,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         resume=args.resume,
         overwrite=args.force,
         rerun_failed=args.rerun_failed,
+        allow_grid_change=args.allow_grid_change,
         progress=not args.no_progress,
         plots=not args.no_plots,
     )

@@ -3,10 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Sequence
 from typing import Any
 
-from vffasa.cli._common import add_backend_arguments, add_ground_arguments, run_standalone
+from vffasa.cli import _types as ct
+from vffasa.cli._common import (
+    add_backend_arguments,
+    add_ground_arguments,
+    add_plant_argument,
+    run_standalone,
+)
 from vffasa.experiment import RunSpec
 from vffasa.paper import CONTROLLER_PARAMS
 from vffasa.poles_io import read_poles
@@ -28,11 +35,14 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--out", required=True, help="poles file to write (JSON)")
     p.add_argument("--scenario", default="paper", help="scenario (default paper)")
-    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
+    p.add_argument(
+        "--duration", type=ct.positive_float, default=None, help="override the duration [s]"
+    )
     p.add_argument("--noise", default="low", help="noise level (none, low, high)")
     p.add_argument("--allocator", default="qp", help="allocator (pinv, qp)")
     add_ground_arguments(p)
     p.add_argument("--robot", default=None, help="built-in robot or URDF path")
+    add_plant_argument(p)
     p.add_argument(
         "--controller-model",
         choices=["full", "diagonal"],
@@ -42,12 +52,18 @@ def register(subparsers: Any) -> None:
     p.add_argument("--start", default=None, help="poles file to start from (default the paper's)")
     p.add_argument("--seeds", default="0-2", help="training seeds (default 0-2)")
     p.add_argument("--heldout-seeds", default="100-104", help="held-out seeds (default 100-104)")
-    p.add_argument("--budget", type=int, default=60, help="most candidates evaluated")
+    p.add_argument("--budget", type=ct.positive_int, default=60, help="most candidates evaluated")
     p.add_argument("--method", choices=METHODS, default="nelder-mead")
-    p.add_argument("--min-gap", type=float, default=0.5, help="least pole distance in a pair")
-    p.add_argument("--effort-weight", type=float, default=1e-5, help="weight λ of mean |û|²")
-    p.add_argument("--t-start", type=float, default=0.5, help="start of the cost window [s]")
-    p.add_argument("--fall-penalty", type=float, default=1e4, help="cost of a fall")
+    p.add_argument(
+        "--min-gap", type=ct.nonnegative_float, default=0.5, help="least pole distance in a pair"
+    )
+    p.add_argument(
+        "--effort-weight", type=ct.nonnegative_float, default=1e-5, help="weight λ of mean |û|²"
+    )
+    p.add_argument(
+        "--t-start", type=ct.nonnegative_float, default=0.5, help="start of the cost window [s]"
+    )
+    p.add_argument("--fall-penalty", type=ct.nonnegative_float, default=1e4, help="cost of a fall")
     p.add_argument(
         "--state-weights", default=None, help="comma-separated weights, paper state order"
     )
@@ -71,6 +87,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         mu=args.mu,
         cone_margin=args.cone_margin,
         scale_push=True if args.scale_push else None,
+        plant=args.plant,
     )
     weights = None
     if args.state_weights:
@@ -115,6 +132,13 @@ def cmd_tune(args: argparse.Namespace) -> int:
         )
     print("poles            " + ", ".join(f"{p:.3f}" for p in result.poles))
     print(f"poles file       {path}  (vffasa simulate --controller-model diagonal --poles {path})")
+    if (
+        cost.fall_penalty > 0
+        and min((c for _, c, _ in result.history), default=0.0) >= cost.fall_penalty
+    ):
+        # a failed or fallen run costs at least the penalty: no candidate ever completed a run
+        print("vffasa: error: every candidate's runs fell or failed", file=sys.stderr)
+        return 1
     return 0
 
 

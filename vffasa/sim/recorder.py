@@ -9,13 +9,16 @@ times; ``com`` when asked for).
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 
 from vffasa.allocation.base import AllocationStatus, Weights
 from vffasa.controllers.base import Reference
+from vffasa.limits import check_log_fits
 from vffasa.robot import Robot
 from vffasa.sim.log import Run
-from vffasa.sim.plant import PlantStep, RigidPlant
+from vffasa.sim.plant import PlantStep
 from vffasa.state import base_rotation, paper_configuration, paper_from_pinocchio
 
 __all__ = ["STATUS_CODES", "RunRecorder"]
@@ -23,6 +26,20 @@ __all__ = ["STATUS_CODES", "RunRecorder"]
 #: Allocation status ↔ the integer code stored in logs (-1: no control tick at that sample).
 STATUS_CODES: tuple[str, ...] = tuple(s.value for s in AllocationStatus)
 _STATUS_INDEX = {status: i for i, status in enumerate(AllocationStatus)}
+
+
+class FootState(Protocol):
+    """What the recorder logs of a plant after a step: its stance set and foot points."""
+
+    @property
+    def stance(self) -> np.ndarray:
+        """Stance mask (n_feet,)."""
+        ...
+
+    @property
+    def anchors(self) -> np.ndarray:
+        """World foot points (n_feet, 3) [m]."""
+        ...
 
 
 class RunRecorder:
@@ -34,9 +51,14 @@ class RunRecorder:
         com_of: When given, the robot whose whole-body CoM is logged as ``com`` (N, 3) [m].
     """
 
-    def __init__(self, robot: Robot, n_steps: int, com_of: Robot | None = None) -> None:
+    def __init__(
+        self, robot: Robot, n_steps: int, com_of: Robot | None = None, dt: float = 0.002
+    ) -> None:
         n_feet, nj, nv = len(robot.feet), robot.n_torso, robot.nv
         n = 6 + nj
+        # the arrays below, per step: 8-byte floats plus the int8 status and two bool masks
+        floats = 5 + robot.nq + 2 * nv + 5 * n + 10 * n_feet + 3 * nj
+        check_log_fits(n_steps * dt, dt, 8 * floats + 1 + 2 * n_feet)  # before allocating
         self.feet = robot.foot_names
         self.com_of = com_of
         self.arrays: dict[str, np.ndarray] = {
@@ -80,7 +102,7 @@ class RunRecorder:
         reference: Reference,
         command: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
         applied: PlantStep,
-        plant: RigidPlant,
+        plant: FootState,
         weights: Weights,
     ) -> np.ndarray:
         """Log plant step ``k`` and return the base rotation ^wR_b at q (for the fall check).

@@ -47,6 +47,7 @@ from vffasa.option import OptionError
 from vffasa.robot import Robot
 from vffasa.sim.contact_schedule import ContactSchedule
 from vffasa.sim.falls import FALL_TILT, FallDetector
+from vffasa.sim.health import assess
 from vffasa.sim.log import Run, package_versions
 from vffasa.sim.noise import NoiseModel, VelocitySource
 from vffasa.sim.plant import RigidPlant
@@ -98,7 +99,8 @@ def simulate(
         observers: Called as ``observer(k, partial_run)`` every control tick (live viewers).
 
     Returns:
-        The run log (status "ok", "fell", "diverged" or "failed").
+        The run log (status "ok", "fell", "diverged", "unconverged" or "failed";
+        :mod:`vffasa.sim.health`).
     """
     period = control_period(control_rate, dt)
     try:
@@ -115,7 +117,7 @@ def simulate(
     schedule.start(plant)
     sensors.start(plant)
     n_steps = round(scenario.duration / dt)
-    recorder = RunRecorder(robot, n_steps, plant_robot if scenario.gait is not None else None)
+    recorder = RunRecorder(robot, n_steps, plant_robot if scenario.gait is not None else None, dt)
     falls = FallDetector(robot.standing_height, scenario.terrain)
     reference, pushes = scenario.reference_function(robot), PushSchedule(scenario, plant_robot)
     weights = WeightSchedule(allocator.weights, scenario)
@@ -159,6 +161,15 @@ def simulate(
                 obs(k, recorder.run())
     if progress is not None:
         progress(1.0)
+    if end_status == "ok":  # not fallen: is it physically sensible? (counts and sizes, no clocks)
+        health = assess(
+            recorder.run().arrays,
+            robot.mass,
+            STATUS_CODES,
+            getattr(controller, "unconverged", 0),
+            getattr(controller, "solves", 0),
+        )
+        end_status, message = health.status, health.message
     settings: dict[str, object] = {
         "noise": noise,
         "seed": seed,

@@ -1,0 +1,360 @@
+"""Joint torques for the whole robot: stance legs, swing legs and the joints that are neither.
+
+The controller and the allocator work on the reduced model (legs massless and locked). A robot —
+or the MuJoCo plant — has legs with mass and takes joint torques. :class:`LegController` maps the
+allocation to every joint of Pinocchio's *full* model, so the same code drives MuJoCo or a robot:
+
+* **Stance leg** (foot force f [N], the ground's force on the foot in {w}, from the allocator):
+  ``τ = −J_legᵀ f + h_leg + N M_ll (ω_n² (q_ref − q) − 2 ζ_n ω_n q̇)``. The first term is the
+  massless leg of the paper (section II.A); ``h_leg`` (the leg's rows of Pinocchio's
+  C(q, v) v + G(q)) holds the leg's own weight and velocity terms, so the ground sees f and not
+  f plus the leg's weight; the last term is a posture PD projected on the null space
+  N = I − J⁺J of the foot Jacobian, which exists when a leg has more joints than the foot has
+  directions (the crocodile's 4-DoF legs): it holds the leg's redundant motion at the reference
+  pose without changing the foot force (N τ lies in null(J), orthogonal to range(Jᵀ)).
+* **Swing leg** (a target foot position, velocity and acceleration in {w}): a Cartesian impedance
+  about the swing trajectory plus the inverse-dynamics feed-forward of the leg,
+  ``τ = M_ll J⁺ (a_d + ω_s² (p_d − p) + 2 ζ_s ω_s (ṗ_d − ṗ) − J̇ v) + h_leg + N (posture PD)``,
+  with M_ll the leg's block of the mass matrix (the base's acceleration is not known ahead and is
+  left out). The impedance is shaped by the leg's inertia (:class:`LegGains`).
+* **Other joints** (head, tail; neither torso nor leg):
+  ``τ = M_jj (ω_j² (q_ref − q) − 2 ζ_j ω_j q̇) + h_j``, PD to the reference pose plus their
+  gravity and bias rows.
+* **Torso joints**: the allocator's torques, unchanged.
+
+Every joint torque is then clipped at the URDF's effort limit; :attr:`LegCommand.saturated` says
+which were (the plant only ever sees what an actuator can give). Jacobians, M and h come from one
+``pin.computeAllTerms`` call; the legs are stacked (legs of equal joint count are one batch of
+small matrix products), so the cost of the layer is a few Pinocchio calls and ~20 numpy
+operations, independent of the number of legs.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from vffasa.errors import ConfigurationError, URDFError
+from vffasa.legs import LegKinematics
+from vffasa.measurement import MeasuredState
+from vffasa.robot import Dynamics, Robot, point_jacobians
+
+__all__ = ["LegCommand", "LegController", "LegGains", "SwingTarget"]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True, slots=True)
+class LegGains:
+    """Gains of :class:`LegController`, as natural frequencies shaped by the legs' own inertia.
+
+    A PD on a 0.15-kg ankle with fixed N m/rad gains is either too soft for a 1-kg knee or
+    unstable at a 2-ms control period (an explicit damping gain above 2 I / dt diverges). Every
+    PD here is therefore written as an acceleration, ω² e + 2 ζ ω ė, multiplied by the inertia it
+    acts on (the leg's block M_ll of the mass matrix, or a joint's diagonal entry), so each loop
+    has the stated frequency whatever the link masses, and stays stable while ω dt ≪ 1.
+
+    Attributes:
+        swing_frequency: Natural frequency of a swing foot's Cartesian impedance [Hz].
+        swing_damping: Its damping ratio.
+        posture_frequency: Natural frequency of the null-space posture PD [Hz].
+        posture_damping: Its damping ratio.
+        joint_frequency: Natural frequency of the head/tail joints' PD [Hz].
+        joint_damping: Its damping ratio.
+        damping: Damping λ of the pseudoinverse J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ [m].
+    """
+
+    swing_frequency: float = 8.0
+    swing_damping: float = 1.0
+    posture_frequency: float = 3.0
+    posture_damping: float = 1.0
+    joint_frequency: float = 4.0
+    joint_damping: float = 1.0
+    damping: float = 1e-3
+
+    def pd(self, which: str) -> tuple[float, float]:
+        """(ω², 2 ζ ω) of ``"swing"``, ``"posture"`` or ``"joint"`` [1/s², 1/s]."""
+        w = 2.0 * np.pi * float(getattr(self, f"{which}_frequency"))
+        return w * w, 2.0 * float(getattr(self, f"{which}_damping")) * w
+
+
+@dataclass(frozen=True, slots=True)
+class SwingTarget:
+    """Where a swing foot should be.
+
+    Attributes:
+        position: World position (3,) [m].
+        velocity: World velocity (3,) [m/s].
+        acceleration: World acceleration (3,) [m/s²].
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class LegCommand:
+    """Joint torques of the whole robot for one control step.
+
+    Attributes:
+        torques: Every joint's torque after clipping, in Pinocchio's velocity order without the
+            base (nv − 6,) [N m].
+        unclipped: The same before clipping [N m].
+        saturated: Which joints hit their effort limit (nv − 6,).
+        leg_torques: Each foot's leg joint torques after clipping (n_feet, n_leg) [N m]
+            (legs of different sizes: padded with NaN).
+        foot_positions: World foot positions the torques were computed at (n_feet, 3) [m].
+        elapsed: Wall time of :meth:`LegController.command` [s].
+    """
+
+    torques: np.ndarray
+    unclipped: np.ndarray
+    saturated: np.ndarray
+    leg_torques: np.ndarray
+    foot_positions: np.ndarray
+    elapsed: float
+
+
+class LegController:
+    """Joint torques of every joint of a robot's full model from the allocation (module docstring).
+
+    Args:
+        robot: A robot whose URDF has legs (crocodile-full, solo12, go2, anymal, ...).
+        gains: Gains (default :class:`LegGains`).
+        posture: Reference joint positions by name (default: the robot's reference
+            configuration) for the null-space posture and the other joints.
+
+    Raises:
+        URDFError: A foot without leg joints.
+        ConfigurationError: Non-finite or negative gains.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        gains: LegGains | None = None,
+        posture: Mapping[str, float] | None = None,
+    ) -> None:
+        self.robot = robot
+        self.gains = gains or LegGains()
+        for name in LegGains.__slots__:
+            value = getattr(self.gains, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ConfigurationError(f"leg gain {name} = {value}; expected finite and >= 0")
+        self.kinematics = LegKinematics(robot)
+        model = robot.full_model
+        self.model = model
+        self.data = model.createData()
+        legs = self.kinematics.legs
+        sizes = {len(leg.idx_v) for leg in legs}
+        if len(sizes) != 1:
+            raise URDFError(
+                f"legs of {robot.name} have {sorted(sizes)} joints; the leg layer needs legs of "
+                "equal joint count"
+            )
+        self.n_leg = sizes.pop()
+        self.n_feet = len(legs)
+        self.frame_ids = [leg.frame_id for leg in legs]
+        self.leg_v = np.array([leg.idx_v for leg in legs], dtype=int)  # (n_feet, n_leg)
+        self.leg_q = np.array([leg.idx_q for leg in legs], dtype=int)
+        torso = {model.getJointId(n) for n in robot.torso_joints}
+        self.torso_v = np.array([model.joints[j].idx_v for j in sorted(torso)], dtype=int)
+        self._torso_order = np.array(
+            [model.joints[model.getJointId(n)].idx_v for n in robot.torso_joints], dtype=int
+        )
+        in_leg = set(self.leg_v.ravel().tolist())
+        other = [
+            j
+            for j in range(2, model.njoints)
+            if j not in torso and model.joints[j].idx_v not in in_leg
+        ]
+        self.other_v = np.array([model.joints[j].idx_v for j in other], dtype=int)
+        self.other_q = np.array([model.joints[j].idx_q for j in other], dtype=int)
+        #: Names of the joints neither torso nor leg (head, tail).
+        self.other_joints = tuple(str(model.names[j]) for j in other)
+        q_ref = np.asarray(robot.reference_configuration, dtype=float).copy()
+        for name, value in (posture or {}).items():
+            if not model.existJointName(name):
+                raise ConfigurationError(f"posture names an unknown joint {name!r}")
+            q_ref[model.joints[model.getJointId(name)].idx_q] = float(value)
+        self.q_ref = q_ref
+        eff = np.asarray(model.effortLimit, dtype=float)[6:].copy()
+        eff[~(eff > 0) | (eff > 1e300)] = np.inf
+        #: Effort limit of every joint (nv − 6,) [N m].
+        self.effort_limit = eff
+        # Precomputed index maps, so that one step is a handful of array operations.
+        nv = model.nv
+        frames = [model.frames[f] for f in self.frame_ids]
+        self._foot_anchor = [
+            (int(fr.parentJoint), np.asarray(fr.placement.translation, dtype=float).copy())
+            for fr in frames
+        ]
+        self._foot_mask = np.zeros((self.n_feet, 1, nv))
+        for i, fr in enumerate(frames):
+            for s_ in model.supports[fr.parentJoint]:
+                if s_ > 0:
+                    jm = model.joints[s_]
+                    self._foot_mask[i, 0, jm.idx_v : jm.idx_v + jm.nv] = 1.0
+        k, nl = self.n_feet, self.n_leg
+        kk = np.arange(k)[:, None, None]
+        self._j_leg_index = (kk * 3 + np.arange(3)[None, :, None]) * nv + self.leg_v[:, None, :]
+        a, b = self.leg_v[:, :, None], self.leg_v[:, None, :]
+        self._m_leg_index = np.minimum(a, b) * nv + np.maximum(a, b)
+        self._eye_leg = np.eye(nl)
+        self._lam2_eye = self.gains.damping**2 * np.eye(3)
+        self._posture_kp, self._posture_kd = self.gains.pd("posture")
+        self._q_ref_leg = self.q_ref[self.leg_q]
+        # For the LegMapping interface: the full model's 1-DoF joints in q/v order.
+        self._joint_names = tuple(str(model.names[j]) for j in range(2, model.njoints))
+        torso_set = set(self.torso_v.tolist())
+        self._non_torso = np.array(
+            [i for i in range(model.nv - 6) if i + 6 not in torso_set], dtype=int
+        )
+        self._non_torso_names = tuple(self._joint_names[i] for i in self._non_torso)
+        self._state_maps: dict[tuple[str, ...], np.ndarray] = {}
+        self._swing: dict[int, SwingTarget] = {}
+
+    # ---------------------------------------------------------- ControlStep's LegMapping
+    def set_swing(self, swing: Mapping[int, SwingTarget] | None) -> None:
+        """Swing targets :meth:`joint_torques` uses from now on (by foot index; None: none)."""
+        self._swing = dict(swing or {})
+
+    def reset(self) -> None:
+        """Forget swing targets (a :class:`vffasa.control_step.LegMapping` method)."""
+        self._swing = {}
+
+    def joint_torques(
+        self, state: MeasuredState, dynamics: Dynamics, forces: np.ndarray
+    ) -> tuple[tuple[str, ...], np.ndarray]:
+        """Every joint's torque except the torso's, as a control step's leg layer.
+
+        Implements :class:`vffasa.control_step.LegMapping`: ``state`` must measure every joint of
+        the URDF (a robot driver does), ``forces`` are the stance feet's (rows of
+        ``dynamics.stance``); the swing feet follow :meth:`set_swing`'s targets.
+
+        Raises:
+            ConfigurationError: A joint of the URDF that the measurement lacks.
+        """
+        q, v = self._full_state(state)
+        stance = [f in dynamics.stance for f in self.robot.foot_names]
+        f_all = np.zeros((self.n_feet, 3))
+        for row, name in enumerate(dynamics.stance):
+            f_all[self.robot.foot_names.index(name)] = forces[row]
+        cmd = self.command(q, v, stance, f_all, np.zeros(self.robot.n_torso), self._swing)
+        return self._non_torso_names, cmd.torques[self._non_torso]
+
+    def _full_state(self, state: MeasuredState) -> tuple[np.ndarray, np.ndarray]:
+        index = self._state_maps.get(state.joint_names)
+        if index is None:
+            position = {n: i for i, n in enumerate(state.joint_names)}
+            missing = [n for n in self._joint_names if n not in position]
+            if missing:
+                raise ConfigurationError(
+                    f"the leg layer needs every joint of the URDF measured; missing {missing}"
+                )
+            index = np.array([position[n] for n in self._joint_names], dtype=int)
+            self._state_maps[state.joint_names] = index
+        q = np.empty(self.model.nq)
+        v = np.empty(self.model.nv)
+        q[0:3], q[3:7] = state.base_position, state.base_quaternion
+        v[0:3], v[3:6] = state.base_linear_velocity, state.base_angular_velocity
+        q[7:] = np.asarray(state.joint_positions, dtype=float)[index]
+        v[6:] = np.asarray(state.joint_velocities, dtype=float)[index]
+        return q, v
+
+    def command(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        stance: Sequence[bool],
+        forces: np.ndarray,
+        torso_torques: np.ndarray,
+        swing: Mapping[int, SwingTarget] | None = None,
+    ) -> LegCommand:
+        """Joint torques for one step.
+
+        Args:
+            q: Measured full-model configuration (nq,).
+            v: Measured full-model velocity (nv,).
+            stance: Whether each robot foot is in stance (n_feet,).
+            forces: World ground forces on the feet (n_feet, 3) [N]; rows of swing feet ignored.
+            torso_torques: The allocator's torso torques (n_torso,) [N m], in the robot's order.
+            swing: Targets of swing feet by foot index; a swing foot without one holds its
+                posture (null-space PD and bias compensation only).
+
+        Returns:
+            The clipped torques of every joint and which saturated.
+
+        Raises:
+            ConfigurationError: Non-finite inputs or wrong shapes.
+        """
+        t0 = time.perf_counter()
+        model, data, g = self.model, self.data, self.gains
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        forces = np.asarray(forces, dtype=float).reshape(self.n_feet, 3)
+        torso_torques = np.asarray(torso_torques, dtype=float)
+        # One scalar check: a NaN or ±inf anywhere makes the sum non-finite.
+        if not math.isfinite(float(q.sum() + v.sum() + forces.sum() + torso_torques.sum())):
+            for label, x in (("q", q), ("v", v), ("forces", forces), ("torso", torso_torques)):
+                if not np.all(np.isfinite(x)):
+                    raise ConfigurationError(f"leg layer input {label} is not finite: {x}")
+        mask = np.asarray(stance, dtype=bool)
+        pin.crba(model, data, q)  # upper triangle of M
+        nle = pin.nonLinearEffects(model, data, q, v)
+        pin.computeJointJacobians(model, data, q)
+        feet = np.array([data.oMi[j].act(p) for j, p in self._foot_anchor])
+        J = point_jacobians(data.J, feet, self._foot_mask)  # (k, 3, nv), world-aligned
+        J_leg = J.reshape(-1)[self._j_leg_index]  # (k, 3, n_leg)
+        M_ll = data.M.reshape(-1)[self._m_leg_index]  # (k, n_leg, n_leg), from the upper triangle
+        h_leg = nle[self.leg_v]  # (k, n_leg)
+        J_t = J_leg.transpose(0, 2, 1)
+        J_pinv = J_t @ np.linalg.inv(J_leg @ J_t + self._lam2_eye)  # (k, n_leg, 3)
+        null = self._eye_leg - J_pinv @ J_leg  # (k, n_leg, n_leg)
+        a_post = (
+            self._posture_kp * (self._q_ref_leg - q[self.leg_q]) - self._posture_kd * v[self.leg_v]
+        )
+        f_stance = forces * mask[:, None]
+        tau = h_leg + (null @ (M_ll @ a_post[:, :, None]) - J_t @ f_stance[:, :, None])[:, :, 0]
+        if swing:
+            idx = [i for i in swing if not mask[i]]
+            if idx:
+                pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+                kp, kd = g.pd("swing")
+                for i in idx:
+                    target = swing[i]
+                    pos = np.asarray(target.position, dtype=float)
+                    vel = np.asarray(target.velocity, dtype=float)
+                    acc = np.asarray(target.acceleration, dtype=float)
+                    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
+                        raise ConfigurationError(f"swing target of foot {i} is not finite")
+                    p_dot = J[i] @ v
+                    drift = pin.getFrameClassicalAcceleration(
+                        model, data, self.frame_ids[i], _LWA
+                    ).linear
+                    a_cmd = acc + kp * (pos - feet[i]) + kd * (vel - p_dot) - drift
+                    tau[i] += M_ll[i] @ (J_pinv[i] @ a_cmd)
+        full = np.zeros(model.nv - 6)
+        full[self.leg_v - 6] = tau
+        if self.other_v.size:
+            kp, kd = g.pd("joint")
+            e = self.q_ref[self.other_q] - q[self.other_q]
+            m_jj = data.M[self.other_v, self.other_v]
+            full[self.other_v - 6] = m_jj * (kp * e - kd * v[self.other_v]) + nle[self.other_v]
+        full[self._torso_order - 6] = torso_torques
+        clipped = np.clip(full, -self.effort_limit, self.effort_limit)
+        saturated = np.abs(full) > self.effort_limit
+        return LegCommand(
+            torques=clipped,
+            unclipped=full,
+            saturated=saturated,
+            leg_torques=clipped[self.leg_v - 6],
+            foot_positions=feet,
+            elapsed=time.perf_counter() - t0,
+        )
