@@ -16,6 +16,7 @@ __all__ = [
     "GainError",
     "JointTypeError",
     "LogError",
+    "ObserverError",
     "PhysicalInertiaWarning",
     "PoleError",
     "ReferenceTrajectoryError",
@@ -104,6 +105,10 @@ class PoleError(ControllerError):
         self.index = index
         self.pole = pole
         super().__init__(message)
+
+
+class ObserverError(ControllerError):
+    """A disturbance observer was given a bad bandwidth, limit or input."""
 
 
 class ReferenceTrajectoryError(ControllerError):

@@ -12,7 +12,7 @@ from vffasa.controllers.base import Controller, Reference, VirtualForce
 from vffasa.controllers.pd import DCPD, MFPD
 from vffasa.controllers.vf_fasa import VFFASA
 from vffasa.controllers.vf_mpc import VFMPC, MPCVirtualForce
-from vffasa.errors import UnknownNameError
+from vffasa.errors import ControllerError, UnknownNameError
 from vffasa.robot import Robot
 
 __all__ = [
@@ -44,6 +44,9 @@ def make_controller(name: str, robot: Robot, **params: Any) -> Controller:
         name: One of :data:`CONTROLLERS` ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc").
         robot: The robot model.
         **params: Constructor parameters of that controller (poles, kp, kd, horizon, ...).
+            ``observer`` may be a name ("none", "momentum"; VF-FASA and DC-PD only), with
+            ``observer_bandwidth`` its K [1/s] (one value or one per coordinate) — the
+            JSON-serializable form used by run specs and the command line.
 
     Returns:
         The controller.
@@ -56,4 +59,18 @@ def make_controller(name: str, robot: Robot, **params: Any) -> Controller:
         cls = CONTROLLERS[name]
     except KeyError:
         raise UnknownNameError("controller", name, sorted(CONTROLLERS)) from None
+    params = dict(params)
+    bandwidth = params.pop("observer_bandwidth", None)
+    observer = params.get("observer")
+    if observer is None or isinstance(observer, str):
+        from vffasa.observers import make_observer
+
+        if observer not in (None, "none") and name not in ("vf-fasa", "dc-pd"):
+            raise ControllerError(f"an observer applies to vf-fasa and dc-pd, not {name!r}")
+        if bandwidth is not None and observer in (None, "none"):
+            raise ControllerError("observer_bandwidth given without an observer")
+        built = make_observer(observer, robot, bandwidth)
+        params.pop("observer", None)
+        if built is not None:
+            params["observer"] = built
     return cls(robot, **params)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -25,6 +26,9 @@ from vffasa.controllers.base import Controller, Reference, VirtualForce
 from vffasa.errors import ControllerError, GainError
 from vffasa.robot import Dynamics, Robot
 from vffasa.state import state_names
+
+if TYPE_CHECKING:
+    from vffasa.observers import MomentumObserver
 
 __all__ = ["PaperFrameController", "validate_gains"]
 
@@ -108,6 +112,27 @@ class PaperFrameController(Controller):
         self._qidx = np.array([0, 0, 0, 0, 1, 2, *range(7, 7 + robot.n_torso)])
         self._rd_key: list[float] | None = None
         self._rd_t = np.eye(3)
+
+    # ------------------------------------------------------------------ observer
+    def _attach_observer(self, observer: MomentumObserver | None, diagonal: bool) -> None:
+        """Keep ``observer`` and make it observe d for this controller's model (full/diagonal)."""
+        if observer is not None:
+            if observer.robot.nv != self._m:
+                raise ControllerError(
+                    f"observer is built for a robot with nv = {observer.robot.nv}; expected "
+                    f"{self._m} ({self.robot.name!r})"
+                )
+            observer.diagonal_inertia = diagonal
+        self.observer = observer
+
+    def reset(self) -> None:
+        """Forget the observer's state before a new run."""
+        if self.observer is not None:
+            self.observer.reset()
+
+    def _observer_parameters(self, out: dict[str, object]) -> dict[str, object]:
+        out["observer"] = None if self.observer is None else self.observer.parameters()
+        return out
 
     # ------------------------------------------------------------------ per-call pieces
     def _reference_arrays(self, reference: Reference) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -16,6 +17,9 @@ import pinocchio as pin
 from vffasa.errors import ReferenceTrajectoryError
 from vffasa.robot import Dynamics, Robot
 from vffasa.state import paper_from_pinocchio, pinocchio_from_paper
+
+if TYPE_CHECKING:
+    from vffasa.observers import DisturbanceEstimate, MomentumObserver
 
 __all__ = ["Controller", "Reference", "VirtualForce"]
 
@@ -112,6 +116,8 @@ class Controller(ABC):
 
     #: Short name used on the command line and in reports ("vf-fasa", "mf-pd", ...).
     name: str = "controller"
+    #: Disturbance observer whose estimate d̂ the law subtracts (VF-FASA, DC-PD), or None.
+    observer: MomentumObserver | None = None
 
     def __init__(self, robot: Robot) -> None:
         self.robot = robot
@@ -132,6 +138,27 @@ class Controller(ABC):
         Returns:
             û and its parts.
         """
+
+    def observe(
+        self, dynamics: Dynamics, delivered: np.ndarray | None, dt: float
+    ) -> DisturbanceEstimate | None:
+        """Update the disturbance observer, if any, with the delivered generalized force.
+
+        Call it once per control tick, before :meth:`virtual_force`, with this tick's dynamics and
+        the generalized force B̂ u the allocation delivered at the previous tick (None at the
+        first tick).
+
+        Args:
+            dynamics: Robot terms at this tick's measured state.
+            delivered: ``Allocation.generalized_force`` of the previous tick (nv,) [N, N m].
+            dt: Time since the previous tick [s].
+
+        Returns:
+            The new estimate, or None without an observer.
+        """
+        if self.observer is None:
+            return None
+        return self.observer.update(dynamics, delivered, dt)
 
     def reset(self) -> None:
         """Forget internal state (warm starts, previous inputs) before a new run."""

@@ -17,12 +17,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from vffasa.controllers._common import PaperFrameController, torso_repeat, validate_gains
 from vffasa.controllers.base import Reference, VirtualForce
 from vffasa.robot import Dynamics, Robot
+
+if TYPE_CHECKING:
+    from vffasa.observers import MomentumObserver
 
 __all__ = [
     "DCPD",
@@ -124,6 +128,8 @@ class DCPD(_PD):
         kd: Derivative gains (6 + n_torso,) [N m s/rad, N s/m]. Default: the paper's DC-PD ones.
         diagonal_inertia: Use only the diagonal of the world-aligned inertia ``diag(T M Tᵀ)`` in
             the compensation, as the paper's simulation does (see :class:`VFFASA`).
+        observer: A disturbance observer whose estimate d̂ the law subtracts, as in
+            :class:`VFFASA` (for a comparison of the two laws with the same compensation).
 
     Raises:
         GainError: A gain vector of the wrong length, or with negative or non-finite entries.
@@ -137,9 +143,11 @@ class DCPD(_PD):
         kp: Sequence[float] | np.ndarray | None = None,
         kd: Sequence[float] | np.ndarray | None = None,
         diagonal_inertia: bool = False,
+        observer: MomentumObserver | None = None,
     ) -> None:
         super().__init__(robot, kp, kd)
         self.diagonal_inertia = bool(diagonal_inertia)
+        self._attach_observer(observer, self.diagonal_inertia)
 
     def virtual_force(self, dynamics: Dynamics, reference: Reference) -> VirtualForce:
         """û = Tᵀ (-Kp e - Kd ė) + M a_d + nle - f_r [N, N m].
@@ -167,10 +175,12 @@ class DCPD(_PD):
             u += self._TT.dot(w)
         u += dynamics.nle
         u -= dynamics.damping_force
+        if self.observer is not None:
+            u -= self.observer.d_hat
         return self._result(reference, u, e, ed)
 
     def parameters(self) -> dict[str, object]:
         """Name, gains (paper order) and the inertia option."""
         out = super().parameters()
         out["diagonal_inertia"] = self.diagonal_inertia
-        return out
+        return self._observer_parameters(out)

@@ -16,6 +16,7 @@ reference acceleration ``ẍ_ref = q̈_d - A0 e - A1 ė`` is mapped to Pinocchio
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +25,9 @@ from vffasa.controllers.base import Reference, VirtualForce
 from vffasa.errors import PoleError
 from vffasa.fasa import SecondOrderDesign, default_poles, paper_design
 from vffasa.robot import Dynamics, Robot
+
+if TYPE_CHECKING:
+    from vffasa.observers import MomentumObserver
 
 __all__ = ["VFFASA"]
 
@@ -44,6 +48,13 @@ class VFFASA(PaperFrameController):
             Then ``û = Tᵀ D ẍ_ref - M c + nle - f_r`` (``c = [ω × v_lin, 0, 0]``, the frame term of
             the acceleration map; with ``D = T M Tᵀ`` this is the full-model law). Default
             False: the full M (then the closed loop on a perfect model is exactly linear).
+        observer: A disturbance observer (:class:`vffasa.observers.MomentumObserver`) whose
+            estimate d̂ of the lumped disturbance of eq. (7), M q̈ + C q̇ + G − f_r = û + d, the law
+            cancels: û = M (q̈_d − A0 e − A1 ė) + C q̇ + G − f_r − d̂. d̂ is bounded by what the
+            allocator's limits can produce (:class:`vffasa.observers.ForceLimits`). The
+            observer is set to this controller's model (full or diagonal inertia); update it
+            each tick with :meth:`observe` and the *delivered* B̂ u. Default None: the paper's
+            law.
 
     Attributes:
         design: The pole placement (A0, A1, poles).
@@ -60,6 +71,7 @@ class VFFASA(PaperFrameController):
         robot: Robot,
         poles: Sequence[complex] | np.ndarray | None = None,
         diagonal_inertia: bool = False,
+        observer: MomentumObserver | None = None,
     ) -> None:
         super().__init__(robot)
         m = self._m
@@ -73,6 +85,7 @@ class VFFASA(PaperFrameController):
         self.diagonal_inertia = bool(diagonal_inertia)
         self._a0 = np.array(self.design.A0)
         self._a1 = np.array(self.design.A1)
+        self._attach_observer(observer, self.diagonal_inertia)
 
     @property
     def A0(self) -> np.ndarray:
@@ -85,7 +98,7 @@ class VFFASA(PaperFrameController):
         return self.design.A1
 
     def virtual_force(self, dynamics: Dynamics, reference: Reference) -> VirtualForce:
-        """û = M (q̈_d - A0 e - A1 ė) + C q̇ + G - f_r (eq. 18 + 21), in Pinocchio's coordinates.
+        """û = M (q̈_d - A0 e - A1 ė) + C q̇ + G - f_r [- d̂] (eq. 18 + 21), Pinocchio's coordinates.
 
         Args:
             dynamics: Robot terms at the measured state.
@@ -117,6 +130,8 @@ class VFFASA(PaperFrameController):
             u = dynamics.M.dot(a)
         u += dynamics.nle
         u -= dynamics.damping_force
+        if self.observer is not None:
+            u -= self.observer.d_hat
         return self._result(reference, u, e, ed)
 
     def parameters(self) -> dict[str, object]:
@@ -125,11 +140,13 @@ class VFFASA(PaperFrameController):
         poles: list[object] = (
             [[float(z.real), float(z.imag)] for z in p] if np.iscomplexobj(p) else p.tolist()
         )
-        return {
-            "name": self.name,
-            "poles": poles,
-            "A0": self.design.A0.tolist(),
-            "A1": self.design.A1.tolist(),
-            "diagonal_inertia": self.diagonal_inertia,
-            "coordinates": list(self.coordinate_names),
-        }
+        return self._observer_parameters(
+            {
+                "name": self.name,
+                "poles": poles,
+                "A0": self.design.A0.tolist(),
+                "A1": self.design.A1.tolist(),
+                "diagonal_inertia": self.diagonal_inertia,
+                "coordinates": list(self.coordinate_names),
+            }
+        )

@@ -64,12 +64,16 @@ class PlantStep:
         torques: Applied torso torques (n_torso,) [N m].
         slipping: Whether each foot slipped (n_feet,).
         saturated: Whether each torso torque hit its limit (n_torso,).
+        generalized: The generalized force of the applied foot forces and torso torques,
+            B̂_true u_applied (nv,) at the step's start, Pinocchio's coordinates [N, N m]
+            (pushes and damping not included); None with the RK4 integrator.
     """
 
     forces: np.ndarray
     torques: np.ndarray
     slipping: np.ndarray
     saturated: np.ndarray
+    generalized: np.ndarray | None = None
 
 
 class Plant:
@@ -242,6 +246,7 @@ class Plant:
         tq = _clip(tq, -limit, limit)  # np.clip's ufunc, without its Python dispatch
         q, v, dt = self.q, self.v, self.dt
         tau, jac = self._generalized_force(q, v, applied, tq, external)
+        generalized = None
         if self.integrator == "semi-implicit":
             a = self._acceleration(q, v, tau)
             v_next = v + a * dt
@@ -255,7 +260,10 @@ class Plant:
             tangential = point_vel - np.einsum("ki,ki->k", point_vel, n)[:, None] * n
             self.anchors = self.anchors + np.where(slipping[:, None], tangential * dt, 0.0)
         self.q, self.v = q_next, v_next
-        return PlantStep(applied, tq, slipping, saturated)
+        if self.integrator == "semi-implicit":
+            generalized = np.einsum("kin,ki->n", jac, applied)
+            generalized[6:] += tq
+        return PlantStep(applied, tq, slipping, saturated, generalized)
 
     def _rk4(
         self,

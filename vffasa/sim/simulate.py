@@ -31,6 +31,7 @@ from vffasa.allocation.base import AllocationStatus, Allocator
 from vffasa.controllers.base import Controller
 from vffasa.errors import ScenarioError, VFFASAError
 from vffasa.robot import Robot
+from vffasa.sim.disturbance import DisturbanceTruth
 from vffasa.sim.gait import CrawlPlan
 from vffasa.sim.log import Run, package_versions
 from vffasa.sim.noise import NoiseModel, VelocityFilter
@@ -161,6 +162,19 @@ def simulate(
     }
     if gait is not None:
         logs["com"] = np.zeros((n_steps, 3))
+    # A disturbance observer: its estimate d̂ and the parts of d the simulator knows, paper order.
+    observer = controller.observer
+    truth = None
+    if observer is not None:
+        logs["d_hat"] = np.zeros((n_steps, n))
+        if plant_robot.nv == nv:
+            truth = DisturbanceTruth(robot, plant_robot, observer.diagonal_inertia)
+            logs["d_push"] = np.zeros((n_steps, n))
+            logs["d_model"] = np.zeros((n_steps, n))
+            logs["d_actuation"] = np.zeros((n_steps, n))
+    delivered: np.ndarray | None = None
+    d_hat_paper = np.zeros(n)
+    control_dt = dt * period
     forces_cmd = np.zeros((n_feet, 3))
     torques_cmd = np.zeros(nj)
     forces_act, torques_act = forces_cmd, torques_cmd
@@ -217,6 +231,8 @@ def simulate(
             t0 = time.perf_counter()
             try:
                 dyn = robot.dynamics(q_meas, v_meas, stance=stance, foot_positions=foot_meas)
+                if observer is not None:  # B̂u delivered at the previous tick (never û)
+                    d_hat_paper = controller.observe(dyn, delivered, control_dt).paper  # type: ignore[union-attr]
                 vf = controller.virtual_force(dyn, ref)
                 if terrain is None:
                     alloc = allocator.allocate(dyn, vf.u_hat)
@@ -226,6 +242,7 @@ def simulate(
                 end_status, message = "failed", f"t = {t:.3f} s: {exc}"
                 break
             elapsed = time.perf_counter() - t0
+            delivered = alloc.generalized_force
             u_hat, u_paper = vf.u_hat, vf.paper
             forces_cmd = alloc.force_map(feet)
             torques_cmd = alloc.torques
@@ -242,6 +259,13 @@ def simulate(
                 pushes = push_forces(t)
                 break
         step = plant.step(forces_act, torques_act, pushes)
+        if truth is not None:
+            logs["d_push"][k] = truth.push(q, pushes)
+            logs["d_model"][k] = truth.model_error(q, v, plant.v, dt)
+            if step.generalized is not None:
+                logs["d_actuation"][k] = truth.actuation(q, step.generalized, delivered)
+        if observer is not None:
+            logs["d_hat"][k] = d_hat_paper
         if terrain is not None and step.slipping.any():
             # A sliding foot stays on the ground and takes the normal of where it is.
             for i in np.nonzero(step.slipping)[0]:

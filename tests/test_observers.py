@@ -1,0 +1,351 @@
+"""The momentum observer of the virtual-force model's disturbance (vffasa.observers).
+
+Oracles: Pinocchio's CRBA by finite differences (Ṁ = C + Cᵀ), the plant's own push mapping, a
+known injected force, the plant's true acceleration (ABA) with the full CRBA inertia for the
+model error, the analytic noise variance of a first-order discrete filter, and the analytic
+discrete eigenvalues of the linear closed loop against a finite-difference linearisation of the
+implemented tick.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import vffasa
+from vffasa.allocation import QPAllocator, WeightedPseudoInverse
+from vffasa.controllers import DCPD, MFPD, VFFASA, Reference, make_controller
+from vffasa.errors import ControllerError, ObserverError, PhysicalInertiaWarning, UnknownNameError
+from vffasa.observers import DEFAULT_BANDWIDTH, ForceLimits, MomentumObserver
+from vffasa.sim import ExternalForce, Plant, simulate
+from vffasa.sim.disturbance import DisturbanceTruth
+from vffasa.sim.noise import PAPER_NOISE_STD
+from vffasa.sim.scenarios import HeightStep, Push, Scenario, SineTracking
+from vffasa.state import paper_configuration
+
+DT = 0.002
+
+
+def _load(name: str) -> vffasa.Robot:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalInertiaWarning)
+        return vffasa.robots.load(name)
+
+
+def _hold(robot: vffasa.Robot, duration: float, *components) -> Scenario:
+    return Scenario(
+        "hold",
+        duration,
+        (HeightStep(0.0), *components),
+        start_height=robot.standing_height,
+        phases={},
+    )
+
+
+# ---------------------------------------------------------------- the model the observer integrates
+def test_pinocchio_coriolis_satisfies_mdot_identity(croc):
+    """Ṁ = C + Cᵀ for the local free flyer (what the momentum balance ṗ = τ + Cᵀv − G + d uses)."""
+    model, data = croc.model, croc.model.createData()
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        v = rng.normal(size=model.nv)
+        C = np.array(pin.computeCoriolisMatrix(model, data, q, v))
+        h = 1e-6
+
+        def M(qq):
+            m = np.array(pin.crba(model, data, qq))
+            return np.triu(m) + np.triu(m, 1).T
+
+        Md = (M(pin.integrate(model, q, v * h)) - M(pin.integrate(model, q, -v * h))) / (2 * h)
+        assert np.allclose(Md, C + C.T, atol=1e-7 * max(1.0, np.abs(Md).max()))
+
+
+def test_push_truth_matches_the_plants_generalized_force(croc):
+    """DisturbanceTruth.push = T × the generalized force the plant applies for the same push."""
+    rng = np.random.default_rng(0)
+    q = croc.standing_configuration()
+    q[3:7] = pin.Quaternion(pin.exp3(rng.normal(scale=0.3, size=3))).coeffs()
+    q[7:] = [0.2, -0.3]
+    plant = Plant(croc, damping=False)
+    plant.reset(q, np.zeros(croc.nv), croc.nominal_foot_positions())
+    joint, com = croc.link_com("b_f1")
+    push = ExternalForce(joint, com, np.array([3.0, -40.0, 7.0]))
+    with_push, _ = plant._generalized_force(q, plant.v, np.zeros((4, 3)), np.zeros(2), [push])
+    R = pin.Quaternion(q[3:7]).toRotationMatrix()
+    T = np.zeros((8, 8))
+    T[0:3, 3:6], T[3:6, 0:3], T[6:, 6:] = R, R, np.eye(2)
+    truth = DisturbanceTruth(croc, croc, False).push(q, [push])
+    assert np.allclose(truth, T @ with_push, atol=1e-9)
+    assert np.allclose(truth[3:6], push.force)  # the world force part is the force itself
+
+
+# ---------------------------------------------------------------- a constant unknown force
+def test_constant_force_estimated_within_one_percent_and_rejected(croc):
+    """A constant 40-N lateral force on the base from t = 0.2 s: d̂ reaches it within 1 % after
+    five time constants, with time constant 1/K within 10 %, and p_y returns to its reference
+    (without the observer the FASA law keeps the offset F / (m A0))."""
+    onset, force = 0.2, 40.0
+    scenario = _hold(croc, 0.6, Push(onset, 10.0, (0.0, force, 0.0)))
+    runs = {}
+    for obs in (None, MomentumObserver(croc)):
+        ctrl = VFFASA(croc, observer=obs)
+        runs[obs is not None] = simulate(croc, ctrl, QPAllocator(croc), scenario)
+    run = runs[True]
+    assert run.status == "ok"
+    t, d_hat, d_true = run["t"], run["d_hat"], run["d_push"]
+    tau = 1.0 / DEFAULT_BANDWIDTH
+    late = t >= onset + 5 * tau + DT
+    assert np.all(np.abs(d_hat[late, 4] - d_true[late, 4]) <= 0.01 * force)
+    # Time constant: slope of log(1 - d̂/F) over 0.2 .. 0.8 of the rise.
+    frac = d_hat[:, 4] / force
+    sel = (t > onset) & (frac > 0.2) & (frac < 0.8)
+    slope = np.polyfit(t[sel], np.log(1.0 - frac[sel]), 1)[0]
+    assert abs(-1.0 / slope - tau) <= 0.1 * tau
+    # Rejection: no steady-state error with the observer, F / (m A0) without.
+    ipy = 4
+    err_obs = abs(run["x"][-1, ipy] - run["x_ref"][-1, ipy])
+    err_plain = abs(runs[False]["x"][-1, ipy] - runs[False]["x_ref"][-1, ipy])
+    offset = force / (croc.mass * VFFASA(croc).A0[ipy])
+    assert err_plain == pytest.approx(offset, rel=0.1)
+    assert err_obs < 0.02 * offset
+
+
+# ---------------------------------------------------------------- the diagonal model's error
+def test_estimate_follows_the_diagonal_models_inertia_error(croc):
+    """The paper's diagonal controller model on the full-inertia plant, stand-up and tracking sine,
+    no noise, 1 kHz (at 500 Hz the paper's diagonal law on this robot is unstable, see
+    test_closed_loop_stable_on_every_robot). The truth (D − M_w) ẍ + (applied − delivered)
+    uses the plant's acceleration and the full CRBA inertia, which the observer does not see.
+    Bound: the estimate is the designed filter of the truth,
+    r_k = r_{k-1} + (1 − a) M_w D⁻¹ (d_k − r_{k-1}); the filter fed with the true d (built here
+    from the plant's state, not from the observer) matches d̂ within 2 %
+    of the peak force (the rest is the trapezoid rule of the momentum integral)."""
+    dt = 0.001
+    scenario = Scenario(
+        "stand-track",
+        2.0,
+        (HeightStep(0.0), SineTracking(start=1.0, end=2.0)),
+        start_height=0.0,
+    )
+    ctrl = VFFASA(croc, diagonal_inertia=True, observer=MomentumObserver(croc))
+    run = simulate(croc, ctrl, WeightedPseudoInverse(croc), scenario, dt=dt, control_rate=1000)
+    assert run.status == "ok"
+    # The whole d: the dropped inertia plus what the plant applied beyond the delivered B̂u (the
+    # pseudoinverse's pulling feet clipped during the stand-up step).
+    d, d_hat, q = run["d_model"] + run["d_actuation"], run["d_hat"], run["q"]
+    a = math.exp(-DEFAULT_BANDWIDTH * dt)
+    model, data = croc.model, croc.model.createData()
+    r = np.zeros(croc.nv)
+    ref = np.zeros_like(d)
+    for k in range(1, d.shape[0]):
+        M = np.array(pin.crba(model, data, q[k]))
+        M = np.triu(M) + np.triu(M, 1).T
+        R = pin.Quaternion(q[k][3:7]).toRotationMatrix()
+        T = np.zeros((8, 8))
+        T[0:3, 3:6], T[3:6, 0:3], T[6:, 6:] = R, R, np.eye(2)
+        Mw = T @ M @ T.T
+        r = r + (1 - a) * (Mw / np.diag(Mw)) @ (d[k - 1] - r)
+        ref[k] = r
+    peak = np.abs(d).max(axis=0)
+    windows = ((0.05, 1.0), (1.05, 2.0))  # stand-up, tracking (after the first 50 ms)
+    t = run["t"]
+    for lo, hi in windows:
+        sel = (t >= lo) & (t < hi)
+        assert np.all(np.abs(d_hat[sel] - ref[sel]) <= 0.02 * peak + 0.05)
+
+
+# ---------------------------------------------------------------- no wind-up
+def test_relaxed_stretch_does_not_wind_up(croc):
+    """A 200-N push for 0.1 s is beyond friction (μ = 0.5 × 202 N): the QP relaxes. Fed with the
+    delivered B̂u, d̂ stays inside the allocator's bound and is back within 2 % of the push
+    five time constants after it ends. An observer fed with the demanded û (the mistake the
+    design avoids) winds up to its bound instead."""
+    start, end, force = 0.3, 0.4, 200.0
+    scenario = _hold(croc, 0.6, Push(start, end, (0.0, force, 0.0)))
+    obs = MomentumObserver(croc, limits=ForceLimits.of(QPAllocator(croc)))
+    ctrl = VFFASA(croc, observer=obs)
+    run = simulate(croc, ctrl, QPAllocator(croc), scenario)
+    assert run.status == "ok"
+    relaxed = np.asarray(run.metadata["status_codes"]).tolist().index("relaxed")
+    assert np.any(run["status"] == relaxed)
+    t, d_hat, d_true = run["t"], run["d_hat"], run["d_push"]
+    limits = ForceLimits.of(QPAllocator(croc))
+    dyn = croc.dynamics(croc.standing_configuration(), np.zeros(croc.nv))
+    T = np.zeros((8, 8))
+    T[0:3, 3:6], T[3:6, 0:3], T[6:, 6:] = np.eye(3), np.eye(3), np.eye(2)
+    bound = limits.bound(T, dyn.foot_jacobians, croc.n_torso)
+    assert np.all(np.abs(d_hat) <= 1.05 * bound)  # the robot barely tilts: 5 % margin
+    after = t >= end + 5.0 / DEFAULT_BANDWIDTH
+    assert np.all(np.abs(d_hat[after, 4] - d_true[after, 4]) <= 0.02 * force)
+
+    class Demanded(MomentumObserver):  # the wrong wiring: integrates the shortfall û − B̂u
+        def update(self, dynamics, delivered, dt):
+            return super().update(dynamics, self.demanded, dt)
+
+    wrong = Demanded(croc, limits=limits)
+    wrong.demanded = None
+    ctrl2 = VFFASA(croc, observer=wrong)
+    orig = ctrl2.virtual_force
+
+    def virtual_force(dyn, ref):
+        vf = orig(dyn, ref)
+        wrong.demanded = vf.u_hat
+        return vf
+
+    ctrl2.virtual_force = virtual_force
+    run2 = simulate(croc, ctrl2, QPAllocator(croc), scenario)
+    during = (t >= start) & (t < end)
+    n = min(during.size, run2["d_hat"].shape[0])
+    assert np.max(np.abs(run2["d_hat"][:n][during[:n], 4])) > 1.5 * force  # wound up
+
+
+# ---------------------------------------------------------------- noise
+def test_noise_std_within_the_bandwidths_bound(croc):
+    """High noise, standing: the std of each coordinate of d̂ is within the first-order filter's
+    analytic value sqrt((1 − a)/(1 + a)) σ_w for white generalized noise σ_w per tick, with σ_w from
+    the noise model's σ (contact force 2 N, torque 1 N m, foot position 5 mm under the weight
+    mg/4 per foot) mapped through B̂, plus the momentum term (1 − a)/Δt · σ_π sqrt(2/(1 + a)) from
+    the 1° attitude noise rotating the largest momentum; ×1.5 for the neglected terms (torso-angle
+    noise, the noise-driven motion)."""
+    scenario = _hold(croc, 1.5)
+    obs = MomentumObserver(croc)
+    run = simulate(croc, VFFASA(croc, observer=obs), QPAllocator(croc), scenario, noise="high")
+    assert run.status == "ok"
+    t = run["t"]
+    sel = t > 0.3
+    std = run["d_hat"][sel].std(axis=0)
+    a = math.exp(-DEFAULT_BANDWIDTH * DT)
+    dyn = croc.dynamics(croc.standing_configuration(), np.zeros(croc.nv))
+    jac = dyn.foot_jacobians  # world-aligned, base level: T = permutation
+    P = np.zeros((8, 8))
+    P[0:3, 3:6], P[3:6, 0:3], P[6:, 6:] = np.eye(3), np.eye(3), np.eye(2)
+    B = np.hstack([*(P @ j.T for j in jac), P[:, 6:]])
+    s = PAPER_NOISE_STD
+    sig_u = np.array([s["contact_force"]] * 12 + [s["joint_torque"]] * 2)
+    var_w = (B**2) @ sig_u**2
+    fz = croc.mass * 9.81 / 4
+    var_w[0:2] += 4 * (s["foot_position"] * fz) ** 2  # δp × f, f ≈ (0, 0, mg/4)
+    # δπ = δθ × π for each world 3-vector block of π = M_w ẋ: σ ≤ σ_θ |π_block| (torso: none).
+    pi = (P @ dyn.M @ run["v"][sel].T).T
+    sig_pi = np.zeros(8)
+    for blk in (slice(0, 3), slice(3, 6)):
+        sig_pi[blk] = s["base_attitude"] * np.linalg.norm(pi[:, blk], axis=1).max()
+    bound = math.sqrt((1 - a) / (1 + a)) * np.sqrt(var_w)
+    bound += (1 - a) / DT * sig_pi * math.sqrt(2 / (1 + a))
+    assert np.all(std <= 1.5 * bound), (std, bound)
+    assert np.all(std >= 0.2 * bound), (std, bound)  # not a vacuous bound
+
+
+# ---------------------------------------------------------------- closed-loop stability
+def _tick_jacobian(robot, controller, dt=DT, h=1e-6):
+    """Jacobian of one control tick (controller + observer, exact pseudoinverse, ABA plant step)
+    at the standing equilibrium, on the state (q ⊖ q0, v, r)."""
+    obs = controller.observer
+    n = robot.nv
+    q0 = robot.standing_configuration()
+    anchors = robot.nominal_foot_positions()
+    ref = Reference.hold(paper_configuration(q0))
+    plant = Plant(robot, dt=dt)
+    alloc = WeightedPseudoInverse(robot)
+    model = robot.model
+    size = 3 * n if obs is not None else 2 * n
+
+    def tick(x):
+        q = pin.integrate(model, q0, x[:n])
+        v = x[n : 2 * n].copy()
+        dyn = robot.dynamics(q, v, foot_positions=anchors)
+        if obs is not None:
+            obs.reset(dyn, estimate=x[2 * n :])
+        vf = controller.virtual_force(dyn, ref)
+        a = alloc.allocate(dyn, vf.u_hat)
+        plant.reset(q, v, anchors)
+        plant.step(a.force_map(robot.foot_names), a.torques)
+        out = np.zeros(size)
+        out[:n] = pin.difference(model, q0, plant.q)
+        out[n : 2 * n] = plant.v
+        if obs is not None:
+            dyn1 = robot.dynamics(plant.q, plant.v, foot_positions=anchors)
+            out[2 * n :] = obs.update(dyn1, a.generalized_force, dt).paper
+        return out
+
+    J = np.zeros((size, size))
+    for i in range(size):
+        e = np.zeros(size)
+        e[i] = h
+        J[:, i] = (tick(e) - tick(-e)) / (2 * h)
+    return J
+
+
+def test_closed_loop_eigenvalues_are_fasa_poles_and_observer_poles(croc):
+    """Full model: the linearised tick's eigenvalues are the FASA poles under semi-implicit Euler
+    (per coordinate, from A0, A1) and exp(−K Δt) — the separation principle."""
+    ctrl = VFFASA(croc, observer=MomentumObserver(croc))
+    ev = np.linalg.eigvals(_tick_jacobian(croc, ctrl))
+    expected = [math.exp(-DEFAULT_BANDWIDTH * DT)] * croc.nv
+    for a0, a1 in zip(ctrl.A0, ctrl.A1, strict=True):
+        # v+ = v + Δt(−a0 e − a1 v), e+ = e + Δt v+
+        A = np.array([[1 - DT**2 * a0, DT * (1 - DT * a1)], [-DT * a0, 1 - DT * a1]])
+        expected += list(np.linalg.eigvals(A))
+    expected = np.array(expected, dtype=complex)
+    for z in expected:  # every predicted eigenvalue is there (greedy match)
+        i = int(np.argmin(np.abs(ev - z)))
+        assert abs(ev[i] - z) < 2e-3, (z, ev[i])
+        ev = np.delete(ev, i)
+
+
+@pytest.mark.parametrize("name", list(vffasa.robots.BUILTIN_ROBOTS))
+def test_closed_loop_stable_on_every_robot(name):
+    """At the default bandwidth the closed loop with the full model is stable on every built-in
+    robot; with the paper's diagonal model the observer keeps it stable wherever the diagonal law
+    alone is (on the crocodile the diagonal law alone is unstable at 500 Hz — yaw and torso are
+    strongly coupled by the front link's inertia — and the observer cannot fix that)."""
+    robot = _load(name)
+    full = VFFASA(robot, observer=MomentumObserver(robot))
+    assert max(abs(np.linalg.eigvals(_tick_jacobian(robot, full)))) < 1.0
+    plain = max(abs(np.linalg.eigvals(_tick_jacobian(robot, VFFASA(robot, diagonal_inertia=True)))))
+    diag = VFFASA(robot, diagonal_inertia=True, observer=MomentumObserver(robot))
+    with_obs = max(abs(np.linalg.eigvals(_tick_jacobian(robot, diag))))
+    if plain < 1.0:
+        assert with_obs < 1.0
+    else:
+        assert name.startswith("crocodile")
+
+
+# ---------------------------------------------------------------- wiring and bad input
+def test_dcpd_uses_the_same_observer(croc):
+    obs = MomentumObserver(croc)
+    ctrl = DCPD(croc, observer=obs)
+    q = croc.standing_configuration()
+    dyn = croc.dynamics(q, np.zeros(croc.nv))
+    ref = Reference.hold(paper_configuration(q))
+    u0 = ctrl.virtual_force(dyn, ref).u_hat
+    obs.reset(dyn, estimate=np.array([0, 0, 0, 0, 5.0, 0, 0, 0]))
+    u1 = ctrl.virtual_force(dyn, ref).u_hat
+    assert np.allclose(ctrl._T @ (u0 - u1), [0, 0, 0, 0, 5.0, 0, 0, 0])
+    assert ctrl.parameters()["observer"]["name"] == "momentum"
+
+
+def test_bad_input(croc):
+    with pytest.raises(ObserverError):
+        MomentumObserver(croc, bandwidth=-1.0)
+    with pytest.raises(ObserverError):
+        MomentumObserver(croc, bandwidth=[50.0] * 3)
+    with pytest.raises(ObserverError):
+        ForceLimits(mu=0.5, f_max=-1.0)
+    with pytest.raises(UnknownNameError):
+        make_controller("vf-fasa", croc, observer="kalman")
+    with pytest.raises(ControllerError):
+        make_controller("mf-pd", croc, observer="momentum")
+    assert isinstance(make_controller("mf-pd", croc), MFPD)
+    obs = MomentumObserver(croc)
+    dyn = croc.dynamics(croc.standing_configuration(), np.zeros(croc.nv))
+    obs.update(dyn, None, DT)
+    with pytest.raises(ObserverError):
+        obs.update(dyn, np.full(croc.nv, np.nan), DT)
+    with pytest.raises(ObserverError):
+        obs.update(dyn, np.zeros(croc.nv), 0.0)

@@ -1,0 +1,346 @@
+"""A generalized-momentum observer of the lumped disturbance of the virtual-force model (eq. 7).
+
+The controller's model of the torso (eq. 7, with the disturbance the paper leaves to future work,
+section VI) is
+
+    M q̈ + C q̇ + G − f_r = B̂ u + d,
+
+where B̂ u is the generalized force the allocation *delivers* and d lumps everything the model
+misses: pushes (Jᵀ f_push), the inertia the paper's diagonal model drops ((D − M) q̈), the legs'
+mass, parameter errors, actuation and contact shortfalls. This module estimates d without an
+acceleration measurement.
+
+Why a momentum observer (and not an extended state observer). De Luca & Mattone's residual
+(De Luca, Mattone, "Actuator failure detection and isolation using generalized momenta", ICRA
+2003; "Sensorless robot collision detection and hybrid force/motion control", ICRA 2005; survey:
+Haddadin, De Luca, Albu-Schäffer, "Robot collisions: a survey on detection, isolation, and
+identification", IEEE T-RO 33(6), 2017, sec. IV) integrates the momentum balance
+``ṗ = τ + Cᵀ q̇ − G + d`` (which uses ``Ṁ = C + Cᵀ``) so that ``ṙ = K (d − r)``: the estimate is an
+exact first-order filter of the true d, decoupled per coordinate, whatever the trajectory — so
+its one parameter K *is* its bandwidth, its error has a closed form, and in closed loop with FASA
+the error dynamics stay block-triangular (below). An extended state observer (Han 2009; Gao 2003)
+would also need no acceleration, but it adds an observer of q and q̇ with its own gains (two or
+three per coordinate, a bandwidth ω_o setting all of them), re-estimates the velocity we already
+measure, and its disturbance channel is second order, so its response to a step is not a single
+time constant. The momentum observer needs only the model terms VF-FASA already computes.
+
+Coordinates. Pinocchio's free-flyer velocity is in the base (LOCAL) frame, so its momentum
+p = M v is a body-frame quantity; the paper's gains and the disturbance's meaning (a lateral push
+is an F_y) are world-aligned. The observer therefore works on the paper-order momentum
+π = M̂_w ẋ, with ẋ = T v the world-aligned velocity (T of :mod:`vffasa.controllers._common`) and
+M̂_w the controller's inertia in those coordinates: the full ``T M Tᵀ`` or its diagonal ``D``
+(the paper's model, ``diagonal_inertia=True``). Its rate along the motion is
+
+    π̇ = T (B̂ u + f_r − nle + M c) + Ṁ̂_w ẋ + T d,
+    Ṁ_w = T (Ŝ M + M Ŝᵀ + C + Cᵀ) Tᵀ,    Ṫ = T Ŝ,  Ŝ = blockdiag([ω]×, [ω]×, 0),
+
+with c = [ω × v_lin, 0, 0] the frame term of :mod:`vffasa.controllers._common`, C Pinocchio's
+Coriolis matrix (``pin.computeCoriolisMatrix``; Pinocchio's C satisfies Ṁ = C + Cᵀ for the
+local free flyer, checked by finite differences in the tests) and, for the diagonal model,
+Ṁ̂_w = diag(Ṁ_w). For the full model this is De Luca's ``Ṫ p + T (τ + f_r − G + Cᵀ v + d)``. The
+observer
+
+    r = K (π − π(0) − ∫ (T (B̂ u + f_r − nle + M c) + Ṁ̂_w ẋ + r) dt)   ⇒   ṙ = K (T d − r)
+
+gives the world-aligned estimate r ≈ T d, and d̂ = Tᵀ r in Pinocchio's coordinates, which the
+controller subtracts from û. Discretised at the control period Δt with the momentum difference
+(no velocity is differentiated), the model rate averaged over the period (trapezoid) and the
+filter's exact pole ``a = exp(−K Δt)``:
+
+    r_k = a r_{k−1} + (1 − a)/Δt · (π_k − π_{k−1} − Δt (½(σ_{k−1} + σ_k) + T_{k−1} B̂u_{k−1})),
+
+so a constant d is reached with time constant exactly 1/K.
+
+Bandwidth. K (1/s), one value or one per paper coordinate; default :data:`DEFAULT_BANDWIDTH`
+= 50 1/s (time constant 20 ms, Δt K = 0.1 at 500 Hz): faster than the paper's slowest closed-loop
+poles (15 1/s) so that the estimate settles before the tracking error does, and below a tenth of
+the control rate so that the one-period delay of the compensation stays a small phase lag.
+Measurement noise passes as K σ_π (momentum noise) and actuation noise as
+sqrt(KΔt / (2 − KΔt)) σ_w (white generalized-force noise per tick): a larger K rejects faster
+and is noisier.
+
+Bound (anti-windup). The input is the delivered B̂ u — never the demanded û: when an allocator
+relaxes an infeasible demand (a push beyond friction), û − B̂ u is a shortfall the robot never
+received; an observer fed with û would read it as disturbance, demand more, and wind up. The state
+r is further clipped each tick into the box of what the allocator's limits can produce with the
+current stance (:class:`vffasa.observers.limits.ForceLimits`, μ, f_max, τ_max through B̂): a
+larger estimate could not be cancelled anyway.
+
+Stance changes. The momentum balance does not depend on which feet are down (their forces are the
+input B̂ u), so the observer's state carries over a stance change unchanged; only the bound changes
+(a foot that lifts takes its share out of it) and the estimate is clipped into the new box. A
+touchdown impulse is not part of the rigid model (massless legs): it shows as a short transient of
+d̂, filtered with the observer's time constant.
+
+Closed-loop stability (observer + FASA). With the full model, the estimation error ε = T d − r
+obeys ε̇ = −K ε + T ḋ whatever the controller does, and the FASA tracking error obeys
+ë = −A0 e − A1 ė + M_w⁻¹ ε (eq. 21 plus the residual). The linear closed loop (e, ė, ε) is block
+triangular: its eigenvalues are the FASA poles (κ_i, κ_{i+m}) and −K_i — the separation principle,
+so any K > 0 keeps it stable. With the diagonal model, d itself depends on the acceleration
+((D − M_w) ẍ), and the loop (e, ė, r) is no longer triangular; its eigenvalues at the default are
+computed for every built-in robot in the tests, on the linearisation of the implemented tick map
+(plant + controller + observer) by finite differences.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from vffasa.errors import ObserverError
+from vffasa.observers.limits import ForceLimits
+from vffasa.robot import Dynamics, Robot
+from vffasa.state import state_names
+
+__all__ = ["DEFAULT_BANDWIDTH", "DisturbanceEstimate", "MomentumObserver"]
+
+#: Default observer bandwidth K [1/s] (time constant 20 ms).
+DEFAULT_BANDWIDTH = 50.0
+
+
+@dataclass(frozen=True)
+class DisturbanceEstimate:
+    """The observer's output after one update.
+
+    Attributes:
+        d_hat: d̂ (nv,) in Pinocchio's coordinates [N, N m] — what the controller subtracts.
+        paper: The same, world-aligned in paper order ``[n_x, n_y, n_z, F_x, F_y, F_z, τ...]``
+            [N m, N].
+        bound: The box bound it was clipped into (paper order), from the allocator's limits.
+        clipped: Whether any coordinate was clipped this update.
+        status: "initialized" (first sample, no estimate yet) or "updated".
+    """
+
+    d_hat: np.ndarray
+    paper: np.ndarray
+    bound: np.ndarray
+    clipped: bool
+    status: str
+
+
+class MomentumObserver:
+    """Generalized-momentum observer of the virtual-force model's lumped disturbance (see module).
+
+    Call :meth:`update` once per control tick, with that tick's :class:`Dynamics` and the
+    generalized force B̂ u delivered at the *previous* tick (``Allocation.generalized_force``),
+    before the controller computes this tick's û; the controller reads :attr:`d_hat`.
+
+    Args:
+        robot: The controller's robot model (Pinocchio terms come from its model).
+        bandwidth: K [1/s]: one value, or one per paper coordinate (6 + n_torso). Default
+            :data:`DEFAULT_BANDWIDTH`.
+        limits: The allocator's limits bounding the estimate (default: the paper's μ = 0.5,
+            f_max = 300 N, τ_max = 100 N m; :meth:`ForceLimits.of` reads an allocator's).
+        diagonal_inertia: Observe d for the paper's diagonal inertia model instead of the full
+            one. A controller given this observer sets it to its own model.
+
+    Raises:
+        ObserverError: A bandwidth that is not finite and positive, or of the wrong length.
+    """
+
+    name = "momentum"
+
+    def __init__(
+        self,
+        robot: Robot,
+        bandwidth: float | Sequence[float] | np.ndarray = DEFAULT_BANDWIDTH,
+        limits: ForceLimits | None = None,
+        diagonal_inertia: bool = False,
+    ) -> None:
+        self.robot = robot
+        m = 6 + robot.n_torso
+        if robot.nv != m:
+            raise ObserverError(f"robot has nv = {robot.nv}; expected 6 + n_torso = {m}")
+        self.coordinate_names = state_names(robot.torso_joints)
+        try:
+            k = np.array(bandwidth, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise ObserverError(f"bandwidth {bandwidth!r}: expected a number [1/s]") from None
+        if k.size == 1:
+            k = np.full(m, float(k[0]))
+        if k.shape != (m,):
+            raise ObserverError(
+                f"bandwidth has {k.size} entries; expected 1 or {m}, one per coordinate "
+                f"{list(self.coordinate_names)} [1/s]"
+            )
+        if not (np.all(np.isfinite(k)) and np.all(k > 0.0)):
+            raise ObserverError(f"bandwidth {k.tolist()}: expected finite values > 0 [1/s]")
+        k.setflags(write=False)
+        self.bandwidth = k
+        self.limits = limits if limits is not None else ForceLimits()
+        self.diagonal_inertia = bool(diagonal_inertia)
+        self.n_torso = robot.n_torso
+        self._model = robot.model
+        self._data = robot.model.createData()
+        self._m = m
+        self._T = np.zeros((m, m))
+        self._T[6:, 6:] = np.eye(m - 6)
+        self._dt_key = -1.0
+        self._gain_map = np.eye(m)
+        self._a = np.zeros(m)
+        self._g = np.zeros(m)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self, dynamics: Dynamics | None = None, estimate: np.ndarray | None = None) -> None:
+        """Forget the state; optionally start at ``dynamics`` with a known estimate.
+
+        Args:
+            dynamics: The state to start from (its momentum becomes π(0)); default: the next
+                :meth:`update` starts.
+            estimate: The starting estimate, paper order (m,) [N m, N]; default zero.
+
+        Raises:
+            ObserverError: An estimate of the wrong size or with non-finite entries.
+        """
+        self._r = np.zeros(self._m)
+        if estimate is not None:
+            r = np.array(estimate, dtype=float).ravel()
+            if r.shape != (self._m,) or not np.all(np.isfinite(r)):
+                raise ObserverError(
+                    f"estimate {r.tolist()}: expected {self._m} finite values in paper order"
+                )
+            self._r = r
+        self._prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._bound = np.full(self._m, np.inf)
+        self._d_hat = np.zeros(self._m)
+        if dynamics is not None:
+            T = self._rotation_map(dynamics.rotation)
+            self._prev = (*self._momentum_terms(dynamics, T), T.copy())
+            self._d_hat = T.T.dot(self._r)
+
+    @property
+    def d_hat(self) -> np.ndarray:
+        """The current estimate d̂ (nv,) in Pinocchio's coordinates [N, N m]."""
+        return self._d_hat
+
+    @property
+    def paper(self) -> np.ndarray:
+        """The current estimate in paper order, world-aligned [N m, N] (a copy)."""
+        return self._r.copy()
+
+    @property
+    def time_constant(self) -> np.ndarray:
+        """1/K per coordinate [s]."""
+        return 1.0 / self.bandwidth
+
+    # ------------------------------------------------------------------ update
+    def update(
+        self, dynamics: Dynamics, delivered: np.ndarray | None, dt: float
+    ) -> DisturbanceEstimate:
+        """One observer step (see the module's discretisation).
+
+        Args:
+            dynamics: Robot terms at this tick's measured state.
+            delivered: B̂ u delivered at the previous tick (nv,) in Pinocchio's coordinates
+                [N, N m] (``Allocation.generalized_force``); None at the first tick.
+            dt: Time since the previous update [s] (the control period).
+
+        Returns:
+            The estimate, its bound and whether it was clipped.
+
+        Raises:
+            ObserverError: A bad ``dt`` or ``delivered``, or dynamics of another robot.
+        """
+        if dynamics.v.shape != (self._m,):
+            raise ObserverError(
+                f"dynamics has nv = {dynamics.v.shape[0]}; expected {self._m} for robot "
+                f"{self.robot.name!r}"
+            )
+        T = self._rotation_map(dynamics.rotation)
+        pi, sigma = self._momentum_terms(dynamics, T)
+        b = self.limits.bound(T, dynamics.foot_jacobians, self.n_torso, self._bound)
+        prev = self._prev
+        self._prev = (pi, sigma, T.copy())
+        if prev is None or delivered is None:
+            return self._estimate(T, b, False, "initialized")
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ObserverError(f"dt = {dt} s; expected the control period, finite and > 0")
+        u = np.asarray(delivered, dtype=float)
+        if u.shape != (self._m,) or not math.isfinite(sum(u.tolist())):
+            raise ObserverError(
+                f"delivered B̂u has shape {u.shape} or non-finite entries; expected {self._m} "
+                "finite values (Allocation.generalized_force of the previous tick)"
+            )
+        pi0, sigma0, T0 = prev
+        if dt != self._dt_key:
+            self._a = np.exp(-self.bandwidth * dt)
+            self._g = (1.0 - self._a) / dt
+            self._dt_key = dt
+        inc = pi - pi0
+        inc -= dt * (0.5 * (sigma0 + sigma) + T0.dot(u))
+        if self.diagonal_inertia:
+            # r += (I − A) M_w D⁻¹ (Δ/Δt − r): the closed-loop estimation error decays as A^k.
+            step = inc / dt
+            step -= self._r
+            r = self._r + (1.0 - self._a) * self._gain_map.dot(step)
+        else:
+            r = self._a * self._r
+            r += self._g * inc
+        np.clip(r, -b, b, out=r)
+        clipped = bool(np.any(np.abs(r) >= b))
+        self._r = r
+        return self._estimate(T, b, clipped, "updated")
+
+    def _estimate(
+        self, T: np.ndarray, b: np.ndarray, clipped: bool, status: str
+    ) -> DisturbanceEstimate:
+        self._d_hat = T.T.dot(self._r)
+        return DisturbanceEstimate(self._d_hat, self._r.copy(), b.copy(), clipped, status)
+
+    def _rotation_map(self, R: np.ndarray) -> np.ndarray:
+        """T (m, m): Pinocchio [v_lin, ω, q̇_t] → paper [ω_w, v_w, q̇_t] (blocks R)."""
+        T = self._T
+        T[0:3, 3:6] = R
+        T[3:6, 0:3] = R
+        return T
+
+    def _momentum_terms(self, dyn: Dynamics, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """π = M̂_w ẋ and its model rate σ = T (f_r − nle + M c) + Ṁ̂_w ẋ (paper order).
+
+        With the diagonal model it also keeps ``M_w D⁻¹`` (the gain correction, see the module).
+        """
+        M, v = dyn.M, dyn.v
+        C = np.asarray(pin.computeCoriolisMatrix(self._model, self._data, dyn.q, v))
+        w = v[3:6]
+        # Ŝ M: rows 0:3 and 3:6 of M pre-multiplied by [ω]× (Ṫ = T Ŝ).
+        SM = np.zeros_like(M)
+        W = _skew(w)
+        SM[0:3] = W.dot(M[0:3])
+        SM[3:6] = W.dot(M[3:6])
+        if self.diagonal_inertia:
+            TM = T.dot(M)
+            Mw = TM.dot(T.T)
+            dw = np.diag(Mw).copy()  # D = diag(T M Tᵀ)
+            self._gain_map = Mw / dw  # M_w D⁻¹ (columns scaled)
+            xd = T.dot(v)
+            A = SM + C  # Ṁ_w = T (A + Aᵀ) Tᵀ, so diag(Ṁ_w) = 2 diag(T A Tᵀ)
+            ddw = 2.0 * (T.dot(A) * T).sum(axis=1)
+            c = np.zeros(self._m)
+            c[0:3] = np.cross(w, v[0:3])
+            sigma = T.dot(dyn.damping_force - dyn.nle + M.dot(c))
+            sigma += ddw * xd
+            return dw * xd, sigma
+        p = M.dot(v)
+        # Full model: π̇ = Ṫ p + T (τ + f_r − G + Cᵀ v + d) (De Luca's balance, rotated).
+        rate = dyn.damping_force - dyn.gravity + C.T.dot(v)
+        rate[0:3] += np.cross(w, p[0:3])
+        rate[3:6] += np.cross(w, p[3:6])
+        return T.dot(p), T.dot(rate)
+
+    def parameters(self) -> dict[str, object]:
+        """Name, bandwidth [1/s], model and limits, JSON-serializable."""
+        return {
+            "name": self.name,
+            "bandwidth": self.bandwidth.tolist(),
+            "diagonal_inertia": self.diagonal_inertia,
+            "limits": self.limits.as_dict(),
+        }
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
