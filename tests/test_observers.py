@@ -20,7 +20,7 @@ import vffasa
 from vffasa.allocation import QPAllocator, WeightedPseudoInverse
 from vffasa.controllers import DCPD, MFPD, VFFASA, Reference, make_controller
 from vffasa.errors import ControllerError, ObserverError, PhysicalInertiaWarning, UnknownNameError
-from vffasa.observers import DEFAULT_BANDWIDTH, ForceLimits, MomentumObserver
+from vffasa.observers import DEFAULT_BANDWIDTH, ForceLimits, MomentumObserver, delivered_force
 from vffasa.sim import ExternalForce, Plant, simulate
 from vffasa.sim.disturbance import DisturbanceTruth
 from vffasa.sim.noise import PAPER_NOISE_STD
@@ -123,8 +123,9 @@ def test_estimate_follows_the_diagonal_models_inertia_error(croc):
     uses the plant's acceleration and the full CRBA inertia, which the observer does not see.
     Bound: the estimate is the designed filter of the truth,
     r_k = r_{k-1} + (1 − a) M_w D⁻¹ (d_k − r_{k-1}); the filter fed with the true d (built here
-    from the plant's state, not from the observer) matches d̂ within 2 %
-    of the peak force (the rest is the trapezoid rule of the momentum integral)."""
+    from the plant's state, not from the observer) matches d̂ within 2 % of each coordinate's peak
+    plus 0.1 % of the largest peak (the trapezoid rule of the momentum integral across the
+    stand-up's kilonewton transient, when the pseudoinverse's pulling feet are clipped)."""
     dt = 0.001
     scenario = Scenario(
         "stand-track",
@@ -156,7 +157,7 @@ def test_estimate_follows_the_diagonal_models_inertia_error(croc):
     t = run["t"]
     for lo, hi in windows:
         sel = (t >= lo) & (t < hi)
-        assert np.all(np.abs(d_hat[sel] - ref[sel]) <= 0.02 * peak + 0.05)
+        assert np.all(np.abs(d_hat[sel] - ref[sel]) <= 0.02 * peak + 1e-3 * peak.max())
 
 
 # ---------------------------------------------------------------- no wind-up
@@ -349,3 +350,37 @@ def test_bad_input(croc):
         obs.update(dyn, np.full(croc.nv, np.nan), DT)
     with pytest.raises(ObserverError):
         obs.update(dyn, np.zeros(croc.nv), 0.0)
+
+
+def test_delivered_force_projects_what_no_contact_transmits(croc):
+    """A pseudoinverse allocation with a pulling foot: the observer's input keeps only what a
+    point contact transmits (the plant's own projection, Plant.realizable, is the oracle)."""
+    q = croc.standing_configuration()
+    dyn = croc.dynamics(q, np.zeros(croc.nv), foot_positions=croc.nominal_foot_positions())
+    u_hat = np.array([0.0, 0.0, 202.0, 30.0, -25.0, 0.0, 0.0, 0.0])  # a large roll/pitch moment
+    alloc = WeightedPseudoInverse(croc).allocate(dyn, u_hat)
+    assert alloc.forces[:, 2].min() < 0.0  # the pseudoinverse pulls on a foot
+    plant = Plant(croc, mu=0.5)
+    plant.reset(q, np.zeros(croc.nv), croc.nominal_foot_positions())
+    applied, _ = plant.realizable(alloc.force_map(croc.foot_names))
+    expected = np.einsum("kin,ki->n", dyn.foot_jacobians, applied)
+    expected[6:] += alloc.torques
+    got = delivered_force(dyn, alloc, ForceLimits(mu=0.5, f_max=1e4, tau_max=1e3))
+    assert np.allclose(got, expected)
+    qp = QPAllocator(croc).allocate(dyn, u_hat)  # inside the limits: passed through
+    assert delivered_force(dyn, qp, ForceLimits()) is qp.generalized_force
+
+
+def test_disturbance_figure(croc, tmp_path):
+    from vffasa.viz.plots import build_disturbance, plot_runs
+
+    scenario = _hold(croc, 0.3, Push(0.1, 0.2, (0.0, 30.0, 0.0)))
+    run = simulate(croc, VFFASA(croc, observer=MomentumObserver(croc)), QPAllocator(croc), scenario)
+    fig = build_disturbance(run)
+    assert len([ax for ax in fig.axes if ax.get_visible()]) == croc.nv
+    paths = plot_runs([run], tmp_path)
+    assert any(p.name.startswith("disturbance_") and p.stat().st_size > 0 for p in paths)
+    plain = simulate(croc, VFFASA(croc), QPAllocator(croc), scenario)
+    assert "d_hat" not in plain.arrays
+    with pytest.raises(vffasa.errors.LogError):
+        build_disturbance(plain)

@@ -72,6 +72,40 @@ def add_robot_arguments(p: argparse.ArgumentParser, positional: bool = False) ->
     p.add_argument("--srdf-state", default="standing", help="SRDF group state (default standing)")
 
 
+def add_observer_arguments(p: argparse.ArgumentParser) -> None:
+    """``--observer`` and ``--observer-bandwidth`` (VF-FASA and DC-PD)."""
+    from vffasa.observers import DEFAULT_BANDWIDTH, OBSERVERS
+
+    p.add_argument(
+        "--observer",
+        choices=OBSERVERS,
+        default="none",
+        help="disturbance observer whose estimate VF-FASA / DC-PD cancel (default none)",
+    )
+    p.add_argument(
+        "--observer-bandwidth",
+        type=float,
+        default=None,
+        help=f"observer bandwidth K [1/s] (default {DEFAULT_BANDWIDTH:g})",
+    )
+
+
+def observer_params(args: argparse.Namespace) -> dict[str, object]:
+    """Controller parameters from ``--observer`` / ``--observer-bandwidth``."""
+    name = getattr(args, "observer", "none")
+    bandwidth = getattr(args, "observer_bandwidth", None)
+    if name == "none":
+        if bandwidth is not None:
+            raise VFFASAError("--observer-bandwidth needs --observer momentum")
+        return {}
+    if getattr(args, "controller", "vf-fasa") not in ("vf-fasa", "dc-pd"):
+        raise VFFASAError("--observer applies to --controller vf-fasa or dc-pd")
+    out: dict[str, object] = {"observer": name}
+    if bandwidth is not None:
+        out["observer_bandwidth"] = bandwidth
+    return out
+
+
 def robot_from_args(args: argparse.Namespace):  # -> Robot
     """Build the robot the arguments name (inertia warnings are reported by ``info``)."""
     from vffasa.experiment import build_robot
@@ -214,6 +248,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if args.controller != "vf-fasa":
             raise VFFASAError("--poles applies to --controller vf-fasa")
         params["poles"] = poles
+    params.update(observer_params(args))
     from vffasa.sim.crawl_cli import spec_fields
 
     crawl = spec_fields(args)
@@ -235,6 +270,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         push_force=(0.0, args.push, 0.0) if args.push is not None else None,
         mu=args.mu,
         velocity=args.velocity,
+        label=f"{args.controller}+{args.observer}" if args.observer != "none" else "",
     )
     observers = []
     view = None
@@ -327,6 +363,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the controller's inertia: full M, or its diagonal as in the paper's simulation",
     )
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
+    add_observer_arguments(p)
     p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
     p.add_argument("--push", type=float, default=None, help="lateral push force [N] (default 100)")
     p.add_argument("--mu", type=float, default=0.5, help="ground friction coefficient")

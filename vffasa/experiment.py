@@ -174,6 +174,10 @@ def execute(
     else:
         allocator = make_allocator(spec.allocator, robot, **spec.allocator_params)
         scenario = make_scenario(spec.scenario, robot, spec.duration, spec.push_force)
+    if controller.observer is not None:  # bound d̂ by what this allocator can produce
+        from vffasa.observers import ForceLimits
+
+        controller.observer.limits = ForceLimits.of(allocator)
     run = simulate(
         robot,
         controller,

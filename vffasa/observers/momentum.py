@@ -32,24 +32,31 @@ M̂_w the controller's inertia in those coordinates: the full ``T M Tᵀ`` or it
 (the paper's model, ``diagonal_inertia=True``). Its rate along the motion is
 
     π̇ = T (B̂ u + f_r − nle + M c) + Ṁ̂_w ẋ + T d,
-    Ṁ_w = T (Ŝ M + M Ŝᵀ + C + Cᵀ) Tᵀ,    Ṫ = T Ŝ,  Ŝ = blockdiag([ω]×, [ω]×, 0),
+        Ṁ_w = T (Ŝ M + M Ŝᵀ + C + Cᵀ) Tᵀ,    Ṫ = T Ŝ,  Ŝ = blockdiag([ω]×, [ω]×, 0),
 
 with c = [ω × v_lin, 0, 0] the frame term of :mod:`vffasa.controllers._common`, C Pinocchio's
 Coriolis matrix (``pin.computeCoriolisMatrix``; Pinocchio's C satisfies Ṁ = C + Cᵀ for the
 local free flyer, checked by finite differences in the tests) and, for the diagonal model,
 Ṁ̂_w = diag(Ṁ_w). For the full model this is De Luca's ``Ṫ p + T (τ + f_r − G + Cᵀ v + d)``. The
-observer
+continuous observer
 
     r = K (π − π(0) − ∫ (T (B̂ u + f_r − nle + M c) + Ṁ̂_w ẋ + r) dt)   ⇒   ṙ = K (T d − r)
 
 gives the world-aligned estimate r ≈ T d, and d̂ = Tᵀ r in Pinocchio's coordinates, which the
-controller subtracts from û. Discretised at the control period Δt with the momentum difference
-(no velocity is differentiated), the model rate averaged over the period (trapezoid) and the
-filter's exact pole ``a = exp(−K Δt)``:
+controller subtracts from û.
 
-    r_k = a r_{k−1} + (1 − a)/Δt · (π_k − π_{k−1} − Δt (½(σ_{k−1} + σ_k) + T_{k−1} B̂u_{k−1})),
+Discrete time. The controller samples at Δt; the momentum is differenced (no velocity is
+differentiated: a velocity difference enters, times the gain), the model rate σ is averaged over
+the period (trapezoid), and the filter's pole is the exact ``a = exp(−K Δt)``:
 
-so a constant d is reached with time constant exactly 1/K.
+    Δ_k = π_k − π_{k−1} − Δt (½ (σ_{k−1} + σ_k) + T_{k−1} B̂u_{k−1}),
+    r_k = a r_{k−1} + (1 − a)/Δt · Δ_k,
+
+so a constant d is reached with time constant exactly 1/K. The Ṫ and Ṁ terms use the measured
+angular velocity ω (through Ŝ and Pinocchio's C), not a difference of measured attitudes: the
+trapezoid form M̄ (ẋ_k − ẋ_{k−1}), which needs no C, differences the attitude noise: measured
+here, it gave 2.8× the estimate's noise on the yaw moment and 1.7× on the torso torques at the
+paper's high noise.
 
 Bandwidth. K (1/s), one value or one per paper coordinate; default :data:`DEFAULT_BANDWIDTH`
 = 50 1/s (time constant 20 ms, Δt K = 0.1 at 500 Hz): faster than the paper's slowest closed-loop
@@ -61,10 +68,14 @@ and is noisier.
 
 Bound (anti-windup). The input is the delivered B̂ u — never the demanded û: when an allocator
 relaxes an infeasible demand (a push beyond friction), û − B̂ u is a shortfall the robot never
-received; an observer fed with û would read it as disturbance, demand more, and wind up. The state
-r is further clipped each tick into the box of what the allocator's limits can produce with the
-current stance (:class:`vffasa.observers.limits.ForceLimits`, μ, f_max, τ_max through B̂): a
-larger estimate could not be cancelled anyway.
+received; an observer fed with û would read it as disturbance, demand more, and wind up. An
+allocation that enforces no limits (the pseudoinverse) can command what no contact transmits (a
+pulling foot): :func:`vffasa.observers.limits.delivered_force` first projects each foot force on
+what its contact can transmit (f_n ≥ 0, the friction cone of μ, f_n ≤ f_max, |τ| ≤ τ_max) — the
+shortfall is again not a disturbance. The state r is clipped each tick into the box of what the
+allocator's limits can produce with the current stance (:class:`ForceLimits`, μ, f_max, τ_max
+through B̂; recomputed when the stance changes and every 25 updates): a larger estimate could not
+be cancelled anyway.
 
 Stance changes. The momentum balance does not depend on which feet are down (their forces are the
 input B̂ u), so the observer's state carries over a stance change unchanged; only the bound changes
@@ -126,11 +137,16 @@ class MomentumObserver:
     """Generalized-momentum observer of the virtual-force model's lumped disturbance (see module).
 
     Call :meth:`update` once per control tick, with that tick's :class:`Dynamics` and the
-    generalized force B̂ u delivered at the *previous* tick (``Allocation.generalized_force``),
-    before the controller computes this tick's û; the controller reads :attr:`d_hat`.
+    generalized force B̂ u delivered at the *previous* tick (``Allocation.generalized_force``,
+    or :func:`vffasa.observers.limits.delivered_force` for an allocator without limits), before
+    the controller computes this tick's û; the controller reads :attr:`d_hat`.
+
+    With the diagonal model the gain is ``(I − A) M_w D⁻¹`` instead of ``(I − A)``: in closed loop
+    d itself depends on the compensation through (D − M_w) ẍ, and this gain makes the linearised
+    estimation error decay as ``a^k`` (rate K) again; with the full model M_w D⁻¹ = I.
 
     Args:
-        robot: The controller's robot model (Pinocchio terms come from its model).
+        robot: The controller's robot model.
         bandwidth: K [1/s]: one value, or one per paper coordinate (6 + n_torso). Default
             :data:`DEFAULT_BANDWIDTH`.
         limits: The allocator's limits bounding the estimate (default: the paper's μ = 0.5,
@@ -143,6 +159,8 @@ class MomentumObserver:
     """
 
     name = "momentum"
+    #: Updates between two recomputations of the bound with an unchanged stance.
+    BOUND_EVERY = 25
 
     def __init__(
         self,
@@ -174,15 +192,22 @@ class MomentumObserver:
         self.limits = limits if limits is not None else ForceLimits()
         self.diagonal_inertia = bool(diagonal_inertia)
         self.n_torso = robot.n_torso
+        self._m = m
+        self._shape = (m,)
+        T = np.zeros((m, m))
+        T[6:, 6:] = np.eye(m - 6)
+        self._T = T
+        # Both R blocks of T (T[0:3, 3:6] and T[3:6, 0:3]) as one strided view, written at once.
+        self._Tblocks = np.lib.stride_tricks.as_strided(
+            T.reshape(-1)[3:], shape=(2, 3, 3), strides=((3 * m - 3) * 8, m * 8, 8)
+        )
+        self._gain_map = np.eye(m)
         self._model = robot.model
         self._data = robot.model.createData()
-        self._m = m
-        self._T = np.zeros((m, m))
-        self._T[6:, 6:] = np.eye(m - 6)
         self._dt_key = -1.0
-        self._gain_map = np.eye(m)
         self._a = np.zeros(m)
         self._g = np.zeros(m)
+        self._ga = np.zeros(m)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -190,8 +215,7 @@ class MomentumObserver:
         """Forget the state; optionally start at ``dynamics`` with a known estimate.
 
         Args:
-            dynamics: The state to start from (its momentum becomes π(0)); default: the next
-                :meth:`update` starts.
+            dynamics: The state to start from; default: the next :meth:`update` starts.
             estimate: The starting estimate, paper order (m,) [N m, N]; default zero.
 
         Raises:
@@ -207,11 +231,12 @@ class MomentumObserver:
             self._r = r
         self._prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._bound = np.full(self._m, np.inf)
+        self._bound_key: tuple[str, ...] | None = None
+        self._bound_age = 0
         self._d_hat = np.zeros(self._m)
         if dynamics is not None:
-            T = self._rotation_map(dynamics.rotation)
-            self._prev = (*self._momentum_terms(dynamics, T), T.copy())
-            self._d_hat = T.T.dot(self._r)
+            self._prev = self._terms(dynamics)
+            self._d_hat = self._prev[2].T.dot(self._r)
 
     @property
     def d_hat(self) -> np.ndarray:
@@ -222,6 +247,11 @@ class MomentumObserver:
     def paper(self) -> np.ndarray:
         """The current estimate in paper order, world-aligned [N m, N] (a copy)."""
         return self._r.copy()
+
+    @property
+    def bound(self) -> np.ndarray:
+        """The current bound of the estimate, paper order [N m, N] (a copy)."""
+        return self._bound.copy()
 
     @property
     def time_constant(self) -> np.ndarray:
@@ -237,7 +267,7 @@ class MomentumObserver:
         Args:
             dynamics: Robot terms at this tick's measured state.
             delivered: B̂ u delivered at the previous tick (nv,) in Pinocchio's coordinates
-                [N, N m] (``Allocation.generalized_force``); None at the first tick.
+                [N, N m]; None at the first tick.
             dt: Time since the previous update [s] (the control period).
 
         Returns:
@@ -246,91 +276,111 @@ class MomentumObserver:
         Raises:
             ObserverError: A bad ``dt`` or ``delivered``, or dynamics of another robot.
         """
-        if dynamics.v.shape != (self._m,):
+        if dynamics.v.shape != self._shape:
             raise ObserverError(
                 f"dynamics has nv = {dynamics.v.shape[0]}; expected {self._m} for robot "
                 f"{self.robot.name!r}"
             )
-        T = self._rotation_map(dynamics.rotation)
-        pi, sigma = self._momentum_terms(dynamics, T)
-        b = self.limits.bound(T, dynamics.foot_jacobians, self.n_torso, self._bound)
         prev = self._prev
-        self._prev = (pi, sigma, T.copy())
+        cur = self._terms(dynamics)
+        self._prev = cur
+        if (
+            dynamics.stance != self._bound_key
+            or self._bound_age >= self.BOUND_EVERY
+            or prev is None
+        ):
+            self._bound = self.limits.bound(cur[2], dynamics.foot_jacobians, self.n_torso)
+            self._bound_key = dynamics.stance
+            self._bound_age = 0
+        self._bound_age += 1
+        b = self._bound
         if prev is None or delivered is None:
-            return self._estimate(T, b, False, "initialized")
-        if not (math.isfinite(dt) and dt > 0.0):
-            raise ObserverError(f"dt = {dt} s; expected the control period, finite and > 0")
-        u = np.asarray(delivered, dtype=float)
-        if u.shape != (self._m,) or not math.isfinite(sum(u.tolist())):
-            raise ObserverError(
-                f"delivered B̂u has shape {u.shape} or non-finite entries; expected {self._m} "
-                "finite values (Allocation.generalized_force of the previous tick)"
-            )
-        pi0, sigma0, T0 = prev
+            return self._estimate(cur[2], False, "initialized")
         if dt != self._dt_key:
+            if not (math.isfinite(dt) and dt > 0.0):
+                raise ObserverError(f"dt = {dt} s; expected the control period, finite and > 0")
             self._a = np.exp(-self.bandwidth * dt)
             self._g = (1.0 - self._a) / dt
+            self._ga = 1.0 - self._a
             self._dt_key = dt
-        inc = pi - pi0
-        inc -= dt * (0.5 * (sigma0 + sigma) + T0.dot(u))
+        u = delivered
+        if type(u) is not np.ndarray or u.shape != self._shape or not math.isfinite(u.dot(u)):
+            u = np.asarray(u, dtype=float)
+            if u.shape != self._shape or not math.isfinite(float(u.sum())):
+                raise ObserverError(
+                    f"delivered B̂u has shape {u.shape} or non-finite entries; expected "
+                    f"{self._m} finite values (the previous tick's Allocation.generalized_force)"
+                )
+        pi0, s0, T0 = prev
+        pi1, s1, T1 = cur
+        # Δ = π_k − π_{k−1} − Δt (½ (σ_{k−1} + σ_k) + T_{k−1} B̂u).
+        inc = pi1 - pi0
+        s = s0 + s1
+        s += 2.0 * T0.dot(u)
+        s *= 0.5 * dt
+        inc -= s
         if self.diagonal_inertia:
-            # r += (I − A) M_w D⁻¹ (Δ/Δt − r): the closed-loop estimation error decays as A^k.
-            step = inc / dt
-            step -= self._r
-            r = self._r + (1.0 - self._a) * self._gain_map.dot(step)
+            # r += (I − A) M_w D⁻¹ (Δ/Δt − r).
+            inc *= 1.0 / dt
+            inc -= self._r
+            r = self._gain_map.dot(inc)
+            r *= self._ga
+            r += self._r
         else:
             r = self._a * self._r
-            r += self._g * inc
-        np.clip(r, -b, b, out=r)
-        clipped = bool(np.any(np.abs(r) >= b))
+            inc *= self._g
+            r += inc
+        clipped = False
+        if not (abs(r) <= b).all():
+            np.clip(r, -b, b, out=r)
+            clipped = True
         self._r = r
-        return self._estimate(T, b, clipped, "updated")
+        return self._estimate(T1, clipped, "updated")
 
-    def _estimate(
-        self, T: np.ndarray, b: np.ndarray, clipped: bool, status: str
-    ) -> DisturbanceEstimate:
+    def _estimate(self, T: np.ndarray, clipped: bool, status: str) -> DisturbanceEstimate:
         self._d_hat = T.T.dot(self._r)
-        return DisturbanceEstimate(self._d_hat, self._r.copy(), b.copy(), clipped, status)
+        out = DisturbanceEstimate.__new__(DisturbanceEstimate)
+        # Frozen dataclass: fill its fields directly (its __init__ costs microseconds per step).
+        out.__dict__.update(
+            d_hat=self._d_hat, paper=self._r, bound=self._bound, clipped=clipped, status=status
+        )
+        return out
 
-    def _rotation_map(self, R: np.ndarray) -> np.ndarray:
-        """T (m, m): Pinocchio [v_lin, ω, q̇_t] → paper [ω_w, v_w, q̇_t] (blocks R)."""
-        T = self._T
-        T[0:3, 3:6] = R
-        T[3:6, 0:3] = R
-        return T
+    def _terms(self, dyn: Dynamics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(π, σ, T) at one tick, paper order.
 
-    def _momentum_terms(self, dyn: Dynamics, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """π = M̂_w ẋ and its model rate σ = T (f_r − nle + M c) + Ṁ̂_w ẋ (paper order).
-
-        With the diagonal model it also keeps ``M_w D⁻¹`` (the gain correction, see the module).
+        π = M̂_w ẋ, its model rate σ = T (f_r − nle + M c) + Ṁ̂_w ẋ, and T; with the diagonal
+        model also ``M_w D⁻¹`` (the gain correction).
         """
+        self._Tblocks[...] = dyn.rotation
+        T = self._T.copy()
         M, v = dyn.M, dyn.v
-        C = np.asarray(pin.computeCoriolisMatrix(self._model, self._data, dyn.q, v))
-        w = v[3:6]
-        # Ŝ M: rows 0:3 and 3:6 of M pre-multiplied by [ω]× (Ṫ = T Ŝ).
+        C = pin.computeCoriolisMatrix(self._model, self._data, dyn.q, v)
+        W = _skew(v[3:6])
+        # Ŝ M with Ŝ = blockdiag([ω]×, [ω]×, 0) (Ṫ = T Ŝ).
         SM = np.zeros_like(M)
-        W = _skew(w)
         SM[0:3] = W.dot(M[0:3])
         SM[3:6] = W.dot(M[3:6])
         if self.diagonal_inertia:
-            TM = T.dot(M)
-            Mw = TM.dot(T.T)
-            dw = np.diag(Mw).copy()  # D = diag(T M Tᵀ)
+            Mw = T.dot(M).dot(T.T)
+            dw = Mw.diagonal().copy()  # D = diag(T M Tᵀ)
             self._gain_map = Mw / dw  # M_w D⁻¹ (columns scaled)
             xd = T.dot(v)
             A = SM + C  # Ṁ_w = T (A + Aᵀ) Tᵀ, so diag(Ṁ_w) = 2 diag(T A Tᵀ)
             ddw = 2.0 * (T.dot(A) * T).sum(axis=1)
-            c = np.zeros(self._m)
-            c[0:3] = np.cross(w, v[0:3])
-            sigma = T.dot(dyn.damping_force - dyn.nle + M.dot(c))
+            h = dyn.damping_force - dyn.nle
+            v0, v1, v2, w0, w1, w2 = v[:6].tolist()
+            h += M[:, :3].dot((w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0))
+            sigma = T.dot(h)
             sigma += ddw * xd
-            return dw * xd, sigma
+            return dw * xd, sigma, T
+        # Full model: π = T p, π̇ = Ṫ p + T (τ + f_r − G + Cᵀ v + d) (De Luca's balance, rotated).
         p = M.dot(v)
-        # Full model: π̇ = Ṫ p + T (τ + f_r − G + Cᵀ v + d) (De Luca's balance, rotated).
-        rate = dyn.damping_force - dyn.gravity + C.T.dot(v)
-        rate[0:3] += np.cross(w, p[0:3])
-        rate[3:6] += np.cross(w, p[3:6])
-        return T.dot(p), T.dot(rate)
+        rate = dyn.damping_force - dyn.gravity
+        rate += C.T.dot(v)
+        rate[0:3] += W.dot(p[0:3])
+        rate[3:6] += W.dot(p[3:6])
+        return T.dot(p), T.dot(rate), T
 
     def parameters(self) -> dict[str, object]:
         """Name, bandwidth [1/s], model and limits, JSON-serializable."""
@@ -343,4 +393,5 @@ class MomentumObserver:
 
 
 def _skew(w: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    x, y, z = w.tolist()
+    return np.array(((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0)))

@@ -30,6 +30,7 @@ import numpy as np
 from vffasa.allocation.base import AllocationStatus, Allocator
 from vffasa.controllers.base import Controller
 from vffasa.errors import ScenarioError, VFFASAError
+from vffasa.observers.limits import delivered_force
 from vffasa.robot import Robot
 from vffasa.sim.disturbance import DisturbanceTruth
 from vffasa.sim.gait import CrawlPlan
@@ -242,7 +243,8 @@ def simulate(
                 end_status, message = "failed", f"t = {t:.3f} s: {exc}"
                 break
             elapsed = time.perf_counter() - t0
-            delivered = alloc.generalized_force
+            if observer is not None:  # what the contacts can transmit of u (pinv: projected)
+                delivered = delivered_force(dyn, alloc, observer.limits)
             u_hat, u_paper = vf.u_hat, vf.paper
             forces_cmd = alloc.force_map(feet)
             torques_cmd = alloc.torques

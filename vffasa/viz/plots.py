@@ -10,7 +10,9 @@ The paper's figures, for ``vffasa reproduce``:
   with raised weights.
 
 :func:`plot_runs` writes the figures of ``vffasa plot`` (states against references, forces with
-the friction limit, allocation status). Each ``plot_*`` function has a ``build_*`` twin returning
+the friction limit, allocation status) and, for runs with a disturbance observer,
+:func:`plot_disturbance` (its estimate d̂ against the disturbance the simulator knows). Each
+``plot_*`` function has a ``build_*`` twin returning
 the :class:`matplotlib.figure.Figure` itself. Figures are rendered off-screen (Agg) and written
 atomically. Lengths are shown in mm, angles in degrees, forces in N, torques in N·m, time in s.
 """
@@ -36,10 +38,12 @@ from matplotlib.figure import Figure  # noqa: E402  (no pyplot: no display, no g
 
 __all__ = [
     "PHASE_LABELS",
+    "build_disturbance",
     "build_rmse_radar",
     "build_time_responses",
     "build_virtual_forces",
     "build_weight_tuning",
+    "plot_disturbance",
     "plot_rmse_radar",
     "plot_runs",
     "plot_time_responses",
@@ -435,6 +439,56 @@ def build_forces(run: Run) -> Figure:
     return fig
 
 
+_DISTURBANCE_NAMES = ("$n_x$", "$n_y$", "$n_z$", "$F_x$", "$F_y$", "$F_z$")
+
+
+def build_disturbance(run: Run) -> Figure:
+    """The observer's estimate d̂ against the disturbance the simulator knows, per coordinate.
+
+    The known d is the push mapped to generalized coordinates (Σ J_pushᵀ f_push), plus the
+    inertia a diagonal controller model drops ((D − M_w) ẍ from the full M and the plant's true
+    acceleration), plus what the plant applied beyond the delivered B̂ u (clipping, limits,
+    actuation noise); all world-aligned in paper order (:mod:`vffasa.sim.disturbance`).
+
+    Raises:
+        LogError: The run has no observer estimate (``d_hat``).
+    """
+    if "d_hat" not in run.arrays:
+        raise LogError("run has no disturbance estimate d_hat (simulate with an observer)")
+    t = run.t
+    d_hat = np.asarray(run["d_hat"], dtype=float)
+    parts = [k for k in ("d_push", "d_model", "d_actuation") if k in run.arrays]
+    known = sum((np.asarray(run[k], dtype=float) for k in parts), np.zeros_like(d_hat))
+    names = list(_DISTURBANCE_NAMES) + [f"τ {n}" for n in run.state_names[6:]]
+    m = d_hat.shape[1]
+    rows = (m + 1) // 2
+    fig, axes = _new(rows, 2, width=12.0, height=2.2)
+    phases = _phases(run)
+    for i in range(m):
+        ax = axes[i // 2, i % 2]
+        _shade(ax, phases, label=i < 2)
+        if parts:
+            ax.plot(t, known[:, i], color="0.6", lw=0.6, label="known d (sum)")
+        if "d_push" in run.arrays:
+            ax.plot(t, run["d_push"][:, i], "--", color="C3", lw=1.0, label="push $J^T f$")
+        if "d_model" in run.arrays and np.any(run["d_model"][:, i]):
+            ax.plot(t, run["d_model"][:, i], ":", color="C2", lw=0.8, label="(D − M) $\\ddot x$")
+        ax.plot(t, d_hat[:, i], color="C0", lw=1.2, label="estimate $\\hat d$")
+        unit = "N·m" if i < 3 or i >= 6 else "N"
+        ax.set_title(names[i] if i < len(names) else f"d[{i}]", loc="left", fontsize=10)
+        _finish(ax, f"[{unit}]", legend=i == 0)
+    for c in range(2):
+        axes[-1, c].set_xlabel("time [s]")
+    if m % 2:
+        axes[-1, 1].set_visible(False)
+    return fig
+
+
+def plot_disturbance(run: Run, path: str | Path) -> Path:
+    """Write :func:`build_disturbance` of ``run`` to ``path``."""
+    return save_figure(build_disturbance(run), path)
+
+
 def build_status(runs: Mapping[str, Run]) -> Figure:
     """Allocation status of each run over time (control ticks only), with slips."""
     _check_runs(runs)
@@ -499,5 +553,8 @@ def plot_runs(
     paths = [save_figure(build_states(by_label), out / "states.png")]
     for label, run in by_label.items():
         paths.append(save_figure(build_forces(run), out / f"forces_{_slug(label)}.png"))
+        if "d_hat" in run.arrays:
+            path = out / f"disturbance_{_slug(label)}.png"
+            paths.append(save_figure(build_disturbance(run), path))
     paths.append(save_figure(build_status(by_label), out / "status.png"))
     return paths

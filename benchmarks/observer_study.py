@@ -1,0 +1,270 @@
+"""VF-FASA with and without the momentum observer on the paper's timeline (issue 17's measurement).
+
+Run: ``python benchmarks/observer_study.py [--seeds 5] [--workers 2] [--out observer-study]``.
+
+The grid: the paper's scenario (stand-up 0–1 s, lateral push 1.0–1.5 s, sine tracking 2–4 s) on
+the rigid plant (Pinocchio ABA, point feet, true cone μ = 0.5), the built-in ``crocodile``;
+VF-FASA at the paper's poles with and without the observer (default bandwidth, 50 1/s); the full
+and the paper's diagonal controller model; the QP and the pseudoinverse allocator; pushes of
+exactly 50 N and 100 N (literal newtons: the scenario's force scale is forced to 1); noise low and
+high; seeds 0..n−1. The paper's exact setting is ``pinv`` + ``diagonal`` (μ = 0.5).
+
+Per cell (mean ± std over seeds): peak |p_y − p_y,ref| during the push [mm], recovery within
+2 mm [s], final stand-up height [mm], tracking RMSE of each state over 2–4 s [deg, mm] and the
+number of runs that fell. Then the changes with the observer against the issue's targets.
+
+Timing, in one process: the observer's ``update`` replayed on the logged states of a VF-FASA +
+QP run against ``vffasa bench``'s floor (bare Pinocchio ``computeAllTerms`` + one warm ProxSuite
+solve, :func:`vffasa.bench._floor`) on the same states — the ratio is the figure to quote.
+
+Writes ``results.json`` and ``report.md`` (atomically) into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+RMSE_KEYS = ("roll_deg", "pitch_deg", "yaw_deg", "px_mm", "py_mm", "pz_mm", "q_f1_deg", "q_h1_deg")
+
+
+def _cell(
+    observer: bool, model: str, allocator: str, push: float, noise: str, seed: int
+) -> dict[str, Any]:
+    """One run of the grid; returns its metrics."""
+    from vffasa import robots
+    from vffasa.allocation import make_allocator
+    from vffasa.controllers import VFFASA
+    from vffasa.errors import PhysicalInertiaWarning
+    from vffasa.metrics import run_metrics
+    from vffasa.observers import ForceLimits, MomentumObserver
+    from vffasa.sim import make_scenario, simulate
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalInertiaWarning)
+        robot = robots.load("crocodile")
+    alloc = make_allocator(allocator, robot)
+    obs = MomentumObserver(robot, limits=ForceLimits.of(alloc)) if observer else None
+    ctrl = VFFASA(robot, diagonal_inertia=model == "diagonal", observer=obs)
+    scenario = make_scenario("paper", robot, push_force=(0.0, push, 0.0))
+    scenario = replace(scenario, scale_force=1.0)  # literal newtons
+    run = simulate(robot, ctrl, alloc, scenario, noise=noise, seed=seed, mu=0.5)
+    m = run_metrics(run)
+    out: dict[str, Any] = {"status": run.status}
+    push_m = m.get("push", {})
+    out["peak_py_mm"] = push_m.get("peak_py_mm", math.nan)
+    rec = push_m.get("recovery_s")
+    out["recovery_s"] = math.nan if rec is None else rec
+    out["final_pz_mm"] = m.get("standing", {}).get("final_pz_mm", math.nan)
+    rmse = m.get("tracking", {}).get("rmse", {})
+    for key, value in rmse.items():
+        out[f"rmse_{key}"] = value
+    return out
+
+
+def _grid(seeds: int) -> list[tuple[Any, ...]]:
+    return [
+        (obs, model, alloc, push, noise, seed)
+        for model in ("full", "diagonal")
+        for alloc in ("qp", "pinv")
+        for push in (50.0, 100.0)
+        for noise in ("low", "high")
+        for obs in (False, True)
+        for seed in range(seeds)
+    ]
+
+
+def _timing(seed: int = 0) -> dict[str, float]:
+    """Observer update vs the bench floor, medians [µs], on the same logged states."""
+    from vffasa import robots
+    from vffasa.allocation import QPAllocator
+    from vffasa.bench import _floor
+    from vffasa.controllers import VFFASA
+    from vffasa.errors import PhysicalInertiaWarning
+    from vffasa.observers import MomentumObserver
+    from vffasa.sim import make_scenario, simulate
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalInertiaWarning)
+        robot = robots.load("crocodile")
+    alloc = QPAllocator(robot)
+    obs = MomentumObserver(robot)
+    run = simulate(
+        robot, VFFASA(robot, observer=obs), alloc, make_scenario("paper", robot), "low", seed
+    )
+    floor = _floor(robot, run, alloc)
+    a = run.arrays
+    ticks = np.flatnonzero(np.isfinite(a["step_time"]))[10:]
+    out: dict[str, float] = {"floor_us": floor["floor_us"], "steps": float(ticks.size)}
+    for diagonal in (False, True):
+        o = MomentumObserver(robot, diagonal_inertia=diagonal)
+        dyns = [robot.dynamics(a["q"][k], a["v"][k], foot_positions=a["anchors"][k]) for k in ticks]
+        delivered = np.zeros(robot.nv)
+        o.update(dyns[0], None, 0.002)
+        times = np.empty(len(dyns) - 1)
+        clock = time.perf_counter
+        for i, dyn in enumerate(dyns[1:]):
+            t0 = clock()
+            o.update(dyn, delivered, 0.002)
+            times[i] = clock() - t0
+        key = "diagonal" if diagonal else "full"
+        out[f"observer_{key}_us"] = float(np.median(times) * 1e6)
+        out[f"ratio_{key}"] = out[f"observer_{key}_us"] / floor["floor_us"]
+    return out
+
+
+def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    keys = sorted({k for r in rows for k in r if k != "status"})
+    out: dict[str, Any] = {"n": len(rows), "fell": sum(r["status"] != "ok" for r in rows)}
+    for k in keys:
+        vals = np.array([r.get(k, math.nan) for r in rows], dtype=float)
+        vals = vals[np.isfinite(vals)]
+        out[k] = [float(vals.mean()), float(vals.std())] if vals.size else [math.nan, math.nan]
+    return out
+
+
+def _fmt(x: list[float], nd: int = 1) -> str:
+    return "—" if not np.isfinite(x[0]) else f"{x[0]:.{nd}f} ± {x[1]:.{nd}f}"
+
+
+def _report(res: dict[str, Any]) -> str:
+    lines = [
+        "# VF-FASA with and without the momentum observer",
+        "",
+        f"`python benchmarks/observer_study.py --seeds {res['seeds']}`; rigid plant, crocodile, "
+        "paper's poles, observer K = 50 1/s; mean ± std over seeds. Machine: "
+        f"{res['machine']}.",
+        "",
+        "| model | alloc | push [N] | noise | observer | fell | peak p_y [mm] | recovery [s] "
+        "| final p_z [mm] | RMSE roll/pitch/yaw [deg] | RMSE px/py/pz [mm] "
+        "| RMSE q_f1/q_h1 [deg] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for c in res["cells"]:
+        s = c["summary"]
+
+        def r(*names: str, s: dict[str, Any] = s) -> str:
+            return " / ".join(f"{s.get(f'rmse_{n}', [math.nan])[0]:.3f}" for n in names)
+
+        lines.append(
+            f"| {c['model']} | {c['allocator']} | {c['push']:.0f} | {c['noise']} | "
+            f"{'yes' if c['observer'] else 'no'} | {s['fell']}/{s['n']} | "
+            f"{_fmt(s['peak_py_mm'])} | {_fmt(s['recovery_s'], 3)} | {_fmt(s['final_pz_mm'])} | "
+            f"{r('roll_deg', 'pitch_deg', 'yaw_deg')} | {r('px_mm', 'py_mm', 'pz_mm')} | "
+            f"{r('q_f1_deg', 'q_h1_deg')} |"
+        )
+    lines += ["", "## Changes with the observer (same cell, mean over seeds)", ""]
+    lines += [
+        "| model | alloc | noise | peak p_y @50 N | peak p_y @100 N | mean tracking RMSE "
+        "(@100 N runs, over the 8 states) |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for row in res["changes"]:
+        lines.append(
+            f"| {row['model']} | {row['allocator']} | {row['noise']} | "
+            f"{row['peak_py_50']:+.1f} % | {row['peak_py_100']:+.1f} % | {row['rmse']:+.1f} % |"
+        )
+    t = res["timing"]
+    lines += [
+        "",
+        "## Cost per step (one process, same logged states)",
+        "",
+        f"bench floor (bare Pinocchio + warm ProxSuite) median {t['floor_us']:.1f} µs; observer "
+        f"update median {t['observer_full_us']:.1f} µs (full model, {100 * t['ratio_full']:.1f} % "
+        f"of the floor), {t['observer_diagonal_us']:.1f} µs (diagonal model, "
+        f"{100 * t['ratio_diagonal']:.1f} %).",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    from vffasa.bench import machine_info
+    from vffasa.sim.log import atomic_write
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default="observer-study")
+    args = parser.parse_args()
+    grid = _grid(args.seeds)
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        results = list(pool.map(_cell, *zip(*grid, strict=True), chunksize=4))
+    wall = time.perf_counter() - t0
+    cells: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for spec, row in zip(grid, results, strict=True):
+        cells.setdefault(spec[:5], []).append(row)
+    out_cells = [
+        {
+            "observer": k[0],
+            "model": k[1],
+            "allocator": k[2],
+            "push": k[3],
+            "noise": k[4],
+            "summary": _summary(v),
+            "runs": v,
+        }
+        for k, v in cells.items()
+    ]
+    changes = []
+    for model in ("full", "diagonal"):
+        for alloc in ("qp", "pinv"):
+            for noise in ("low", "high"):
+
+                def get(
+                    obs: bool, push: float, key: tuple[str, str, str] = (model, alloc, noise)
+                ) -> dict[str, Any]:
+                    return _summary(cells[(obs, key[0], key[1], push, key[2])])
+
+                def rel(a: float, b: float) -> float:
+                    return 100.0 * (b - a) / a if a else math.nan
+
+                rm = [
+                    rel(
+                        get(False, 100.0).get(f"rmse_{n}", [math.nan])[0],
+                        get(True, 100.0).get(f"rmse_{n}", [math.nan])[0],
+                    )
+                    for n in RMSE_KEYS
+                ]
+                changes.append(
+                    {
+                        "model": model,
+                        "allocator": alloc,
+                        "noise": noise,
+                        "peak_py_50": rel(
+                            get(False, 50.0)["peak_py_mm"][0], get(True, 50.0)["peak_py_mm"][0]
+                        ),
+                        "peak_py_100": rel(
+                            get(False, 100.0)["peak_py_mm"][0], get(True, 100.0)["peak_py_mm"][0]
+                        ),
+                        "rmse": float(np.nanmean(rm)),
+                        "rmse_per_state": rm,
+                    }
+                )
+    res = {
+        "seeds": args.seeds,
+        "machine": machine_info().get("cpu", "?"),
+        "wall_s": wall,
+        "cells": out_cells,
+        "changes": changes,
+        "timing": _timing(),
+    }
+    out = Path(args.out)
+    atomic_write(out / "results.json", json.dumps(res, indent=2, default=float).encode())
+    report = _report(res)
+    atomic_write(out / "report.md", report.encode())
+    print(report)
+
+
+if __name__ == "__main__":
+    main()
