@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from vffasa.sim.gait import FORCE_STEP_BOUND, support_margin
+
 __all__ = [
     "crawl_metrics",
     "fault_reduction",
@@ -173,7 +175,9 @@ def run_metrics(run) -> dict[str, object]:
         er = np.degrees(x[:, iroll] - xr[:, iroll])
         peak, _ = peak_deviation(t, ey, push[0], push[1])
         roll_peak, _ = peak_deviation(t, er, push[0], push[1])
+        applied = run.metadata.get("scenario", {}).get("push_forces_applied")
         out["push"] = {
+            "force_N": [float(f) for f in applied[0]] if applied else None,
             "peak_py_mm": peak * 1e3,
             "recovery_s": recovery_time(t, ey, 0.002, p_end, push[1]),
             "roll_overshoot_deg": roll_peak,
@@ -225,8 +229,6 @@ def crawl_metrics(run) -> dict[str, object]:
     * ``relaxed_pct``: control ticks whose allocation was RELAXED or FALLBACK [%], and
       ``infeasible``: more than 1 % of them — the demand could not be met inside the cones.
     """
-    from vffasa.sim.gait import FORCE_STEP_BOUND, support_margin
-
     meta = run.metadata
     gait = meta["scenario"]["gait"]
     t = run["t"]

@@ -52,9 +52,11 @@ class VFFASA(PaperFrameController):
             estimate d̂ of the lumped disturbance of eq. (7), M q̈ + C q̇ + G − f_r = û + d, the law
             cancels: û = M (q̈_d − A0 e − A1 ė) + C q̇ + G − f_r − d̂. d̂ is bounded by what the
             allocator's limits can produce (:class:`vffasa.observers.ForceLimits`). The
-            observer is set to this controller's model (full or diagonal inertia); update it
-            each tick with :meth:`observe` and the *delivered* B̂ u. Default None: the paper's
-            law.
+            observer is set to this controller's model (full or diagonal inertia). Each
+            :meth:`virtual_force` first updates it with this tick's dynamics and the B̂ u the
+            allocation delivered at the previous tick (given through :meth:`feedback`, which
+            :class:`vffasa.ControlStep` calls after every allocation) — so call
+            :meth:`virtual_force` once per tick. Default None: the paper's law.
 
     Attributes:
         design: The pole placement (A0, A1, poles).
@@ -114,6 +116,7 @@ class VFFASA(PaperFrameController):
         if dynamics.v.shape != self._shape:
             self._check_dynamics(dynamics)
         rq, rv, ra = self._reference_arrays(reference)
+        self._observe(dynamics)  # with an observer: its update for this tick, before û
         e, ed = self._errors(dynamics, rq, rv)
         x = ra - self._a0 * e  # ẍ_ref = q̈_d - A0 e - A1 ė, paper order (world-aligned)
         x -= self._a1 * ed

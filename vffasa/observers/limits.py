@@ -58,17 +58,18 @@ class ForceLimits:
             raise ObserverError(f"limit tau_max = {self.tau_max} N m; expected finite and > 0")
 
     @classmethod
-    def of(cls, allocator: object) -> ForceLimits:
-        """The limits of ``allocator`` (a QP's μ, f_max, τ_max), else the paper's.
+    def of(cls, allocator: object, mu: float = 0.5) -> ForceLimits:
+        """The limits of ``allocator`` (a QP's μ, f_max, τ_max), else the ground's μ.
 
-        The pseudoinverse enforces none, so the paper's μ = 0.5, f_max = 300 N, τ_max = 100 N m
-        stand in for it.
+        The pseudoinverse enforces none: what the contacts can transmit is then the ground's
+        friction ``mu`` (the plant's), with the paper's f_max = 300 N and τ_max = 100 N m.
         """
-        mu = getattr(allocator, "mu", None)
         f_max = getattr(allocator, "f_max", None)
         tau_max = getattr(allocator, "tau_max", None)
-        if mu is None or f_max is None or tau_max is None:
-            return cls()
+        own_mu = getattr(allocator, "mu", None)
+        if own_mu is None or f_max is None or tau_max is None:
+            return cls(mu=float(mu))
+        mu = float(own_mu)
         tau = tuple(float(x) for x in np.atleast_1d(np.asarray(tau_max, dtype=float)))
         return cls(float(mu), float(f_max), tau[0] if len(set(tau)) == 1 else tau)
 

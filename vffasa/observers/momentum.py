@@ -136,10 +136,11 @@ class DisturbanceEstimate:
 class MomentumObserver:
     """Generalized-momentum observer of the virtual-force model's lumped disturbance (see module).
 
-    Call :meth:`update` once per control tick, with that tick's :class:`Dynamics` and the
-    generalized force B̂ u delivered at the *previous* tick (``Allocation.generalized_force``,
-    or :func:`vffasa.observers.limits.delivered_force` for an allocator without limits), before
-    the controller computes this tick's û; the controller reads :attr:`d_hat`.
+    :meth:`update` runs once per control tick, with that tick's :class:`Dynamics` and the
+    generalized force B̂ u delivered at the *previous* tick (:func:`delivered_force`), before the
+    controller computes this tick's û; the controller reads :attr:`d_hat`. A controller given
+    the observer does this itself: :class:`vffasa.ControlStep` hands it the delivered force
+    through ``controller.feedback`` and its next ``virtual_force`` updates the observer.
 
     With the diagonal model the gain is ``(I − A) M_w D⁻¹`` instead of ``(I − A)``: in closed loop
     d itself depends on the compensation through (D − M_w) ẍ, and this gain makes the linearised
@@ -153,9 +154,12 @@ class MomentumObserver:
             f_max = 300 N, τ_max = 100 N m; :meth:`ForceLimits.of` reads an allocator's).
         diagonal_inertia: Observe d for the paper's diagonal inertia model instead of the full
             one. A controller given this observer sets it to its own model.
+        period: The control period Δt [s] a controller's updates assume (default 0.002 s, the
+            paper's 500 Hz; :func:`vffasa.sim.simulate` sets its own).
 
     Raises:
-        ObserverError: A bandwidth that is not finite and positive, or of the wrong length.
+        ObserverError: A bandwidth that is not finite and positive, or of the wrong length, or
+            a period that is not finite and positive.
     """
 
     name = "momentum"
@@ -168,8 +172,12 @@ class MomentumObserver:
         bandwidth: float | Sequence[float] | np.ndarray = DEFAULT_BANDWIDTH,
         limits: ForceLimits | None = None,
         diagonal_inertia: bool = False,
+        period: float = 0.002,
     ) -> None:
         self.robot = robot
+        if not (math.isfinite(period) and period > 0.0):
+            raise ObserverError(f"period = {period} s; expected the control period, finite and > 0")
+        self.period = float(period)
         m = 6 + robot.n_torso
         if robot.nv != m:
             raise ObserverError(f"robot has nv = {robot.nv}; expected 6 + n_torso = {m}")
