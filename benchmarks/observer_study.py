@@ -3,7 +3,8 @@
 Run: ``python benchmarks/observer_study.py [--seeds 5] [--workers 2] [--out observer-study]``.
 
 The grid: the paper's scenario (stand-up 0–1 s, lateral push 1.0–1.5 s, sine tracking 2–4 s) on
-the rigid plant (Pinocchio ABA, point feet, true cone μ = 0.5), the built-in ``crocodile``;
+the rigid plant (Pinocchio ABA, point feet, true cone μ = 0.5; the QP's cone 0.9 μ, the library's
+default margin), the built-in ``crocodile``;
 VF-FASA at the paper's poles with and without the observer (default bandwidth, 50 1/s); the full
 and the paper's diagonal controller model; the QP and the pseudoinverse allocator; pushes of
 exactly 50 N and 100 N (literal newtons: the scenario's force scale is forced to 1); noise low and
@@ -45,6 +46,7 @@ def _cell(
     from vffasa.allocation import make_allocator
     from vffasa.controllers import VFFASA
     from vffasa.errors import PhysicalInertiaWarning
+    from vffasa.experiment import DEFAULT_CONE_MARGIN, allocator_mu
     from vffasa.metrics import run_metrics
     from vffasa.observers import ForceLimits, MomentumObserver
     from vffasa.sim import make_scenario, simulate
@@ -52,8 +54,10 @@ def _cell(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalInertiaWarning)
         robot = robots.load("crocodile")
-    alloc = make_allocator(allocator, robot)
-    obs = MomentumObserver(robot, limits=ForceLimits.of(alloc)) if observer else None
+    # The QP's cone inside the ground's (μ = 0.5) by the library's default margin, as `simulate`.
+    params = {"mu": allocator_mu(0.5, DEFAULT_CONE_MARGIN)} if allocator == "qp" else {}
+    alloc = make_allocator(allocator, robot, **params)
+    obs = MomentumObserver(robot, limits=ForceLimits.of(alloc, mu=0.5)) if observer else None
     ctrl = VFFASA(robot, diagonal_inertia=model == "diagonal", observer=obs)
     scenario = make_scenario("paper", robot, push_force=(0.0, push, 0.0))
     scenario = replace(scenario, scale_force=1.0)  # literal newtons
@@ -96,7 +100,7 @@ def _timing(seed: int = 0) -> dict[str, float]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalInertiaWarning)
         robot = robots.load("crocodile")
-    alloc = QPAllocator(robot)
+    alloc = QPAllocator(robot, mu=0.45)
     obs = MomentumObserver(robot)
     run = simulate(
         robot, VFFASA(robot, observer=obs), alloc, make_scenario("paper", robot), "low", seed

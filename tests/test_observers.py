@@ -384,3 +384,26 @@ def test_disturbance_figure(croc, tmp_path):
     assert "d_hat" not in plain.arrays
     with pytest.raises(vffasa.errors.LogError):
         build_disturbance(plain)
+
+
+def test_reproduce_runs_the_observer_beside_the_papers_controller():
+    """`reproduce` (full run) adds VF-FASA + observer on the paper's timeline, both allocators and
+    noise levels, with the paper's diagonal model; one such spec, shortened, runs end to end with
+    the estimate bounded by its allocator's limits."""
+    from dataclasses import replace
+
+    from vffasa.experiment import execute
+    from vffasa.reproduce import OBSERVER, _specs
+
+    specs = [s for s in _specs(False, 0, None) if s.label == OBSERVER]
+    assert {(s.allocator, s.noise) for s in specs} == {
+        (a, n) for a in ("pinv", "qp") for n in ("low", "high")
+    }
+    assert all(s.controller_params.get("observer") == "momentum" for s in specs)
+    assert all(s.controller_params.get("diagonal_inertia") for s in specs)
+    qp = next(s for s in specs if s.allocator == "qp")
+    run, _ = execute(replace(qp, duration=0.1))
+    params = run.metadata["controller"]["observer"]
+    assert params["diagonal_inertia"] and params["limits"]["f_max"] == 300.0
+    assert params["limits"]["mu"] == pytest.approx(0.45)  # the QP's cone, 0.9 × μ
+    assert run["d_hat"].shape == (50, 8)

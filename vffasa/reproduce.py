@@ -42,14 +42,17 @@ ALLOCATORS = ("pinv", "qp")
 NOISES = ("low", "high")
 #: Key of the VF-FASA runs with the full inertia matrix (the library default), beside the paper's.
 FULL_M = "vf-fasa-full-m"
+#: Key of the VF-FASA runs with the momentum observer (beyond the paper, issue 17), beside them.
+OBSERVER = "vf-fasa+momentum"
 LABELS = {
     "vf-fasa": "VF-FASA",
     "mf-pd": "MF-PD",
     "dc-pd": "DC-PD",
     "vf-mpc": "VF-MPC",
     FULL_M: "VF-FASA, full M",
+    OBSERVER: "VF-FASA + observer",
 }
-REPORT_ROWS = ("vf-fasa", FULL_M, "mf-pd", "dc-pd", "vf-mpc")
+REPORT_ROWS = ("vf-fasa", OBSERVER, FULL_M, "mf-pd", "dc-pd", "vf-mpc")
 
 #: The paper's numbers (section V, Table III; :mod:`vffasa.paper`).
 PAPER = RESULTS
@@ -120,6 +123,17 @@ def _specs(quick: bool, seed: int, poles: list[float] | None) -> list[RunSpec]:
             for n in NOISES:
                 specs.append(
                     RunSpec("vf-fasa", a, "paper", n, seed, controller_params=full, label=FULL_M)
+                )
+        # The paper's controller model with the momentum observer (its default bandwidth).
+        observed = {**_controller_params("vf-fasa"), "observer": "momentum"}
+        if poles is not None:
+            observed["poles"] = poles
+        for a in ALLOCATORS:
+            for n in NOISES:
+                specs.append(
+                    RunSpec(
+                        "vf-fasa", a, "paper", n, seed, controller_params=observed, label=OBSERVER
+                    )
                 )
     fault_params = _controller_params("vf-fasa")
     if poles is not None:

@@ -337,6 +337,8 @@ def _check_params(kind: str, name: str, params: Mapping[str, Any], registry: Map
     if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in sig.values()):
         return
     accepted = [p for p in sig if p not in ("self", "robot")]
+    if "observer" in accepted:  # make_controller builds the observer from its name and K
+        accepted.append("observer_bandwidth")
     for key in params:
         if key not in accepted:
             raise SweepError(
