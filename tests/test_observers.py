@@ -407,3 +407,21 @@ def test_reproduce_runs_the_observer_beside_the_papers_controller():
     assert params["diagonal_inertia"] and params["limits"]["f_max"] == 300.0
     assert params["limits"]["mu"] == pytest.approx(0.45)  # the QP's cone, 0.9 × μ
     assert run["d_hat"].shape == (50, 8)
+
+
+def test_cli_observer_options(tmp_path, capsys):
+    from vffasa.cli import main
+    from vffasa.sim.log import Run
+
+    out = tmp_path / "run.npz"
+    args = ["simulate", "--observer", "momentum", "--observer-bandwidth", "40", "--duration"]
+    assert main([*args, "0.1", "--noise", "none", "--out", str(out)]) == 0
+    run = Run.load(out)
+    assert run.metadata["controller"]["observer"]["bandwidth"] == [40.0] * 8
+    assert "d_hat" in run.arrays and "d_push" in run.arrays
+    capsys.readouterr()
+    assert main(["simulate", "--observer", "momentum", "--controller", "mf-pd"]) == 2
+    assert main(["simulate", "--observer-bandwidth", "40"]) == 2
+    assert main(["simulate", "--observer", "momentum", "--observer-bandwidth", "-1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all(line.startswith("vffasa: error:") for line in err)

@@ -12,7 +12,9 @@ import numpy as np
 
 from vffasa.cli._common import (
     add_backend_arguments,
+    add_observer_arguments,
     load_poles_option,
+    observer_params,
     parse_list,
     run_standalone,
 )
@@ -67,6 +69,7 @@ def register(subparsers: Any) -> None:
         help="the controllers' inertia: full M, or its diagonal as in the paper's simulation",
     )
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles (vf-fasa runs)")
+    add_observer_arguments(p)
     p.add_argument(
         "--param",
         action="append",
@@ -90,10 +93,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.specs:
         specs = specs_from_file(args.specs)
     else:
+        controllers = parse_list(args.controllers)
+        observed: dict[str, Any] = {}
+        for c in controllers:  # the observer's parameters, checked per controller
+            args.controller = c
+            observed = observer_params(args)
         base = RunSpec(
             scenario=args.scenario,
             robot=args.robot or "crocodile",
             duration=args.duration,
+            controller_params=observed,
         )
         axes: dict[str, list[Any]] = {
             "allocator": parse_list(args.allocators),
@@ -106,7 +115,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             axes[name] = values
         specs = grid(
             base,
-            controllers=parse_list(args.controllers),
+            controllers=controllers,
             seeds=parse_ints(args.seeds),
             push=parse_floats(args.push) if args.push else None,
             controller_model=args.controller_model,

@@ -6,7 +6,13 @@ import argparse
 from collections.abc import Sequence
 from typing import Any
 
-from vffasa.cli._common import add_backend_arguments, add_ground_arguments, run_standalone
+from vffasa.cli._common import (
+    add_backend_arguments,
+    add_ground_arguments,
+    add_observer_arguments,
+    observer_params,
+    run_standalone,
+)
 from vffasa.experiment import RunSpec
 from vffasa.paper import CONTROLLER_PARAMS
 from vffasa.sweep import parse_ints
@@ -39,6 +45,7 @@ def register(subparsers: Any) -> None:
         help="VF-FASA's inertia: its diagonal as in the paper (default), or the full M",
     )
     p.add_argument("--start", default=None, help="poles file to start from (default the paper's)")
+    add_observer_arguments(p)
     p.add_argument("--seeds", default="0-2", help="training seeds (default 0-2)")
     p.add_argument("--heldout-seeds", default="100-104", help="held-out seeds (default 100-104)")
     p.add_argument("--budget", type=int, default=60, help="most candidates evaluated")
@@ -58,6 +65,7 @@ def register(subparsers: Any) -> None:
 def cmd_tune(args: argparse.Namespace) -> int:
     """``vffasa tune --out POLES.json ...``: tune, write the poles file, print the costs."""
     params = dict(CONTROLLER_PARAMS["vf-fasa"]) if args.controller_model == "diagonal" else {}
+    params.update(observer_params(args))  # tune the poles with the observer in the loop
     base = RunSpec(
         controller="vf-fasa",
         allocator=args.allocator,
