@@ -24,6 +24,7 @@ Writes ``results.json`` and ``report.md`` (atomically) into ``--out``.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import time
@@ -39,7 +40,7 @@ RMSE_KEYS = ("roll_deg", "pitch_deg", "yaw_deg", "px_mm", "py_mm", "pz_mm", "q_f
 
 
 def _cell(
-    observer: bool, model: str, allocator: str, push: float, noise: str, seed: int
+    observer: bool, plant: str, model: str, allocator: str, push: float, noise: str, seed: int
 ) -> dict[str, Any]:
     """One run of the grid; returns its metrics."""
     from vffasa import robots
@@ -54,6 +55,7 @@ def _cell(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalInertiaWarning)
         robot = robots.load("crocodile")
+        plant_robot = robots.load(plant)
     # The QP's cone inside the ground's (μ = 0.5) by the library's default margin, as `simulate`.
     params = {"mu": allocator_mu(0.5, DEFAULT_CONE_MARGIN)} if allocator == "qp" else {}
     alloc = make_allocator(allocator, robot, **params)
@@ -61,7 +63,9 @@ def _cell(
     ctrl = VFFASA(robot, diagonal_inertia=model == "diagonal", observer=obs)
     scenario = make_scenario("paper", robot, push_force=(0.0, push, 0.0))
     scenario = replace(scenario, scale_force=1.0)  # literal newtons
-    run = simulate(robot, ctrl, alloc, scenario, noise=noise, seed=seed, mu=0.5)
+    run = simulate(
+        robot, ctrl, alloc, scenario, noise=noise, seed=seed, mu=0.5, plant_robot=plant_robot
+    )
     m = run_metrics(run)
     out: dict[str, Any] = {"status": run.status}
     push_m = m.get("push", {})
@@ -75,9 +79,10 @@ def _cell(
     return out
 
 
-def _grid(seeds: int) -> list[tuple[Any, ...]]:
+def _grid(seeds: int, plants: list[str]) -> list[tuple[Any, ...]]:
     return [
-        (obs, model, alloc, push, noise, seed)
+        (obs, plant, model, alloc, push, noise, seed)
+        for plant in plants
         for model in ("full", "diagonal")
         for alloc in ("qp", "pinv")
         for push in (50.0, 100.0)
@@ -148,10 +153,10 @@ def _report(res: dict[str, Any]) -> str:
         "paper's poles, observer K = 50 1/s; mean ± std over seeds. Machine: "
         f"{res['machine']}.",
         "",
-        "| model | alloc | push [N] | noise | observer | fell | peak p_y [mm] | recovery [s] "
-        "| final p_z [mm] | RMSE roll/pitch/yaw [deg] | RMSE px/py/pz [mm] "
+        "| plant | model | alloc | push [N] | noise | observer | fell | peak p_y [mm] "
+        "| recovery [s] | final p_z [mm] | RMSE roll/pitch/yaw [deg] | RMSE px/py/pz [mm] "
         "| RMSE q_f1/q_h1 [deg] |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for c in res["cells"]:
         s = c["summary"]
@@ -160,7 +165,7 @@ def _report(res: dict[str, Any]) -> str:
             return " / ".join(f"{s.get(f'rmse_{n}', [math.nan])[0]:.3f}" for n in names)
 
         lines.append(
-            f"| {c['model']} | {c['allocator']} | {c['push']:.0f} | {c['noise']} | "
+            f"| {c['plant']} | {c['model']} | {c['allocator']} | {c['push']:.0f} | {c['noise']} | "
             f"{'yes' if c['observer'] else 'no'} | {s['fell']}/{s['n']} | "
             f"{_fmt(s['peak_py_mm'])} | {_fmt(s['recovery_s'], 3)} | {_fmt(s['final_pz_mm'])} | "
             f"{r('roll_deg', 'pitch_deg', 'yaw_deg')} | {r('px_mm', 'py_mm', 'pz_mm')} | "
@@ -168,14 +173,15 @@ def _report(res: dict[str, Any]) -> str:
         )
     lines += ["", "## Changes with the observer (same cell, mean over seeds)", ""]
     lines += [
-        "| model | alloc | noise | peak p_y @50 N | peak p_y @100 N | mean tracking RMSE "
-        "(@100 N runs, over the 8 states) |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| plant | model | alloc | noise | peak p_y @50 N | peak p_y @100 N | mean tracking RMSE "
+        "(@100 N runs, over the 8 states) | tracking RMSE @50 N |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for row in res["changes"]:
         lines.append(
-            f"| {row['model']} | {row['allocator']} | {row['noise']} | "
-            f"{row['peak_py_50']:+.1f} % | {row['peak_py_100']:+.1f} % | {row['rmse']:+.1f} % |"
+            f"| {row['plant']} | {row['model']} | {row['allocator']} | {row['noise']} | "
+            f"{row['peak_py_50']:+.1f} % | {row['peak_py_100']:+.1f} % | {row['rmse']:+.1f} % | "
+            f"{row['rmse_50']:+.1f} % |"
         )
     t = res["timing"]
     lines += [
@@ -199,62 +205,82 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default="observer-study")
+    parser.add_argument(
+        "--plants",
+        default="crocodile,crocodile-full",
+        help="plant robots: crocodile (the controller's own model) and/or crocodile-full (28.6 kg: "
+        "legs, head and tail the controller's 20.6-kg model ignores)",
+    )
     args = parser.parse_args()
-    grid = _grid(args.seeds)
+    plants = [p for p in args.plants.split(",") if p]
+    grid = _grid(args.seeds, plants)
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         results = list(pool.map(_cell, *zip(*grid, strict=True), chunksize=4))
     wall = time.perf_counter() - t0
     cells: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for spec, row in zip(grid, results, strict=True):
-        cells.setdefault(spec[:5], []).append(row)
+        cells.setdefault(spec[:6], []).append(row)
     out_cells = [
         {
             "observer": k[0],
-            "model": k[1],
-            "allocator": k[2],
-            "push": k[3],
-            "noise": k[4],
+            "plant": k[1],
+            "model": k[2],
+            "allocator": k[3],
+            "push": k[4],
+            "noise": k[5],
             "summary": _summary(v),
             "runs": v,
         }
         for k, v in cells.items()
     ]
     changes = []
-    for model in ("full", "diagonal"):
-        for alloc in ("qp", "pinv"):
-            for noise in ("low", "high"):
+    for plant, model, alloc, noise in itertools.product(
+        plants, ("full", "diagonal"), ("qp", "pinv"), ("low", "high")
+    ):
 
-                def get(
-                    obs: bool, push: float, key: tuple[str, str, str] = (model, alloc, noise)
-                ) -> dict[str, Any]:
-                    return _summary(cells[(obs, key[0], key[1], push, key[2])])
+        def get(
+            obs: bool,
+            push: float,
+            key: tuple[str, str, str, str] = (plant, model, alloc, noise),
+        ) -> dict[str, Any]:
+            return _summary(cells[(obs, key[0], key[1], key[2], push, key[3])])
 
-                def rel(a: float, b: float) -> float:
-                    return 100.0 * (b - a) / a if a else math.nan
+        def rel(a: float, b: float) -> float:
+            return 100.0 * (b - a) / a if a else math.nan
 
-                rm = [
-                    rel(
-                        get(False, 100.0).get(f"rmse_{n}", [math.nan])[0],
-                        get(True, 100.0).get(f"rmse_{n}", [math.nan])[0],
-                    )
-                    for n in RMSE_KEYS
-                ]
-                changes.append(
-                    {
-                        "model": model,
-                        "allocator": alloc,
-                        "noise": noise,
-                        "peak_py_50": rel(
-                            get(False, 50.0)["peak_py_mm"][0], get(True, 50.0)["peak_py_mm"][0]
-                        ),
-                        "peak_py_100": rel(
-                            get(False, 100.0)["peak_py_mm"][0], get(True, 100.0)["peak_py_mm"][0]
-                        ),
-                        "rmse": float(np.nanmean(rm)),
-                        "rmse_per_state": rm,
-                    }
-                )
+        rm = [
+            rel(
+                get(False, 100.0).get(f"rmse_{n}", [math.nan])[0],
+                get(True, 100.0).get(f"rmse_{n}", [math.nan])[0],
+            )
+            for n in RMSE_KEYS
+        ]
+        rm50 = [
+            rel(
+                get(False, 50.0).get(f"rmse_{n}", [math.nan])[0],
+                get(True, 50.0).get(f"rmse_{n}", [math.nan])[0],
+            )
+            for n in RMSE_KEYS
+        ]
+        changes.append(
+            {
+                "plant": plant,
+                "model": model,
+                "allocator": alloc,
+                "noise": noise,
+                "peak_py_50": rel(
+                    get(False, 50.0)["peak_py_mm"][0], get(True, 50.0)["peak_py_mm"][0]
+                ),
+                "peak_py_100": rel(
+                    get(False, 100.0)["peak_py_mm"][0], get(True, 100.0)["peak_py_mm"][0]
+                ),
+                "rmse": float(np.nanmean(rm)) if np.isfinite(rm).any() else math.nan,
+                "rmse_per_state": rm,
+                "rmse_50": float(np.nanmean(rm50)) if np.isfinite(rm50).any() else math.nan,
+                "rmse_50_per_state": rm50,
+            }
+        )
     res = {
         "seeds": args.seeds,
         "machine": machine_info().get("cpu", "?"),
