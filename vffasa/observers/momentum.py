@@ -365,11 +365,11 @@ class MomentumObserver:
         M, v = dyn.M, dyn.v
         C = pin.computeCoriolisMatrix(self._model, self._data, dyn.q, v)
         W = _skew(v[3:6])
-        # Ŝ M with Ŝ = blockdiag([ω]×, [ω]×, 0) (Ṫ = T Ŝ).
-        SM = np.zeros_like(M)
-        SM[0:3] = W.dot(M[0:3])
-        SM[3:6] = W.dot(M[3:6])
         if self.diagonal_inertia:
+            # Ŝ M with Ŝ = blockdiag([ω]×, [ω]×, 0) (Ṫ = T Ŝ).
+            SM = np.zeros_like(M)
+            SM[0:3] = W.dot(M[0:3])
+            SM[3:6] = W.dot(M[3:6])
             Mw = T.dot(M).dot(T.T)
             dw = Mw.diagonal().copy()  # D = diag(T M Tᵀ)
             self._gain_map = Mw / dw  # M_w D⁻¹ (columns scaled)
@@ -386,8 +386,7 @@ class MomentumObserver:
         p = M.dot(v)
         rate = dyn.damping_force - dyn.gravity
         rate += C.T.dot(v)
-        rate[0:3] += W.dot(p[0:3])
-        rate[3:6] += W.dot(p[3:6])
+        rate[:6] += W.dot(p[:6].reshape(2, 3).T).T.reshape(6)  # Ŝ p = [ω × p_lin, ω × p_ang]
         return T.dot(p), T.dot(rate), T
 
     def parameters(self) -> dict[str, object]:
