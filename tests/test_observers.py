@@ -425,3 +425,28 @@ def test_cli_observer_options(tmp_path, capsys):
     assert main(["simulate", "--observer", "momentum", "--observer-bandwidth", "-1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(line.startswith("vffasa: error:") for line in err)
+
+
+def test_stance_change_keeps_the_state_and_shrinks_the_bound(croc):
+    """Lifting a foot changes only the bound: its force rows are k f_max (F_z) and k μ f_max
+    (F_x, F_y) for k stance feet, the world force of each foot being itself; the estimate is
+    updated, not restarted."""
+    q = croc.standing_configuration()
+    v = np.zeros(croc.nv)
+    limits = ForceLimits(mu=0.5, f_max=300.0, tau_max=100.0)
+    obs = MomentumObserver(croc, limits=limits)
+    four = croc.dynamics(q, v, foot_positions=croc.nominal_foot_positions())
+    obs.update(four, None, DT)
+    assert np.allclose(obs.bound[3:6], [4 * 150.0, 4 * 150.0, 4 * 300.0])
+    push = np.zeros(croc.nv)
+    push[1] = -20.0  # the delivered force falls 20 N short of gravity in y: d = +20 N
+    est = obs.update(four, four.gravity + push, DT)
+    three = croc.dynamics(
+        q, v, stance=["lf", "rh", "lh"], foot_positions=croc.nominal_foot_positions()[1:]
+    )
+    est2 = obs.update(three, three.gravity + push, DT)
+    assert est2.status == "updated"
+    assert np.allclose(est2.bound[3:6], [3 * 150.0, 3 * 150.0, 3 * 300.0])
+    a = math.exp(-DEFAULT_BANDWIDTH * DT)
+    assert est.paper[4] == pytest.approx(20.0 * (1 - a), rel=1e-6)
+    assert est2.paper[4] == pytest.approx(20.0 * (1 - a * a), rel=1e-6)
