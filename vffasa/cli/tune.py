@@ -6,6 +6,7 @@ import argparse
 from collections.abc import Sequence
 from typing import Any
 
+from vffasa.cli import _types as ct
 from vffasa.cli._common import (
     add_backend_arguments,
     add_ground_arguments,
@@ -15,8 +16,9 @@ from vffasa.cli._common import (
 )
 from vffasa.experiment import RunSpec
 from vffasa.paper import CONTROLLER_PARAMS
+from vffasa.poles_io import read_poles
 from vffasa.sweep import parse_ints
-from vffasa.tune import METHODS, Cost, TuneError, load_poles, tune, write_poles
+from vffasa.tune import METHODS, Cost, TuneError, tune, write_poles
 
 __all__ = ["cmd_tune", "main", "register"]
 
@@ -33,7 +35,9 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--out", required=True, help="poles file to write (JSON)")
     p.add_argument("--scenario", default="paper", help="scenario (default paper)")
-    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
+    p.add_argument(
+        "--duration", type=ct.positive_float, default=None, help="override the duration [s]"
+    )
     p.add_argument("--noise", default="low", help="noise level (none, low, high)")
     p.add_argument("--allocator", default="qp", help="allocator (pinv, qp)")
     add_ground_arguments(p)
@@ -48,12 +52,18 @@ def register(subparsers: Any) -> None:
     add_observer_arguments(p)
     p.add_argument("--seeds", default="0-2", help="training seeds (default 0-2)")
     p.add_argument("--heldout-seeds", default="100-104", help="held-out seeds (default 100-104)")
-    p.add_argument("--budget", type=int, default=60, help="most candidates evaluated")
+    p.add_argument("--budget", type=ct.positive_int, default=60, help="most candidates evaluated")
     p.add_argument("--method", choices=METHODS, default="nelder-mead")
-    p.add_argument("--min-gap", type=float, default=0.5, help="least pole distance in a pair")
-    p.add_argument("--effort-weight", type=float, default=1e-5, help="weight λ of mean |û|²")
-    p.add_argument("--t-start", type=float, default=0.5, help="start of the cost window [s]")
-    p.add_argument("--fall-penalty", type=float, default=1e4, help="cost of a fall")
+    p.add_argument(
+        "--min-gap", type=ct.nonnegative_float, default=0.5, help="least pole distance in a pair"
+    )
+    p.add_argument(
+        "--effort-weight", type=ct.nonnegative_float, default=1e-5, help="weight λ of mean |û|²"
+    )
+    p.add_argument(
+        "--t-start", type=ct.nonnegative_float, default=0.5, help="start of the cost window [s]"
+    )
+    p.add_argument("--fall-penalty", type=ct.nonnegative_float, default=1e4, help="cost of a fall")
     p.add_argument(
         "--state-weights", default=None, help="comma-separated weights, paper state order"
     )
@@ -77,7 +87,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         push_force=(0.0, args.push, 0.0) if args.push is not None else None,
         mu=args.mu,
         cone_margin=args.cone_margin,
-        scale_push=args.scale_push,
+        scale_push=True if args.scale_push else None,
     )
     weights = None
     if args.state_weights:
@@ -93,7 +103,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     )
     result = tune(
         base,
-        start=load_poles(args.start) if args.start else None,
+        start=read_poles(args.start) if args.start else None,
         train_seeds=parse_ints(args.seeds),
         heldout_seeds=parse_ints(args.heldout_seeds) if args.heldout_seeds else (),
         budget=args.budget,

@@ -46,7 +46,7 @@ from vffasa._proxsuite import proxsuite
 from vffasa.controllers._common import PaperFrameController, torso_repeat, validate_gains
 from vffasa.controllers.base import Reference, VirtualForce
 from vffasa.errors import ControllerError
-from vffasa.paper import FOOT_FORCE_MAX, MPC_CONTROL_HORIZON, MPC_HORIZON, TORSO_TORQUE_MAX
+from vffasa.paper import DT, FOOT_FORCE_MAX, MPC_CONTROL_HORIZON, MPC_HORIZON, TORSO_TORQUE_MAX
 from vffasa.robot import Dynamics, Robot
 
 __all__ = ["VFMPC", "MPCVirtualForce"]
@@ -136,7 +136,7 @@ class VFMPC(PaperFrameController):
         robot: Robot,
         horizon: int = MPC_HORIZON,
         control_horizon: int = MPC_CONTROL_HORIZON,
-        dt: float = 0.002,
+        dt: float = DT,
         max_error: Sequence[float] | np.ndarray | float | None = None,
         max_error_rate: Sequence[float] | np.ndarray | float | None = None,
         max_force: Sequence[float] | np.ndarray | float | None = None,
@@ -194,6 +194,8 @@ class VFMPC(PaperFrameController):
         self._qp: Any = None
         self._u_prev_w: np.ndarray | None = None
         self.last_status = "not run"
+        self.solves = 0
+        self.unconverged = 0
 
     # ------------------------------------------------------------------ construction
     @staticmethod
@@ -257,6 +259,8 @@ class VFMPC(PaperFrameController):
         self._qp = None
         self._u_prev_w = None
         self.last_status = "not run"
+        self.solves = 0  # QP solves since reset, and those that did not converge
+        self.unconverged = 0
 
     # ------------------------------------------------------------------ control
     def virtual_force(self, dynamics: Dynamics, reference: Reference) -> MPCVirtualForce:
@@ -334,6 +338,8 @@ class VFMPC(PaperFrameController):
             z = np.where(np.isfinite(z), z, 0.0)
         z = np.clip(z, self._lb, self._ub)
         self.last_status = status
+        self.solves += 1
+        self.unconverged += status != "solved"
         plan = z.reshape(self.control_horizon, m) * self.max_force
         u_w = ff_w + plan[0]
         self._u_prev_w = u_w

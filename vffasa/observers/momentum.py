@@ -90,7 +90,10 @@ triangular: its eigenvalues are the FASA poles (κ_i, κ_{i+m}) and −K_i — t
 so any K > 0 keeps it stable. With the diagonal model, d itself depends on the acceleration
 ((D − M_w) ẍ), and the loop (e, ė, r) is no longer triangular; its eigenvalues at the default are
 computed for every built-in robot in the tests, on the linearisation of the implemented tick map
-(plant + controller + observer) by finite differences.
+(plant + controller + observer) by finite differences: stable wherever the diagonal law alone is
+(spectral radius 0.990 with, 0.973 without the observer on the crocodile); with Table II's
+front-link I_zz as printed (``crocodile-published``) the diagonal law alone is unstable at 500 Hz
+(1.44) and the observer does not change that (1.53).
 """
 
 from __future__ import annotations

@@ -13,8 +13,10 @@ import numpy as np
 
 from vffasa.allocation.base import AllocationStatus, Weights
 from vffasa.controllers.base import Reference
+from vffasa.limits import check_log_fits
 from vffasa.robot import Robot
 from vffasa.sim.log import Run
+from vffasa.sim.plant import PlantStep, RigidPlant
 from vffasa.state import base_rotation, paper_configuration, paper_from_pinocchio
 
 __all__ = ["STATUS_CODES", "RunRecorder"]
@@ -33,9 +35,14 @@ class RunRecorder:
         com_of: When given, the robot whose whole-body CoM is logged as ``com`` (N, 3) [m].
     """
 
-    def __init__(self, robot: Robot, n_steps: int, com_of: Robot | None = None) -> None:
+    def __init__(
+        self, robot: Robot, n_steps: int, com_of: Robot | None = None, dt: float = 0.002
+    ) -> None:
         n_feet, nj, nv = len(robot.feet), robot.n_torso, robot.nv
         n = 6 + nj
+        # the arrays below, per step: 8-byte floats plus the int8 status and two bool masks
+        floats = 5 + robot.nq + 2 * nv + 5 * n + 10 * n_feet + 3 * nj
+        check_log_fits(n_steps * dt, dt, 8 * floats + 1 + 2 * n_feet)  # before allocating
         self.feet = robot.foot_names
         self.com_of = com_of
         self.arrays: dict[str, np.ndarray] = {
@@ -78,8 +85,8 @@ class RunRecorder:
         v: np.ndarray,
         reference: Reference,
         command: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-        applied: tuple[np.ndarray, np.ndarray, np.ndarray],
-        contacts: tuple[np.ndarray, np.ndarray],
+        applied: PlantStep,
+        plant: RigidPlant,
         weights: Weights,
     ) -> np.ndarray:
         """Log plant step ``k`` and return the base rotation ^wR_b at q (for the fall check).
@@ -91,8 +98,8 @@ class RunRecorder:
             v: True velocity (nv,).
             reference: The reference at t.
             command: û (nv,), û in paper order, commanded foot forces (n_feet, 3), torques.
-            applied: Applied foot forces (n_feet, 3), applied torques, slip mask (n_feet,).
-            contacts: Stance mask (n_feet,) and foot points (n_feet, 3) after the step.
+            applied: What the plant applied (foot forces, torques, slip).
+            plant: The plant after the step (its stance set and foot points are logged).
             weights: The allocation weights in force.
         """
         a = self.arrays
@@ -105,8 +112,12 @@ class RunRecorder:
         a["x_ref"][k] = reference.q_d
         a["xd_ref"][k] = reference.v_d
         a["u_hat"][k], a["u_hat_paper"][k], a["forces_cmd"][k], a["torques_cmd"][k] = command
-        a["forces"][k], a["torques"][k], a["slip"][k] = applied
-        a["stance"][k], a["anchors"][k] = contacts
+        a["forces"][k], a["torques"][k], a["slip"][k] = (
+            applied.forces,
+            applied.torques,
+            applied.slipping,
+        )
+        a["stance"][k], a["anchors"][k] = plant.stance, plant.anchors
         if self.com_of is not None:
             a["com"][k] = self.com_of.center_of_mass(q)
         if weights is not self._weights_of:  # weights are immutable: identity is the version
