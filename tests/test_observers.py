@@ -18,9 +18,10 @@ import pytest
 
 import vffasa
 from vffasa.allocation import QPAllocator, WeightedPseudoInverse
+from vffasa.control_step import delivered_force
 from vffasa.controllers import DCPD, MFPD, VFFASA, Reference, make_controller
 from vffasa.errors import ControllerError, ObserverError, PhysicalInertiaWarning, UnknownNameError
-from vffasa.observers import DEFAULT_BANDWIDTH, ForceLimits, MomentumObserver, delivered_force
+from vffasa.observers import DEFAULT_BANDWIDTH, ForceLimits, MomentumObserver
 from vffasa.sim import ExternalForce, Plant, simulate
 from vffasa.sim.disturbance import DisturbanceTruth
 from vffasa.sim.noise import PAPER_NOISE_STD

@@ -29,6 +29,7 @@ from vffasa.errors import (
 )
 from vffasa.limits import check_positive, check_seed
 from vffasa.metrics import run_metrics
+from vffasa.observers import ForceLimits
 from vffasa.robot import Robot
 from vffasa.sim import make_scenario, simulate
 from vffasa.sim.log import check_writable_file
@@ -205,8 +206,6 @@ def execute(
         params.setdefault("mu", allocator_mu(spec.mu, spec.cone_margin))
     allocator = make_allocator(spec.allocator, robot, **params)
     if controller.observer is not None:  # bound d̂ by what this allocator can produce
-        from vffasa.observers import ForceLimits
-
         controller.observer.limits = ForceLimits.of(allocator, mu=spec.mu)
     if spec.scenario == "crawl":
         scenario = make_scenario(

@@ -15,6 +15,7 @@ from vffasa.cli import _types as ct
 from vffasa.cli._warnings import one_line_warnings
 from vffasa.errors import VFFASAError
 from vffasa.experiment import DEFAULT_CONE_MARGIN, build_robot
+from vffasa.observers import DEFAULT_BANDWIDTH, OBSERVERS
 from vffasa.poles_io import read_poles
 from vffasa.robot import Robot
 from vffasa.sweep import BACKENDS
@@ -132,8 +133,6 @@ def add_ground_arguments(p: argparse.ArgumentParser, push: bool = True) -> None:
 
 def add_observer_arguments(p: argparse.ArgumentParser) -> None:
     """``--observer`` and ``--observer-bandwidth`` (VF-FASA and DC-PD)."""
-    from vffasa.observers import DEFAULT_BANDWIDTH, OBSERVERS
-
     p.add_argument(
         "--observer",
         choices=OBSERVERS,

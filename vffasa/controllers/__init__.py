@@ -13,6 +13,7 @@ from vffasa.controllers.pd import DCPD, MFPD
 from vffasa.controllers.vf_fasa import VFFASA
 from vffasa.controllers.vf_mpc import VFMPC, MPCVirtualForce
 from vffasa.errors import ControllerError, UnknownNameError
+from vffasa.observers import make_observer
 from vffasa.robot import Robot
 
 __all__ = [
@@ -63,8 +64,6 @@ def make_controller(name: str, robot: Robot, **params: Any) -> Controller:
     bandwidth = params.pop("observer_bandwidth", None)
     observer = params.get("observer")
     if observer is None or isinstance(observer, str):
-        from vffasa.observers import make_observer
-
         if observer not in (None, "none") and name not in ("vf-fasa", "dc-pd"):
             raise ControllerError(f"an observer applies to vf-fasa and dc-pd, not {name!r}")
         if bandwidth is not None and observer in (None, "none"):

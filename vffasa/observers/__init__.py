@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from vffasa.errors import UnknownNameError
-from vffasa.observers.limits import ForceLimits, delivered_force
+from vffasa.observers.limits import ForceLimits
 from vffasa.observers.momentum import DEFAULT_BANDWIDTH, DisturbanceEstimate, MomentumObserver
 from vffasa.robot import Robot
 
@@ -24,7 +24,6 @@ __all__ = [
     "DisturbanceEstimate",
     "ForceLimits",
     "MomentumObserver",
-    "delivered_force",
     "make_observer",
 ]
 

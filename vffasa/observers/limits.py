@@ -24,11 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vffasa.allocation.base import Allocation, AllocationStatus
 from vffasa.errors import ObserverError
-from vffasa.robot import Dynamics
 
-__all__ = ["ForceLimits", "delivered_force"]
+__all__ = ["ForceLimits"]
 
 
 @dataclass(frozen=True)
@@ -119,43 +117,3 @@ class ForceLimits:
             "f_max": self.f_max,
             "tau_max": list(tau) if isinstance(tau, Sequence) else tau,
         }
-
-
-#: Statuses whose u already satisfies the allocator's limits (the QP's answers).
-_WITHIN_LIMITS = (AllocationStatus.SOLVED, AllocationStatus.RELAXED, AllocationStatus.FALLBACK)
-
-
-def delivered_force(dynamics: Dynamics, allocation: Allocation, limits: ForceLimits) -> np.ndarray:
-    """The generalized force B̂ u of what the contacts can transmit of ``allocation`` (nv,).
-
-    A QP allocation already lies inside the limits: its B̂ u is returned as is. An allocation that
-    enforces none (the pseudoinverse: UNCONSTRAINED, DAMPED) may command a pulling foot or a
-    force outside the cone; each foot force is first projected as a point contact on flat ground
-    transmits it — f_n = f_z clipped to [0, f_max], the tangential part scaled into μ f_n — and
-    each torso torque clipped to ±τ_max. An observer fed with the unprojected B̂ u would read the
-    part no contact applies as a disturbance and demand it again (wind-up through the plant).
-
-    Args:
-        dynamics: The dynamics the allocation was computed for (its foot Jacobians give B̂).
-        allocation: The allocation.
-        limits: μ, f_max, τ_max.
-
-    Returns:
-        B̂ u_transmitted in Pinocchio's coordinates [N, N m].
-    """
-    if allocation.status in _WITHIN_LIMITS:
-        return allocation.generalized_force
-    mu, f_max = limits.mu, limits.f_max
-    rows = []
-    for fx, fy, fz in allocation.forces.tolist():
-        fn = min(max(fz, 0.0), f_max)
-        ft = math.hypot(fx, fy)
-        scale = 1.0 if ft <= mu * fn else (mu * fn / ft)
-        rows.append((scale * fx, scale * fy, fn))
-    forces = np.array(rows, dtype=float).reshape(-1, 3)
-    out = np.einsum("kin,ki->n", dynamics.foot_jacobians, forces)
-    n_torso = allocation.torques.shape[0]
-    if n_torso:
-        tau = limits.torque_vector(n_torso)
-        out[out.shape[0] - n_torso :] += np.clip(allocation.torques, -tau, tau)
-    return out

@@ -70,7 +70,7 @@ Bound (anti-windup). The input is the delivered B̂ u — never the demanded û:
 relaxes an infeasible demand (a push beyond friction), û − B̂ u is a shortfall the robot never
 received; an observer fed with û would read it as disturbance, demand more, and wind up. An
 allocation that enforces no limits (the pseudoinverse) can command what no contact transmits (a
-pulling foot): :func:`vffasa.observers.limits.delivered_force` first projects each foot force on
+pulling foot): :func:`vffasa.control_step.delivered_force` first projects each foot force on
 what its contact can transmit (f_n ≥ 0, the friction cone of μ, f_n ≤ f_max, |τ| ≤ τ_max) — the
 shortfall is again not a disturbance. The state r is clipped each tick into the box of what the
 allocator's limits can produce with the current stance (:class:`ForceLimits`, μ, f_max, τ_max
@@ -140,10 +140,11 @@ class MomentumObserver:
     """Generalized-momentum observer of the virtual-force model's lumped disturbance (see module).
 
     :meth:`update` runs once per control tick, with that tick's :class:`Dynamics` and the
-    generalized force B̂ u delivered at the *previous* tick (:func:`delivered_force`), before the
-    controller computes this tick's û; the controller reads :attr:`d_hat`. A controller given
-    the observer does this itself: :class:`vffasa.ControlStep` hands it the delivered force
-    through ``controller.feedback`` and its next ``virtual_force`` updates the observer.
+    generalized force B̂ u delivered at the *previous* tick
+    (:func:`vffasa.control_step.delivered_force`), before the controller computes this tick's û;
+    the controller reads :attr:`d_hat`. A controller given the observer does this itself:
+    :class:`vffasa.ControlStep` hands it the delivered force through ``controller.feedback`` and
+    its next ``virtual_force`` updates the observer.
 
     With the diagonal model the gain is ``(I − A) M_w D⁻¹`` instead of ``(I − A)``: in closed loop
     d itself depends on the compensation through (D − M_w) ẍ, and this gain makes the linearised

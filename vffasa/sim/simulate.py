@@ -40,10 +40,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from vffasa.allocation.base import Allocator
-from vffasa.control_step import ControlStep, StepResult
+from vffasa.control_step import ControlStep, StepResult, delivered_force
 from vffasa.controllers.base import Controller
 from vffasa.errors import ScenarioError, VFFASAError
-from vffasa.observers.limits import delivered_force
 from vffasa.option import OptionError
 from vffasa.robot import Robot
 from vffasa.sim.contact_schedule import ContactSchedule
