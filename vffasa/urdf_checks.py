@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from vffasa.errors import URDFError
+from vffasa.urdf_reader import read_xml
 
 __all__ = ["check_urdf"]
 
@@ -49,12 +50,7 @@ def check_urdf(path: str | Path) -> None:
         URDFError: The file is not XML, or the first problem found (the link or joint named).
     """
     path = Path(path)
-    try:
-        root = ET.parse(str(path)).getroot()
-    except (OSError, ET.ParseError) as exc:
-        raise URDFError(f"cannot read URDF {path}: {exc}") from None
-    if root.tag != "robot":
-        raise URDFError(f"{path} is not a URDF: root element is <{root.tag}>, expected <robot>")
+    root = read_xml(path)
     for kind in ("link", "joint"):
         names = Counter(el.get("name", "") for el in root.findall(kind))
         repeated = sorted(n for n, k in names.items() if k > 1)
@@ -90,8 +86,9 @@ def _check_inertial(path: Path, link: ET.Element) -> None:
             [c["ixz"], c["iyz"], c["izz"]],
         ]
     )
-    if mass > 0.0:
-        moments = np.linalg.eigvalsh(tensor)
+    scale = float(np.max(np.abs(tensor)))
+    if mass > 0.0 and scale > 0.0:
+        moments = np.linalg.eigvalsh(tensor / scale) * scale  # scaled: no overflow
         if moments[0] < -1e-12 * max(1.0, float(np.abs(moments).max())):
             raise URDFError(
                 f"{path}: link {name!r} has an inertia with a negative principal moment "
@@ -113,7 +110,7 @@ def _check_joint(path: Path, joint: ET.Element) -> None:
     if len(parts) != 3:
         raise URDFError(f"{path}: joint {name!r} has axis {text!r}; expected 3 numbers")
     axis = np.array([_number(p, f"joint {name!r}: axis component", path) for p in parts])
-    if float(np.linalg.norm(axis)) < 1e-9:
+    if float(np.max(np.abs(axis))) < 1e-9:  # no norm: huge components would overflow
         raise URDFError(f"{path}: joint {name!r} has a zero axis {text!r}; expected a direction")
     limit = joint.find("limit")
     if limit is not None and kind != "continuous":

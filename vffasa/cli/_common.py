@@ -18,11 +18,13 @@ from vffasa.experiment import DEFAULT_CONE_MARGIN, build_robot
 from vffasa.observers import DEFAULT_BANDWIDTH, OBSERVERS
 from vffasa.poles_io import read_poles
 from vffasa.robot import Robot
+from vffasa.sim.plant_kind import PlantKind
 from vffasa.sweep import BACKENDS
 
 __all__ = [
     "Parser",
     "add_backend_arguments",
+    "add_plant_argument",
     "add_robot_arguments",
     "load_poles_option",
     "parse_feet",
@@ -41,6 +43,17 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def add_plant_argument(p: argparse.ArgumentParser) -> None:
+    """Add ``--plant {rigid,mujoco}``: the reduced model on point feet, or MuJoCo's full body."""
+    p.add_argument(
+        "--plant",
+        choices=PlantKind.values(),
+        default="rigid",
+        help="rigid: the controller's reduced model on point feet; mujoco: the whole URDF (legs, "
+        "soft contacts, joint torques) on MuJoCo",
+    )
 
 
 def parse_feet(text: str) -> dict[str, str]:
@@ -111,7 +124,7 @@ def add_ground_arguments(p: argparse.ArgumentParser, push: bool = True) -> None:
     )
     p.add_argument(
         "--cone-margin",
-        type=ct.fraction,
+        type=float,  # range-checked by RunSpec, with the API's message
         default=DEFAULT_CONE_MARGIN,
         help="how far inside the ground's friction cone the QP allocator's is, a fraction of μ "
         f"(default {DEFAULT_CONE_MARGIN}; 0: the ground's μ)",

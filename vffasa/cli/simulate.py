@@ -13,6 +13,7 @@ from vffasa.cli import _types as ct
 from vffasa.cli._common import (
     add_ground_arguments,
     add_observer_arguments,
+    add_plant_argument,
     add_robot_arguments,
     load_poles_option,
     observer_params,
@@ -51,6 +52,7 @@ def register(subparsers: Any) -> None:
     )
     add_ground_arguments(p)
     p.add_argument("--velocity", choices=["true", "filtered"], default="true")
+    add_plant_argument(p)
     register_simulate_options(p)
     p.add_argument("--out", default=None, help="write the run log (.npz)")
     p.add_argument("--csv", default=None, help="also export the log as CSV")
@@ -158,6 +160,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         cone_margin=args.cone_margin,
         velocity=args.velocity,
         label=f"{args.controller}+{args.observer}" if args.observer != "none" else "",
+        plant=args.plant,
     )
     if args.csv:
         check_writable_file(args.csv, "--csv")  # before the run, not after it

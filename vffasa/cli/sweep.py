@@ -8,12 +8,11 @@ import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numpy as np
-
 from vffasa.cli import _types as ct
 from vffasa.cli._common import (
     add_backend_arguments,
     add_observer_arguments,
+    add_plant_argument,
     load_poles_option,
     observer_params,
     parse_list,
@@ -30,18 +29,9 @@ from vffasa.sweep import (
     run_sweep,
     specs_from_file,
 )
+from vffasa.sweep.rows import jsonable
 
 __all__ = ["cmd_sweep", "main", "print_summary", "register"]
-
-
-def _json_default(x: Any) -> Any:
-    if isinstance(x, (tuple, set)):
-        return list(x)
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    raise TypeError(f"{type(x).__name__} is not JSON-serializable")
 
 
 def register(subparsers: Any) -> None:
@@ -65,6 +55,7 @@ def register(subparsers: Any) -> None:
         "--duration", type=ct.positive_float, default=None, help="override the duration [s]"
     )
     p.add_argument("--robot", default=None, help="built-in robot or URDF path")
+    add_plant_argument(p)
     p.add_argument(
         "--controller-model",
         choices=["full", "diagonal"],
@@ -111,6 +102,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             robot=args.robot or "crocodile",
             duration=args.duration,
             controller_params=observed,
+            plant=args.plant,
         )
         axes: dict[str, list[Any]] = {
             "allocator": parse_list(args.allocators),
@@ -132,7 +124,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         )
     if args.dry_run:
         for i, s in enumerate(specs):
-            print(i, run_id(s), json.dumps(s.as_dict(), default=_json_default))
+            print(i, run_id(s), json.dumps(s.as_dict(), default=jsonable))
         return 0
     result = run_sweep(
         specs,

@@ -74,6 +74,7 @@ def simulate(
     velocity: VelocitySource | str = VelocitySource.TRUE,
     velocity_cutoff: float = 20.0,
     mu: float = 0.5,
+    ideal_contacts: bool = False,
     progress: Callable[[float], None] | None = None,
     observers: Sequence[Callable[[int, Run], None]] = (),
 ) -> Run:
@@ -93,6 +94,8 @@ def simulate(
         velocity_cutoff: Cut-off of the filtered velocity [Hz].
         mu: Ground friction coefficient of the plant (true circular cone); a scenario's terrain
             brings its own.
+        ideal_contacts: The ideal plant (:class:`RigidPlant` ``ideal=True``): every commanded
+            foot force applied exactly, no slip, a foot may pull; ``mu`` unused by the plant.
         progress: Called with the completed fraction in [0, 1].
         observers: Called as ``observer(k, partial_run)`` every control tick (live viewers).
 
@@ -107,7 +110,7 @@ def simulate(
         raise ScenarioError(str(exc)) from None
     plant_robot = plant_robot or robot
     mu = scenario.terrain.mu if scenario.terrain is not None else mu
-    plant = RigidPlant(plant_robot, mu=mu, dt=dt, terrain=scenario.terrain)
+    plant = RigidPlant(plant_robot, mu=mu, dt=dt, terrain=scenario.terrain, ideal=ideal_contacts)
     step = ControlStep(robot, controller, allocator)
     step.reset()
     sensors = Sensors(robot, NoiseModel(noise, seed), velocity, dt * period, velocity_cutoff)
@@ -190,6 +193,7 @@ def simulate(
             velocity_cutoff,
             end_status,
             message,
+            plant.ideal,
         )
     )
 
@@ -278,6 +282,7 @@ def _metadata(
     velocity_cutoff: float,
     status: str,
     message: str,
+    ideal_contacts: bool = False,
 ) -> dict[str, object]:
     """The run's metadata: models, parameters, scenario, settings, end status, versions."""
     metadata: dict[str, object] = {
@@ -302,6 +307,7 @@ def _metadata(
         "velocity": velocity.value,
         "velocity_cutoff": velocity_cutoff if velocity is VelocitySource.FILTERED else None,
         "mu": settings["mu"],
+        "ideal_contacts": ideal_contacts,
         "status": status,
         "message": message,
         "status_codes": list(STATUS_CODES),

@@ -1,0 +1,400 @@
+"""The closed loop on MuJoCo: measure, control, allocate, map to joints, step the full body.
+
+:func:`simulate_mujoco` runs a :class:`~vffasa.sim.scenarios.Scenario` with the same controller,
+allocator, noise and run-log format as :func:`vffasa.sim.simulate`, on
+:class:`~vffasa.sim.mujoco_plant.MuJoCoPlant`. Each step (``dt`` = MuJoCo's timestep, the
+controller at every step):
+
+1. MuJoCo's state → Pinocchio's full model (:mod:`vffasa.sim.mujoco_state`), with the measurement
+   noise of :mod:`vffasa.sim.noise` on the base, the torso angles and the stance feet's positions;
+2. the stance set the allocator sees: the feet MuJoCo has in contact, minus a planned swing foot
+   in the first half of its swing (it is lifting off); a foot that touches down early enters it,
+   one that lands late stays out of it until it touches (its leg reaching 10 mm below the
+   foothold), and a foot that leaves the ground at the end of its unload ramp is held where it
+   last touched until its swing starts. When it is empty (the robot jumped or
+   bounced) nothing is allocated and every leg reaches for where its foot last touched;
+3. reduced model (base + torso, legs locked) → ``controller.virtual_force`` →
+   ``allocator.allocate`` (with MuJoCo's contact normals), plus actuation noise on forces and
+   torso torques as the rigid path adds it;
+4. :class:`vffasa.leg_control.LegController` maps the foot forces, torso torques and swing
+   targets to every joint's torque; MuJoCo clips them at the effort limits and steps.
+
+The log has the arrays of :func:`vffasa.sim.simulate` (``forces`` are MuJoCo's measured contact
+forces, ``anchors`` the measured foot positions, ``slip`` MuJoCo's slipping feet), plus
+``joint_torques`` (N, nv_full − 6) [N m] (after clipping), ``joint_saturated`` (N, nv_full − 6),
+``slip_distance`` (N, n_feet) [m] (cumulative), ``in_contact`` (N, n_feet), ``q_full``
+(N, nq_full), ``v_full`` and ``a_full`` (N, nv_full) (the full model's state at the start of each
+step and the acceleration MuJoCo integrated over it, in Pinocchio's coordinates), ``leg_time``
+(N,) [s] (the leg layer's share of ``step_time``) and ``mj_time`` (N,) [s] (one ``mj_step``);
+``metadata["plant"] = "mujoco"``.
+
+Start: MuJoCo cannot start a body with legs with its torso in the ground, so a scenario whose start
+height is below ``min_start_fraction`` × the standing height (the paper's stand-up from 0 mm)
+starts from that fraction instead (the reference rises from there); a crawl starts at the first
+instant its planned stand-up reaches that height (the log's time starts there). The legs are put
+on the ground by inverse kinematics. ``metadata["start_height"]`` records it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pinocchio as pin
+
+from vffasa.allocation.base import Allocator
+from vffasa.control_step import ControlStep
+from vffasa.controllers.base import Controller
+from vffasa.errors import VFFASAError
+from vffasa.leg_control import LegController, LegGains, SwingTarget
+from vffasa.measurement import MeasuredState
+from vffasa.robot import Robot
+from vffasa.sim.falls import FallDetector
+from vffasa.sim.gait import CrawlPlan
+from vffasa.sim.log import Run, package_versions
+from vffasa.sim.mujoco_model import MuJoCoSettings
+from vffasa.sim.mujoco_plant import MuJoCoPlant
+from vffasa.sim.noise import NoiseModel
+from vffasa.sim.plant import PlantStep
+from vffasa.sim.recorder import STATUS_CODES, RunRecorder
+from vffasa.sim.scenarios import Scenario
+from vffasa.sim.schedules import PushSchedule, WeightSchedule
+from vffasa.state import state_names
+
+__all__ = ["mujoco_scenario", "simulate_mujoco"]
+
+
+def mujoco_scenario(robot: Robot, scenario: Scenario, min_start_fraction: float = 0.8) -> Scenario:
+    """The scenario with its start height raised to what a body with legs can start from."""
+    h0 = max(float(scenario.start_height), min_start_fraction * robot.standing_height)
+    if scenario.gait is not None or h0 == scenario.start_height:
+        return scenario
+    return replace(scenario, start_height=h0)
+
+
+def simulate_mujoco(
+    robot: Robot,
+    controller: Controller,
+    allocator: Allocator,
+    scenario: Scenario,
+    noise: str | float = "none",
+    seed: int = 0,
+    mu: float = 0.5,
+    settings: MuJoCoSettings | None = None,
+    gains: LegGains | None = None,
+    min_start_fraction: float = 0.8,
+    progress: Callable[[float], None] | None = None,
+    observers: Sequence[Callable[[int, Run], None]] = (),
+) -> Run:
+    """Simulate one run of ``scenario`` on MuJoCo (module docstring).
+
+    Args:
+        robot: The controller's model; its URDF (with legs) is MuJoCo's model.
+        controller: Produces û.
+        allocator: Maps û to foot forces and torso torques.
+        scenario: References, pushes, weight changes, gait, terrain.
+        noise: Noise level "none", "low", "high" or a multiplier.
+        seed: Seed of the noise.
+        mu: Ground friction (a scenario's terrain overrides it).
+        settings: MuJoCo solver options (timestep = the plant step; the controller runs every
+            step).
+        gains: Leg layer gains.
+        min_start_fraction: Lowest start height as a fraction of the standing height.
+        progress: Called with the completed fraction in [0, 1].
+        observers: Called as ``observer(k, partial_run)`` every step (live viewers).
+
+    Returns:
+        The run log (status "ok", "fell", "diverged" or "failed").
+
+    Raises:
+        MuJoCoModelError: MuJoCo refuses the robot's URDF.
+        URDFError: The URDF has no legs.
+        ScenarioError: Feet that cannot reach the ground at the start.
+    """
+    terrain, gait = scenario.terrain, scenario.gait
+    if terrain is not None:
+        mu = terrain.mu
+    scenario = mujoco_scenario(robot, scenario, min_start_fraction)
+    plant = MuJoCoPlant(robot, terrain, mu, settings)
+    legs = LegController(robot, gains)
+    step = ControlStep(robot, controller, allocator)
+    step.reset()
+    dt = plant.dt
+    noise_model = NoiseModel(noise, seed)
+    feet = robot.foot_names
+    n_feet, nj, nv = len(feet), robot.n_torso, robot.nv
+    full = robot.full_model
+    n_joints = full.nv - 6
+
+    t_start = 0.0
+    if gait is not None:
+        t_start = _gait_start(gait, min_start_fraction * robot.standing_height)
+        q0 = gait.configuration(t_start)
+        anchors0 = gait.initial_anchors.copy()
+    else:
+        q0 = robot.standing_configuration(scenario.start_height)
+        anchors0 = robot.nominal_foot_positions()
+    if terrain is not None:
+        anchors0 = np.array([terrain.on_surface(a[:2]) for a in anchors0])
+    plant.reset(q0, anchors0)
+    liftoff = plant.contacts.positions.copy()
+    last_contact = plant.contacts.positions.copy()
+
+    n_steps = round((scenario.duration - t_start) / dt)
+    recorder = RunRecorder(robot, n_steps, robot if gait is not None else None)
+    extra = {
+        "joint_torques": np.zeros((n_steps, n_joints)),
+        "joint_saturated": np.zeros((n_steps, n_joints), dtype=bool),
+        "slip_distance": np.zeros((n_steps, n_feet)),
+        "in_contact": np.zeros((n_steps, n_feet), dtype=bool),
+        "q_full": np.zeros((n_steps, full.nq)),
+        "v_full": np.zeros((n_steps, full.nv)),
+        "a_full": np.zeros((n_steps, full.nv)),
+        "leg_time": np.full(n_steps, np.nan),
+        "mj_time": np.full(n_steps, np.nan),
+    }
+    recorder.arrays.update(extra)
+    logs = recorder.arrays
+    observer = controller.observer
+    if observer is not None:  # the controller runs every plant step; log its estimate d̂
+        observer.period = dt
+        logs["d_hat"] = np.zeros((n_steps, 6 + nj))
+    if gait is not None:
+        recorder.com_of = None  # the full model's CoM is logged below instead of the reduced one
+        logs["com"] = np.zeros((n_steps, 3))
+    falls = FallDetector(robot.standing_height, terrain)
+    falls.stood = scenario.start_height > falls.stand_height
+    reference = scenario.reference_function(robot)
+    pushes = PushSchedule(scenario, robot)
+    weights = WeightSchedule(allocator.weights, scenario)
+    push_joint = {
+        j: (None if j <= 1 else str(robot.model.names[j])) for j in range(robot.model.njoints)
+    }
+    torso_v_full = np.array(
+        [full.joints[full.getJointId(jn)].idx_v for jn in robot.torso_joints], dtype=int
+    )
+    com_data = full.createData()
+    planned_swing_start = np.full(n_feet, np.nan)
+    landing = np.zeros(n_feet, dtype=bool)  # swung and not yet touched down
+    zero3 = np.zeros(3)
+    command = (np.zeros(nv), np.zeros(6 + nj), np.zeros((n_feet, 3)), np.zeros(nj))
+    end_status, message = "ok", ""
+    report_every = max(1, n_steps // 100)
+
+    for k in range(n_steps):
+        t = t_start + k * dt
+        contacts = plant.contacts
+        last_contact[contacts.in_contact] = contacts.positions[contacts.in_contact]
+        q_true, v_true = plant.state()
+        if not (math.isfinite(sum(q_true.tolist())) and math.isfinite(sum(v_true.tolist()))):
+            end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
+            break
+        ref = reference(t)
+        w = weights.at(t)
+        # Which feet the allocator sees: in contact, and not lifting off by plan.
+        stance = contacts.in_contact.copy()
+        swing: dict[int, SwingTarget] = {}
+        if gait is not None:
+            planned = gait.stance_at(t)
+            for i in range(n_feet):
+                if planned[i]:
+                    planned_swing_start[i] = np.nan
+                    if stance[i]:
+                        landing[i] = False
+                    elif landing[i]:  # a late touchdown: reach down to the foothold
+                        p = gait.ground_point(i, t) - 0.01 * contacts.normals[i]
+                        swing[i] = SwingTarget(p, zero3, zero3)
+                    else:  # unloaded before its swing and off the ground: hold it there
+                        swing[i] = SwingTarget(last_contact[i], zero3, zero3)
+                    continue
+                landing[i] = True
+                if math.isnan(planned_swing_start[i]):
+                    planned_swing_start[i] = t
+                    liftoff[i] = contacts.positions[i]
+                if t < planned_swing_start[i] + 0.5 * gait.t_swing:  # still lifting off
+                    stance[i] = False
+                swing[i] = _swing_target(gait, i, t, liftoff[i])
+        t0 = time.perf_counter()
+        _, meas, q_meas, v_meas = plant.map.measure(
+            plant.data, stance, contacts.normals, noise_model
+        )
+        state = MeasuredState.from_arrays(
+            plant.map.reduced_configuration(q_meas),
+            _reduced_velocity(v_meas, torso_v_full),
+            robot.torso_joints,
+        )
+        try:
+            if meas.stance:
+                out = step(state, meas, ref, w)
+                forces_cmd = out.force_map(feet)
+                torques_cmd = out.torso_torques
+                command = (out.u_hat, out.virtual_force.paper, forces_cmd, torques_cmd)
+                recorder.control_tick(k, out.status, 0.0)
+                if observer is not None:
+                    logs["d_hat"][k] = observer.paper
+            else:  # airborne (a jump, a bounce): nothing to allocate; the legs reach for the ground
+                forces_cmd = np.zeros((n_feet, 3))
+                torques_cmd = np.zeros(nj)
+                command = (command[0], command[1], forces_cmd, torques_cmd)
+                for i in range(n_feet):
+                    if i not in swing:
+                        swing[i] = SwingTarget(last_contact[i], zero3, zero3)
+            forces_act, torques_act = noise_model.actuate(forces_cmd, torques_cmd)
+            t1 = time.perf_counter()
+            cmd = legs.command(q_meas, v_meas, stance, forces_act, torques_act, swing)
+        except VFFASAError as exc:
+            end_status, message = "failed", f"t = {t:.3f} s: {exc}"
+            break
+        t2 = time.perf_counter()
+        for push in pushes.at(t):
+            plant.push(push_joint[push.joint_id], push.local_point, push.force)
+        try:
+            contacts_next = plant.step(cmd.torques)
+        except VFFASAError as exc:
+            end_status, message = "failed", f"t = {t:.3f} s: {exc}"
+            break
+        applied = plant.applied_torques()
+        q_red_true = plant.map.reduced_configuration(q_true)
+        v_red_true = _reduced_velocity(v_true, torso_v_full)
+        R = recorder.record(
+            k,
+            t,
+            q_red_true,
+            v_red_true,
+            ref,
+            command,
+            PlantStep(
+                contacts_next.forces,
+                applied[torso_v_full - 6],
+                contacts_next.slipping,
+                cmd.saturated[torso_v_full - 6],
+            ),
+            _Feet(stance, contacts.positions),
+            w,
+        )
+        logs["step_time"][k] = t2 - t0
+        logs["leg_time"][k] = t2 - t1
+        logs["mj_time"][k] = plant.last_step_time
+        logs["joint_torques"][k] = applied
+        logs["joint_saturated"][k] = cmd.saturated
+        logs["slip_distance"][k] = plant.slip_distance
+        logs["in_contact"][k] = contacts_next.in_contact
+        logs["q_full"][k] = q_true
+        logs["v_full"][k] = v_true
+        logs["a_full"][k] = plant.map.acceleration_to_pinocchio(plant.data, v_true)
+        if gait is not None:
+            logs["com"][k] = pin.centerOfMass(full, com_data, q_true)
+        message = falls.check(q_red_true, R, t)
+        if message:
+            end_status = "fell"
+            break
+        if progress is not None and k % report_every == 0:
+            progress(k / n_steps)
+        if observers:
+            for obs in observers:
+                obs(k, recorder.run())
+    if progress is not None:
+        progress(1.0)
+    return recorder.run(
+        _metadata(robot, step, scenario, plant, legs, noise, seed, dt, mu, end_status, message)
+    )
+
+
+def _gait_start(gait: CrawlPlan, height: float) -> float:
+    """First time [s] (1-ms grid) at which the planned base is ``height`` above the ground."""
+    t, end = 0.0, gait.params.stand_time
+    while t < end:
+        q = gait.configuration(t)
+        if q[2] - gait.terrain.height(q[0], q[1]) >= height:
+            return t
+        t += 1e-3
+    return end
+
+
+@dataclass(frozen=True, slots=True)
+class _Feet:
+    """The stance set the allocator saw and the measured foot points, for the recorder."""
+
+    stance: np.ndarray
+    anchors: np.ndarray
+
+
+def _reduced_velocity(v_full: np.ndarray, torso_v_full: np.ndarray) -> np.ndarray:
+    """The reduced model's velocity: the base twist and the torso joints' rates."""
+    return np.concatenate([v_full[:6], v_full[torso_v_full]])
+
+
+def _metadata(
+    robot: Robot,
+    step: ControlStep,
+    scenario: Scenario,
+    plant: MuJoCoPlant,
+    legs: LegController,
+    noise: str | float,
+    seed: int,
+    dt: float,
+    mu: float,
+    status: str,
+    message: str,
+) -> dict[str, object]:
+    metadata: dict[str, object] = {
+        "robot": robot.name,
+        "urdf": str(robot.urdf_path),
+        "plant": plant.name,
+        "plant_robot": robot.name,
+        "torso_joints": list(robot.torso_joints),
+        "foot_names": list(robot.foot_names),
+        "feet": {f.name: f.frame for f in robot.feet},
+        "reference_q": robot.reference_configuration[7:].tolist(),
+        "full_joint_names": list(plant.map.joint_names),
+        "state_names": list(state_names(robot.torso_joints)),
+        "standing_height": robot.standing_height,
+        "start_height": scenario.start_height,
+        "mass": robot.mass,
+        "controller": step.controller.parameters(),
+        "allocator": step.allocator.parameters(),
+        "scenario": scenario.describe(),
+        "noise": noise,
+        "seed": seed,
+        "dt": dt,
+        "control_rate": 1.0 / dt,
+        "velocity": "true",
+        "velocity_cutoff": None,
+        "mu": mu,
+        "mujoco": {
+            "settings": {f: getattr(plant.mj.settings, f) for f in MuJoCoSettings.__slots__},
+            "ground_offset": plant.mj.ground_offset,
+            "dropped_inertials": list(plant.mj.dropped_inertials),
+        },
+        "leg_gains": {f: getattr(legs.gains, f) for f in LegGains.__slots__},
+        "status": status,
+        "message": message,
+        "status_codes": list(STATUS_CODES),
+        "versions": {**package_versions(), "mujoco": _mujoco_version()},
+    }
+    if scenario.terrain is not None:
+        metadata["terrain"] = scenario.terrain.describe()
+    return metadata
+
+
+def _mujoco_version() -> str:
+    import mujoco
+
+    return str(mujoco.__version__)
+
+
+def _swing_target(
+    gait: CrawlPlan, i: int, t: float, start: np.ndarray, h: float = 1e-3
+) -> SwingTarget:
+    """The gait's swing point of foot ``i`` at ``t`` with forward-difference rates.
+
+    Forward differences stay inside the swing: at lift-off the planned point jumps from the
+    planned foothold to where the foot really was (``start``), and a central difference across
+    that step would ask for an acceleration of thousands of m/s².
+    """
+    f = gait.swing_position
+    p0, p1, p2 = f(i, t, start=start), f(i, t + h, start=start), f(i, t + 2 * h, start=start)
+    return SwingTarget(p0, (4 * p1 - 3 * p0 - p2) / (2 * h), (p2 - 2 * p1 + p0) / (h * h))
