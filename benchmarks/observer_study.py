@@ -79,11 +79,47 @@ def _cell(
     return out
 
 
+def _mujoco_cell(
+    observer: bool, plant: str, model: str, allocator: str, push: float, noise: str, seed: int
+) -> dict[str, Any]:
+    """One run on the MuJoCo full-body plant (``crocodile-full``: legs, head, tail)."""
+    from vffasa.experiment import RunSpec, execute
+
+    params: dict[str, Any] = {"diagonal_inertia": model == "diagonal"}
+    if observer:
+        params["observer"] = "momentum"
+    spec = RunSpec(
+        "vf-fasa",
+        allocator,
+        "paper",
+        noise,
+        seed,
+        robot="crocodile-full",
+        controller_params=params,
+        push_force=(0.0, push, 0.0),
+        plant="mujoco",
+    )
+    run, m = execute(spec)
+    out: dict[str, Any] = {"status": run.status}
+    push_m = m.get("push", {})
+    out["peak_py_mm"] = push_m.get("peak_py_mm", math.nan)
+    rec = push_m.get("recovery_s")
+    out["recovery_s"] = math.nan if rec is None else rec
+    out["final_pz_mm"] = m.get("standing", {}).get("final_pz_mm", math.nan)
+    for key, value in m.get("tracking", {}).get("rmse", {}).items():
+        out[f"rmse_{key}"] = value
+    return out
+
+
+def _run_cell(*spec: Any) -> dict[str, Any]:
+    return (_mujoco_cell if spec[1] == "mujoco" else _cell)(*spec)
+
+
 def _grid(seeds: int, plants: list[str]) -> list[tuple[Any, ...]]:
     return [
         (obs, plant, model, alloc, push, noise, seed)
         for plant in plants
-        for model in ("full", "diagonal")
+        for model in (("diagonal",) if plant == "mujoco" else ("full", "diagonal"))
         for alloc in ("qp", "pinv")
         for push in (50.0, 100.0)
         for noise in ("low", "high")
@@ -208,15 +244,16 @@ def main() -> None:
     parser.add_argument(
         "--plants",
         default="crocodile,crocodile-full",
-        help="plant robots: crocodile (the controller's own model) and/or crocodile-full (28.6 kg: "
-        "legs, head and tail the controller's 20.6-kg model ignores)",
+        help="plant robots: crocodile (the controller's own model), crocodile-full (28.6 kg: "
+        "legs, head and tail the controller's 20.6-kg model ignores), mujoco (the whole "
+        "crocodile-full URDF on MuJoCo, its own reduced model in the controller, diagonal M)",
     )
     args = parser.parse_args()
     plants = [p for p in args.plants.split(",") if p]
     grid = _grid(args.seeds, plants)
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        results = list(pool.map(_cell, *zip(*grid, strict=True), chunksize=4))
+        results = list(pool.map(_run_cell, *zip(*grid, strict=True), chunksize=4))
     wall = time.perf_counter() - t0
     cells: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for spec, row in zip(grid, results, strict=True):
@@ -238,6 +275,8 @@ def main() -> None:
     for plant, model, alloc, noise in itertools.product(
         plants, ("full", "diagonal"), ("qp", "pinv"), ("low", "high")
     ):
+        if (False, plant, model, alloc, 50.0, noise) not in cells:
+            continue
 
         def get(
             obs: bool,
