@@ -462,3 +462,30 @@ def test_stance_change_keeps_the_state_and_shrinks_the_bound(croc):
     a = math.exp(-DEFAULT_BANDWIDTH * DT)
     assert est.paper[4] == pytest.approx(20.0 * (1 - a), rel=1e-6)
     assert est2.paper[4] == pytest.approx(20.0 * (1 - a * a), rel=1e-6)
+
+
+def test_mujoco_plant_runs_the_observer():
+    """On the MuJoCo full-body plant the controller runs every MuJoCo step: the observer takes
+    that step as its period and its estimate is logged (standing: the legs' weight the reduced
+    model lumps is no disturbance, but the soft contacts' shortfall is; bounded, finite)."""
+    from vffasa.experiment import RunSpec, execute
+
+    spec = RunSpec(
+        "vf-fasa",
+        "qp",
+        "standing",
+        "none",
+        0,
+        robot="crocodile-full",
+        controller_params={"observer": "momentum"},
+        duration=0.3,
+        plant="mujoco",
+    )
+    run, _ = execute(spec)
+    assert run.status == "ok"
+    d_hat = run["d_hat"]
+    assert d_hat.shape[1] == 8 and np.all(np.isfinite(d_hat))
+    params = run.metadata["controller"]["observer"]
+    assert params["name"] == "momentum"
+    assert params["period"] == pytest.approx(float(run["t"][1] - run["t"][0]))
+    assert np.abs(d_hat).max() > 0.0

@@ -394,10 +394,11 @@ class MomentumObserver:
         return T.dot(p), T.dot(rate), T
 
     def parameters(self) -> dict[str, object]:
-        """Name, bandwidth [1/s], model and limits, JSON-serializable."""
+        """Name, bandwidth [1/s], period [s], model and limits, JSON-serializable."""
         return {
             "name": self.name,
             "bandwidth": self.bandwidth.tolist(),
+            "period": self.period,
             "diagonal_inertia": self.diagonal_inertia,
             "limits": self.limits.as_dict(),
         }
