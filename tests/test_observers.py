@@ -382,14 +382,15 @@ def test_delivered_force_projects_what_no_contact_transmits(croc):
 
 
 def test_disturbance_figure(croc, tmp_path):
-    from vffasa.viz.plots import build_disturbance, plot_runs
+    from vffasa.viz.plots import build_disturbance, plot_disturbance
 
     scenario = _hold(croc, 0.3, Push(0.1, 0.2, (0.0, 30.0, 0.0)))
     run = simulate(croc, VFFASA(croc, observer=MomentumObserver(croc)), QPAllocator(croc), scenario)
     fig = build_disturbance(run)
     assert len([ax for ax in fig.axes if ax.get_visible()]) == croc.nv
-    paths = plot_runs([run], tmp_path)
-    assert any(p.name.startswith("disturbance_") and p.stat().st_size > 0 for p in paths)
+    estimate = [line for line in fig.axes[4].get_lines() if "estimate" in str(line.get_label())]
+    assert np.allclose(estimate[0].get_ydata(), run["d_hat"][:, 4])  # F_y panel: d̂ itself
+    assert plot_disturbance(run, tmp_path / "d.png").stat().st_size > 0
     plain = simulate(croc, VFFASA(croc), QPAllocator(croc), scenario)
     assert "d_hat" not in plain.arrays
     with pytest.raises(vffasa.errors.LogError):
