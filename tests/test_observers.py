@@ -403,7 +403,7 @@ def test_reproduce_runs_the_observer_beside_the_papers_controller():
     the estimate bounded by its allocator's limits."""
     from dataclasses import replace
 
-    from vffasa.experiment import DEFAULT_CONE_MARGIN, allocator_mu, execute
+    from vffasa.experiment import allocator_mu, execute
     from vffasa.reproduce import OBSERVER, _specs
 
     specs = [s for s in _specs(False, 0, None) if s.label == OBSERVER]
@@ -412,13 +412,11 @@ def test_reproduce_runs_the_observer_beside_the_papers_controller():
     }
     assert all(s.controller_params.get("observer") == "momentum" for s in specs)
     assert all(s.controller_params.get("diagonal_inertia") for s in specs)
-    # main's reproduce passes cone_margin 1.0, which allocator_mu refuses (margin < 1): run the
-    # spec at the library's default margin.
-    qp = replace(next(s for s in specs if s.allocator == "qp"), cone_margin=DEFAULT_CONE_MARGIN)
+    qp = next(s for s in specs if s.allocator == "qp")
     run, _ = execute(replace(qp, duration=0.1))
     params = run.metadata["controller"]["observer"]
     assert params["diagonal_inertia"] and params["limits"]["f_max"] == 300.0
-    assert params["limits"]["mu"] == pytest.approx(allocator_mu(0.5, DEFAULT_CONE_MARGIN))
+    assert params["limits"]["mu"] == pytest.approx(allocator_mu(0.5, qp.cone_margin))
     assert run["d_hat"].shape == (50, 8)
 
 
