@@ -89,6 +89,8 @@ ALLOCATORS = ("pinv", "qp")
 NOISES = ("low", "high")
 #: Key of the VF-FASA runs with the full inertia matrix (the library default), beside the paper's.
 FULL_M = "vf-fasa-full-m"
+#: Key of the VF-FASA runs with the momentum observer (beyond the paper, issue 17), beside them.
+OBSERVER = "vf-fasa+momentum"
 LABELS = {
     "vf-fasa": "VF-FASA",
     "mf-pd": "MF-PD",
@@ -96,8 +98,9 @@ LABELS = {
     "vf-mpc": "VF-MPC",
     "vf-mpc-paper": "VF-MPC (paper's horizons, no terminal cost)",
     FULL_M: "VF-FASA, full M",
+    OBSERVER: "VF-FASA + observer",
 }
-REPORT_ROWS = ("vf-fasa", FULL_M, "mf-pd", "dc-pd", "vf-mpc", "vf-mpc-paper")
+REPORT_ROWS = ("vf-fasa", OBSERVER, FULL_M, "mf-pd", "dc-pd", "vf-mpc", "vf-mpc-paper")
 
 #: The paper's numbers (section V, Table III; :mod:`vffasa.paper`); its VF-MPC's numbers stand
 #: beside ours and beside the paper-literal statement of it ("vf-mpc-paper") alike.
@@ -181,6 +184,25 @@ def _specs(
                         robot=robot,
                         controller_params=full,
                         label=FULL_M,
+                        cone_margin=PAPER_CONE_MARGIN,
+                    )
+                )
+        # The paper's controller model with the momentum observer (its default bandwidth).
+        observed = {**_controller_params("vf-fasa"), "observer": "momentum"}
+        if poles is not None:
+            observed["poles"] = poles
+        for a in ALLOCATORS:
+            for n in noises:
+                specs.append(
+                    RunSpec(
+                        "vf-fasa",
+                        a,
+                        "paper",
+                        n,
+                        seed,
+                        robot=robot,
+                        controller_params=observed,
+                        label=OBSERVER,
                         cone_margin=PAPER_CONE_MARGIN,
                     )
                 )

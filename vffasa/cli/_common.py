@@ -15,6 +15,7 @@ from vffasa.cli import _types as ct
 from vffasa.cli._warnings import one_line_warnings
 from vffasa.errors import VFFASAError
 from vffasa.experiment import DEFAULT_CONE_MARGIN, build_robot
+from vffasa.observers import DEFAULT_BANDWIDTH, OBSERVERS
 from vffasa.poles_io import read_poles
 from vffasa.robot import Robot
 from vffasa.sim.plant_kind import PlantKind
@@ -141,6 +142,42 @@ def add_ground_arguments(p: argparse.ArgumentParser, push: bool = True) -> None:
             action="store_true",
             help="scale --push to the robot as the default push is (weight × tipping ratio)",
         )
+
+
+def add_observer_arguments(p: argparse.ArgumentParser) -> None:
+    """``--observer`` and ``--observer-bandwidth`` (VF-FASA and DC-PD)."""
+    p.add_argument(
+        "--observer",
+        choices=OBSERVERS,
+        default="none",
+        help="disturbance observer whose estimate VF-FASA / DC-PD cancel (default none)",
+    )
+    p.add_argument(
+        "--observer-bandwidth",
+        type=float,
+        default=None,
+        help=f"observer bandwidth K [1/s] (default {DEFAULT_BANDWIDTH:g})",
+    )
+
+
+def observer_params(args: argparse.Namespace) -> dict[str, object]:
+    """Controller parameters from ``--observer`` / ``--observer-bandwidth``.
+
+    Raises:
+        VFFASAError: A bandwidth without an observer, or an observer on another controller.
+    """
+    name = getattr(args, "observer", "none")
+    bandwidth = getattr(args, "observer_bandwidth", None)
+    if name == "none":
+        if bandwidth is not None:
+            raise VFFASAError("--observer-bandwidth needs --observer momentum")
+        return {}
+    if getattr(args, "controller", "vf-fasa") not in ("vf-fasa", "dc-pd"):
+        raise VFFASAError("--observer applies to --controller vf-fasa or dc-pd")
+    out: dict[str, object] = {"observer": name}
+    if bandwidth is not None:
+        out["observer_bandwidth"] = bandwidth
+    return out
 
 
 def add_backend_arguments(p: argparse.ArgumentParser) -> None:

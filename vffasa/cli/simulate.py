@@ -12,9 +12,11 @@ from vffasa.allocation import ALLOCATORS
 from vffasa.cli import _types as ct
 from vffasa.cli._common import (
     add_ground_arguments,
+    add_observer_arguments,
     add_plant_argument,
     add_robot_arguments,
     load_poles_option,
+    observer_params,
 )
 from vffasa.cli.crawl import register_simulate_options, spec_fields
 from vffasa.controllers import CONTROLLERS
@@ -44,6 +46,7 @@ def register(subparsers: Any) -> None:
         help="the controller's inertia: full M, or its diagonal as in the paper's simulation",
     )
     p.add_argument("--poles", default=None, help="JSON file of VF-FASA poles")
+    add_observer_arguments(p)
     p.add_argument(
         "--duration", type=ct.positive_float, default=None, help="override the duration [s]"
     )
@@ -134,6 +137,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if args.controller != "vf-fasa":
             raise VFFASAError("--poles applies to --controller vf-fasa")
         params["poles"] = poles
+    params.update(observer_params(args))
     crawl = spec_fields(args)
     crawl.pop("mu", None)  # passed below for every scenario
     spec = RunSpec(
@@ -155,6 +159,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         mu=args.mu,
         cone_margin=args.cone_margin,
         velocity=args.velocity,
+        label=f"{args.controller}+{args.observer}" if args.observer != "none" else "",
         plant=args.plant,
     )
     if args.csv:

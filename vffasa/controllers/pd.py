@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +25,9 @@ from vffasa.controllers._common import PaperFrameController, torso_repeat, valid
 from vffasa.controllers.base import Reference, VirtualForce
 from vffasa.paper import DCPD_KD, MFPD_KD, PD_KP
 from vffasa.robot import Dynamics, Robot
+
+if TYPE_CHECKING:
+    from vffasa.observers import MomentumObserver
 
 __all__ = [
     "DCPD",
@@ -121,6 +125,8 @@ class DCPD(_PD):
         kd: Derivative gains (6 + n_torso,) [N m s/rad, N s/m]. Default: the paper's DC-PD ones.
         diagonal_inertia: Use only the diagonal of the world-aligned inertia ``diag(T M Tᵀ)`` in
             the compensation, as the paper's simulation does (see :class:`VFFASA`).
+        observer: A disturbance observer whose estimate d̂ the law subtracts, as in
+            :class:`VFFASA` (for a comparison of the two laws with the same compensation).
 
     Raises:
         GainError: A gain vector of the wrong length, or with negative or non-finite entries.
@@ -134,9 +140,11 @@ class DCPD(_PD):
         kp: Sequence[float] | np.ndarray | None = None,
         kd: Sequence[float] | np.ndarray | None = None,
         diagonal_inertia: bool = False,
+        observer: MomentumObserver | None = None,
     ) -> None:
         super().__init__(robot, kp, kd)
         self.diagonal_inertia = bool(diagonal_inertia)
+        self._attach_observer(observer, self.diagonal_inertia)
 
     def virtual_force(self, dynamics: Dynamics, reference: Reference) -> VirtualForce:
         """û = Tᵀ (-Kp e - Kd ė) + M a_d + nle - f_r [N, N m].
@@ -147,6 +155,7 @@ class DCPD(_PD):
         if dynamics.v.shape != self._shape:
             self._check_dynamics(dynamics)
         rq, rv, ra = self._reference_arrays(reference)
+        self._observe(dynamics)  # with an observer: its update for this tick, before û
         e, ed = self._errors(dynamics, rq, rv)
         w = self._nkp * e
         w += self._nkd * ed
@@ -164,10 +173,12 @@ class DCPD(_PD):
             u += self._TT.dot(w)
         u += dynamics.nle
         u -= dynamics.damping_force
+        if self.observer is not None:
+            u -= self.observer.d_hat
         return self._result(reference, u, e, ed)
 
     def parameters(self) -> dict[str, object]:
         """Name, gains (paper order) and the inertia option."""
         out = super().parameters()
         out["diagonal_inertia"] = self.diagonal_inertia
-        return out
+        return self._observer_parameters(out)

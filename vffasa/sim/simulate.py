@@ -40,17 +40,18 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from vffasa.allocation.base import Allocator
-from vffasa.control_step import ControlStep
+from vffasa.control_step import ControlStep, StepResult, delivered_force
 from vffasa.controllers.base import Controller
 from vffasa.errors import ScenarioError, VFFASAError
 from vffasa.option import OptionError
 from vffasa.robot import Robot
 from vffasa.sim.contact_schedule import ContactSchedule
+from vffasa.sim.disturbance import DisturbanceTruth
 from vffasa.sim.falls import FALL_TILT, FallDetector
 from vffasa.sim.health import assess
 from vffasa.sim.log import Run, package_versions
 from vffasa.sim.noise import NoiseModel, VelocitySource
-from vffasa.sim.plant import RigidPlant
+from vffasa.sim.plant import ExternalForce, RigidPlant
 from vffasa.sim.recorder import STATUS_CODES, RunRecorder
 from vffasa.sim.scenarios import Scenario
 from vffasa.sim.schedules import PushSchedule, WeightSchedule
@@ -118,6 +119,7 @@ def simulate(
     sensors.start(plant)
     n_steps = round(scenario.duration / dt)
     recorder = RunRecorder(robot, n_steps, plant_robot if scenario.gait is not None else None, dt)
+    disturbance = _DisturbanceLog(controller, robot, plant_robot, recorder, dt * period)
     falls = FallDetector(robot.standing_height, scenario.terrain)
     reference, pushes = scenario.reference_function(robot), PushSchedule(scenario, plant_robot)
     weights = WeightSchedule(allocator.weights, scenario)
@@ -148,7 +150,10 @@ def simulate(
                 out.torso_torques,
             )
             recorder.control_tick(k, out.status, out.compute_time)
-        applied = plant.step(actuated[0], actuated[1], pushes.at(t))
+            disturbance.control_tick(out)
+        external = pushes.at(t)
+        applied = plant.step(actuated[0], actuated[1], external)
+        disturbance.record(k, q, v, plant.v, external, applied.generalized, dt)
         R = recorder.record(k, t, q, v, ref, command, applied, plant, w)
         message = falls.check(q, R, t)
         if message:
@@ -191,6 +196,65 @@ def simulate(
             plant.ideal,
         )
     )
+
+
+class _DisturbanceLog:
+    """The disturbance observer's log: its estimate and what the simulator knows of d.
+
+    With an observer it logs ``d_hat`` and the parts of d the simulator knows (``d_push``,
+    ``d_model``, ``d_actuation``; :mod:`vffasa.sim.disturbance`), paper order, and sets the
+    observer's period to the control period. Without one it does nothing.
+    """
+
+    def __init__(
+        self,
+        controller: Controller,
+        robot: Robot,
+        plant_robot: Robot,
+        recorder: RunRecorder,
+        control_dt: float,
+    ) -> None:
+        self.observer = controller.observer
+        self.truth: DisturbanceTruth | None = None
+        self.delivered: np.ndarray | None = None
+        if self.observer is None:
+            return
+        self.observer.period = control_dt
+        n = 6 + robot.n_torso
+        rows = recorder.arrays["t"].shape[0]
+        self.arrays = recorder.arrays
+        self.arrays["d_hat"] = np.zeros((rows, n))
+        if plant_robot.nv == robot.nv:
+            self.truth = DisturbanceTruth(robot, plant_robot, self.observer.diagonal_inertia)
+            for key in ("d_push", "d_model", "d_actuation"):
+                self.arrays[key] = np.zeros((rows, n))
+        self.d_hat = np.zeros(n)
+
+    def control_tick(self, out: StepResult) -> None:
+        if self.observer is not None:
+            self.d_hat = self.observer.paper
+            self.delivered = delivered_force(out.dynamics, out.allocation, self.observer.limits)
+
+    def record(
+        self,
+        k: int,
+        q: np.ndarray,
+        v: np.ndarray,
+        v_next: np.ndarray,
+        external: Sequence[ExternalForce],
+        generalized: np.ndarray | None,
+        dt: float,
+    ) -> None:
+        if self.observer is None:
+            return
+        a = self.arrays
+        a["d_hat"][k] = self.d_hat
+        truth = self.truth
+        if truth is not None:
+            a["d_push"][k] = truth.push(q, external)
+            a["d_model"][k] = truth.model_error(q, v, v_next, dt)
+            if generalized is not None:
+                a["d_actuation"][k] = truth.actuation(q, generalized, self.delivered)
 
 
 def control_period(control_rate: float, dt: float) -> int:
