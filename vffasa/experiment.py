@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -82,6 +82,10 @@ class RunSpec:
         cycles: ``crawl``: number of gait cycles.
         plant: "rigid" (the reduced model on point feet) or "mujoco" (the whole URDF on MuJoCo,
             :mod:`vffasa.sim.mujoco_loop`).
+        start_fraction: Raise the scenario's start height to at least this fraction of the
+            standing height (not ``crawl``). MuJoCo raises it to 0.8 by itself (a body with legs
+            cannot start with its torso in the ground); give 0.8 to a rigid run to start both
+            plants from the same height.
     """
 
     controller: str = "vf-fasa"
@@ -109,12 +113,15 @@ class RunSpec:
     slope_direction: str = "up"
     cycles: int = 3
     plant: str = "rigid"
+    start_fraction: float | None = None
 
     def __post_init__(self) -> None:
         check_seed(self.seed, "seed")
         if self.duration is not None:
             check_positive(self.duration, "duration [s]")
         check_positive(self.mu, "friction coefficient mu")
+        if self.start_fraction is not None:
+            check_positive(self.start_fraction, "start_fraction")
         if isinstance(self.cycles, bool) or not isinstance(self.cycles, int) or self.cycles < 1:
             raise ArgumentRangeError(f"cycles must be a positive integer, got {self.cycles!r}")
 
@@ -230,6 +237,9 @@ def execute(
         scenario = make_scenario(
             spec.scenario, robot, spec.duration, spec.push_force, scale_push=spec.scale_push
         )
+        if spec.start_fraction is not None:
+            h0 = spec.start_fraction * robot.standing_height
+            scenario = replace(scenario, start_height=max(scenario.start_height, h0))
     try:
         plant = PlantKind.parse(spec.plant)
     except OptionError as exc:

@@ -58,6 +58,8 @@ from vffasa.orphans import exit_when_parent_dies
 from vffasa.paper import CONTROLLER_PARAMS, FAULT_RESULTS, RESULTS
 from vffasa.progress import ProgressBar
 from vffasa.reproduce_crawl import crawl_reproduction
+from vffasa.reproduce_mujoco import plant_log_path, plant_metrics, plant_specs, run_plant_job
+from vffasa.reproduce_mujoco import render_plant_section as render_mujoco_section
 from vffasa.robots import load as load_robot
 from vffasa.sim.log import Run, atomic_write, check_writable_directory, package_versions
 from vffasa.table2 import PAPER_PUSH_FORCES, model_coupling, run_extras
@@ -360,7 +362,8 @@ def reproduce(
                 continue  # a smoke test: VF-FASA's paper runs under the second reading only
             jobs.append((reading, spec))
     n_timing = (2 if quick else len(CONTROLLERS)) * len(ALLOCATORS)
-    bar = ProgressBar(len(jobs) + n_timing + 1, "reproduce", enabled=progress)
+    plant_jobs = [(s, str(plant_log_path(out, s))) for s in plant_specs(quick, seed)]
+    bar = ProgressBar(len(jobs) + len(plant_jobs) + n_timing + 1, "reproduce", enabled=progress)
     workers = workers or min(os.cpu_count() or 1, 4)
 
     results: dict[str, dict[str, dict[str, Any]]] = {r: {} for r in readings}
@@ -383,18 +386,22 @@ def reproduce(
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers, initializer=exit_when_parent_dies) as pool:
             crawl_future = pool.submit(crawl_reproduction, str(out), quick)  # the longest job
+            plant_futures = [pool.submit(run_plant_job, *job) for job in plant_jobs]
             futures = {pool.submit(_run_job, s, str(log_path(r, s))): r for r, s in jobs}
             for fut in as_completed(futures):
                 spec, run_metrics = fut.result()
                 record(futures[fut], spec, run_metrics)
             crawl = crawl_future.result()
             bar.update(1, "crawl")
+            plant_results = [f.result() for f in plant_futures]
     else:
         for r, s in jobs:
             spec, run_metrics = _run_job(s, str(log_path(r, s)))
             record(r, spec, run_metrics)
         crawl = crawl_reproduction(out, quick)
         bar.update(1, "crawl")
+        plant_results = [run_plant_job(*job) for job in plant_jobs]
+    bar.update(len(plant_jobs), "rigid vs MuJoCo")
 
     timing = _timing_pass(quick, seed, bar, READINGS[primary])
     claim_maps: dict[str, Any] = {}
@@ -444,6 +451,7 @@ def reproduce(
         "claims_full_m_qp": main["claims_full_m_qp"],
         "readings": by_reading,
         "claim_map": {r: cm.as_dict() for r, cm in claim_maps.items()},
+        "mujoco": plant_metrics(plant_results, quick),
         "model_coupling": coupling,
         "paper": {"values": PAPER, "fault": PAPER_FAULT, "push_forces": PAPER_PUSH_FORCES},
         "claim_criteria": CLAIMS,
@@ -465,13 +473,14 @@ def reproduce(
     metrics_path = out / "metrics.json"
     atomic_write(metrics_path, json.dumps(metrics, indent=2, default=_json_default).encode())
     report_path = out / "report.md"
-    report = render_report(metrics)
+    report = render_report(metrics) + render_mujoco_section(metrics["mujoco"])
     if claim_maps:
         for r, cm in claim_maps.items():
             report += "\n" + render_markdown(cm, reading=f"{r} reading, robot `{READINGS[r]}`")
             files.extend(cm.files)
     atomic_write(report_path, report.encode())
     all_logs = sorted(p for r in readings for p in logs[r].values())
+    all_logs += [Path(p) for _, p in plant_jobs]
     files = [metrics_path, report_path, *files, *all_logs]
     return ReproduceResult(out, metrics, time.perf_counter() - t_start, files)
 
