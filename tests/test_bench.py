@@ -167,3 +167,28 @@ def test_dynamics_fast_path_matches_pinocchio(croc) -> None:
     croc.dynamics(croc.standing_configuration(), np.zeros(croc.nv))
     np.testing.assert_array_equal(d.M, before[0])
     np.testing.assert_array_equal(d.foot_jacobians, before[1])
+
+
+def test_bench_plant_mujoco_quick_runs_and_its_parts_add_up() -> None:
+    """``bench --plant mujoco --quick``: both plants ran the whole 0.5 s, the leg layer is a part
+    of the control step (its median below the step's, its share in (0, 100) %), and the real-time
+    factors are simulated time over the measured wall and CPU times."""
+    import contextlib
+    import io
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["--plant", "mujoco", "--json", "--quick", "--no-progress"]) == 0
+    res = json.loads(out.getvalue())
+    assert res["plant"] == "mujoco" and res["robot"] == "crocodile-full"
+    for plant in ("mujoco", "rigid"):
+        p = res["plants"][plant]
+        assert p["status"] == "ok"
+        assert p["sim_time_s"] == pytest.approx(0.5, abs=0.003)
+        assert p["realtime_factor"] == pytest.approx(p["sim_time_s"] / p["wall_s"])
+        assert p["cpu_s"] > 0
+    mj = res["plants"]["mujoco"]
+    assert 0 < mj["leg_median_us"] < mj["step_median_us"]
+    assert 0 < res["leg_share_pct"] < 100
+    assert res["mj_step_median_us"] > 0
+    assert set(res["controllers"]) == {"vf-fasa/qp"}

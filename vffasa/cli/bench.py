@@ -26,25 +26,41 @@ def register(subparsers: Any) -> None:
     p.add_argument("--quick", action="store_true", help="short runs (well under 30 s)")
     p.add_argument("--noise", default="low", choices=("none", "low", "high"))
     p.add_argument("--seed", type=ct.seed, default=0)
+    p.add_argument(
+        "--plant",
+        default="rigid",
+        choices=("rigid", "mujoco"),
+        help="rigid: Table III on the reduced plant (default); mujoco: the control step on MuJoCo "
+        "(crocodile-full), its real-time factor against the rigid plant's, the leg layer's share "
+        "and one mj_step",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """``vffasa bench [--quick] [--json]``: time every controller, print the table."""
-    total = 2 * len(CONTROLLER_ORDER) + len(SCALING_SIZES)
+    mujoco = args.plant == "mujoco"
+    if mujoco:
+        total = (1 if args.quick else 2 * len(CONTROLLER_ORDER)) + 1
+    else:
+        total = 2 * len(CONTROLLER_ORDER) + len(SCALING_SIZES)
     bar = ProgressBar(total, "bench", enabled=not args.no_progress)
+    kw = dict(quick=args.quick, noise=args.noise, seed=args.seed)
     try:
-        res = run_bench(
-            quick=args.quick, noise=args.noise, seed=args.seed, progress=lambda s: bar.update(1, s)
-        )
+        if mujoco:
+            from vffasa.bench_mujoco import format_mujoco_table, run_mujoco_bench
+
+            res = run_mujoco_bench(**kw, progress=lambda s: bar.update(1, s))
+        else:
+            res = run_bench(**kw, progress=lambda s: bar.update(1, s))
     except KeyError as exc:  # a run that produced no step times
         raise VFFASAError(f"bench: a run produced no control steps ({exc})") from None
     if args.json:
         json.dump(res, sys.stdout, indent=2, default=float)
         sys.stdout.write("\n")
     else:
-        print(format_table(res))
+        print(format_mujoco_table(res) if mujoco else format_table(res))
     return 0
 
 
