@@ -207,8 +207,12 @@ class LegController:
         a, b = self.leg_v[:, :, None], self.leg_v[:, None, :]
         self._m_leg_index = np.minimum(a, b) * nv + np.maximum(a, b)
         self._eye_leg = np.eye(nl)
+        self._rhs = np.zeros((k, 3, 2))
+        self._zero_nv = np.zeros(nv)
         self._lam2_eye = self.gains.damping**2 * np.eye(3)
         self._posture_kp, self._posture_kd = self.gains.pd("posture")
+        self._swing_pd = self.gains.pd("swing")
+        self._joint_pd = self.gains.pd("joint")
         self._q_ref_leg = self.q_ref[self.leg_q]
         # For the LegMapping interface: the full model's 1-DoF joints in q/v order.
         self._joint_names = tuple(str(model.names[j]) for j in range(2, model.njoints))
@@ -295,7 +299,7 @@ class LegController:
             ConfigurationError: Non-finite inputs or wrong shapes.
         """
         t0 = time.perf_counter()
-        model, data, g = self.model, self.data, self.gains
+        model, data = self.model, self.data
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         forces = np.asarray(forces, dtype=float).reshape(self.n_feet, 3)
@@ -315,40 +319,52 @@ class LegController:
         M_ll = data.M.reshape(-1)[self._m_leg_index]  # (k, n_leg, n_leg), from the upper triangle
         h_leg = nle[self.leg_v]  # (k, n_leg)
         J_t = J_leg.transpose(0, 2, 1)
-        J_pinv = J_t @ np.linalg.inv(J_leg @ J_t + self._lam2_eye)  # (k, n_leg, 3)
-        null = self._eye_leg - J_pinv @ J_leg  # (k, n_leg, n_leg)
-        a_post = (
-            self._posture_kp * (self._q_ref_leg - q[self.leg_q]) - self._posture_kd * v[self.leg_v]
+        A = J_leg @ J_t + self._lam2_eye  # (k, 3, 3): J⁺ = Jᵀ A⁻¹
+        # The null-space posture term N M_ll a = y − Jᵀ A⁻¹ J y with y = M_ll a, so neither J⁺
+        # nor N is formed: one batched solve of A against [J y | swing accelerations].
+        y = (
+            M_ll
+            @ (
+                self._posture_kp * (self._q_ref_leg - q[self.leg_q])
+                - self._posture_kd * v[self.leg_v]
+            )[:, :, None]
         )
+        rhs = self._rhs
+        rhs[:, :, 0:1] = J_leg @ y
+        rhs[:, :, 1] = 0.0
+        swing = swing or {}
+        idx = [i for i in swing if not mask[i]]
+        if idx:
+            pin.forwardKinematics(model, data, q, v, self._zero_nv)
+            kp, kd = self._swing_pd
+            for i in idx:
+                target = swing[i]
+                pos = np.asarray(target.position, dtype=float)
+                vel = np.asarray(target.velocity, dtype=float)
+                acc = np.asarray(target.acceleration, dtype=float)
+                if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
+                    raise ConfigurationError(f"swing target of foot {i} is not finite")
+                p_dot = J[i] @ v
+                drift = pin.getFrameClassicalAcceleration(
+                    model, data, self.frame_ids[i], _LWA
+                ).linear
+                rhs[i, :, 1] = acc + kp * (pos - feet[i]) + kd * (vel - p_dot) - drift
+        sol = np.linalg.solve(A, rhs)  # (k, 3, 2)
         f_stance = forces * mask[:, None]
-        tau = h_leg + (null @ (M_ll @ a_post[:, :, None]) - J_t @ f_stance[:, :, None])[:, :, 0]
-        if swing:
-            idx = [i for i in swing if not mask[i]]
-            if idx:
-                pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-                kp, kd = g.pd("swing")
-                for i in idx:
-                    target = swing[i]
-                    pos = np.asarray(target.position, dtype=float)
-                    vel = np.asarray(target.velocity, dtype=float)
-                    acc = np.asarray(target.acceleration, dtype=float)
-                    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
-                        raise ConfigurationError(f"swing target of foot {i} is not finite")
-                    p_dot = J[i] @ v
-                    drift = pin.getFrameClassicalAcceleration(
-                        model, data, self.frame_ids[i], _LWA
-                    ).linear
-                    a_cmd = acc + kp * (pos - feet[i]) + kd * (vel - p_dot) - drift
-                    tau[i] += M_ll[i] @ (J_pinv[i] @ a_cmd)
+        # Stance: −Jᵀ f; posture: y − Jᵀ A⁻¹ J y; swing: M_ll J⁺ a_cmd = M_ll Jᵀ A⁻¹ a_cmd.
+        tau = h_leg + (y - J_t @ (sol[:, :, 0:1] + f_stance[:, :, None]))[:, :, 0]
+        if idx:
+            sw = M_ll[idx] @ (J_t[idx] @ sol[idx, :, 1:2])
+            tau[idx] += sw[:, :, 0]
         full = np.zeros(model.nv - 6)
         full[self.leg_v - 6] = tau
         if self.other_v.size:
-            kp, kd = g.pd("joint")
+            kp, kd = self._joint_pd
             e = self.q_ref[self.other_q] - q[self.other_q]
             m_jj = data.M[self.other_v, self.other_v]
             full[self.other_v - 6] = m_jj * (kp * e - kd * v[self.other_v]) + nle[self.other_v]
         full[self._torso_order - 6] = torso_torques
-        clipped = np.clip(full, -self.effort_limit, self.effort_limit)
+        clipped = np.minimum(np.maximum(full, -self.effort_limit), self.effort_limit)
         saturated = np.abs(full) > self.effort_limit
         return LegCommand(
             torques=clipped,

@@ -52,6 +52,10 @@ class MuJoCoPush:
     force: np.ndarray
 
 
+#: Offsets of a contact's normal and two tangential rows in ``efc_force``.
+_EFC_OFFSETS = np.arange(3)
+
+
 @dataclass(frozen=True, slots=True)
 class FootContacts:
     """The feet's contact with the ground after one MuJoCo step.
@@ -118,6 +122,7 @@ class MuJoCoPlant:
         self.last_step_time = float("nan")
         self._geom_foot = self.mj.geom_foot
         self._ground = self.mj.ground_geom
+        self._foot_rows = np.arange(self.n_feet)[:, None]
         self._sites = np.array(self.mj.foot_sites, dtype=int)
         self._up = np.array([0.0, 0.0, 1.0])
         self._last_positions = np.array(self.data.site_xpos[self._sites])
@@ -226,34 +231,35 @@ class MuJoCoPlant:
     def _read_contacts(self) -> FootContacts:
         d = self.data
         n = self.n_feet
-        forces = np.zeros((n, 3))
-        normals = np.zeros((n, 3))
         other = 0
         ncon = int(d.ncon)
+        acc = None
         if ncon:
             con = d.contact
-            g1 = np.asarray(con.geom1)[:ncon]
-            g2 = np.asarray(con.geom2)[:ncon]
-            ground1 = g1 == self._ground
-            ground2 = g2 == self._ground
-            foot = np.where(ground1, self._geom_foot[g2], self._geom_foot[g1])
-            on_ground = ground1 | ground2
-            other = int(np.count_nonzero(on_ground & (foot < 0)))
-            sel = np.nonzero(on_ground & (foot >= 0))[0]
+            g = con.geom[:ncon]  # (c, 2)
+            ground1 = g[:, 0] == self._ground
+            on_ground = ground1 | (g[:, 1] == self._ground)
+            foot = self._geom_foot[np.where(ground1, g[:, 1], g[:, 0])]
+            is_foot = on_ground & (foot >= 0)
+            other = int(np.count_nonzero(on_ground)) - int(np.count_nonzero(is_foot))
+            sel = np.flatnonzero(is_foot)
             if sel.size:
                 # Elliptic cones: efc_force at a contact's address is its force in the contact
                 # frame (normal, then the two tangents) — what mj_contactForce copies out — the
                 # force of geom1 on geom2, with the frame's normal pointing from geom1 to geom2.
-                adr = np.asarray(con.efc_address)[sel]
-                efc = d.efc_force
-                local = np.stack([efc[adr], efc[adr + 1], efc[adr + 2]], axis=1)  # (c, 3)
-                frame = np.asarray(con.frame)[sel].reshape(-1, 3, 3)
-                sign = np.where(ground1[sel], 1.0, -1.0)[:, None]
-                world = sign * np.einsum("cji,cj->ci", frame, local)
-                onehot = np.zeros((sel.size, n))
-                onehot[np.arange(sel.size), foot[sel]] = 1.0
-                forces = onehot.T @ world
-                normals = onehot.T @ (sign * frame[:, 0])
+                # One batched product gives each contact's world force (local force @ frame) and
+                # its normal ([1, 0, 0] @ frame), signed so both are the ground's on the foot.
+                sign = np.where(ground1[sel], 1.0, -1.0)
+                rows = np.zeros((sel.size, 2, 3))
+                rows[:, 0] = d.efc_force[con.efc_address[sel][:, None] + _EFC_OFFSETS]
+                rows[:, 0] *= sign[:, None]
+                rows[:, 1, 0] = sign
+                world = (rows @ con.frame[sel].reshape(-1, 3, 3)).reshape(-1, 6)
+                acc = (foot[sel][None, :] == self._foot_rows) @ world  # (n_feet, 6), per foot
+        if acc is None:
+            acc = np.zeros((n, 6))
+        forces = acc[:, :3]
+        normals = acc[:, 3:]
         sq = (normals * normals).sum(axis=1)
         none = sq == 0.0
         sq[none] = 1.0
