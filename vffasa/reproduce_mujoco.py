@@ -284,12 +284,16 @@ def _get(m: Mapping[str, Any] | None, section: str, key: str) -> Any:
     return (m.get(section) or {}).get(key)
 
 
-def _state(m: Mapping[str, Any] | None) -> str:
+def _state(m: Mapping[str, Any] | None, width: int = 70) -> str:
+    """'ok', or how the run ended, its message cut at ``width`` characters."""
     if not m:
         return "not run"
     if m.get("status") == "ok":
         return "ok"
-    return f"{m.get('status')} ({m.get('message', '')})".replace(" ()", "")
+    message = " ".join(str(m.get("message", "")).split())
+    if len(message) > width:
+        message = message[:width].rstrip() + " …"
+    return f"{m.get('status')} ({message})".replace(" ()", "")
 
 
 _COLUMNS = (
@@ -319,14 +323,74 @@ def _differences(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
                 f"- {title}: the largest difference is {ROWS[row][0]} (rigid {_f(a)}, MuJoCo "
                 f"{_f(b)})."
             )
-    fell = [
-        f"{ROWS[row][0]} on {plant} ({_state(runs[plant][row])})"
+    for row in ROWS:
+        m_r, m_m = runs["rigid"].get(row), runs["mujoco"].get(row)
+        if not m_r or not m_m:
+            continue
+        message = str(m_m.get("message", ""))
+        if m_m.get("status") != "ok" and m_r.get("status") == "ok":
+            why = ""
+            if "singular" in message:
+                why = (
+                    ": MuJoCo's measured stance lost feet (a foot bounced or lifted) and with "
+                    "too few feet the pseudoinverse's B̂ is singular; on the rigid plant a foot "
+                    "that is asked to pull is clipped at zero force but stays an anchor"
+                )
+            lines.append(
+                f"- {ROWS[row][0]} survives on the rigid plant and not on MuJoCo "
+                f"({_state(m_m, 40)}){why}."
+            )
+        ra, rb = m_r.get("relaxed_pct"), m_m.get("relaxed_pct")
+        if ra is not None and rb is not None and abs(rb - ra) > 5.0:
+            lines.append(
+                f"- {ROWS[row][0]}: the QP is relaxed (demand outside the cones) in "
+                f"{_f(ra, 2)} % of the rigid plant's steps and {_f(rb, 2)} % of MuJoCo's."
+            )
+    w = [
+        m.get("weight_ratio")
         for plant in PLANTS
-        for row in ROWS
-        if row in runs[plant] and runs[plant][row].get("status") != "ok"
+        for m in runs[plant].values()
+        if m.get("weight_ratio") is not None
     ]
-    if fell:
-        lines.append("- Runs that did not end ok: " + "; ".join(fell) + ".")
+    if w:
+        lines.append(
+            f"- Before the push the feet carry the weight on both plants (Σf_z / m g between "
+            f"{min(w):.3f} and {max(w):.3f} over every run that got there), so a difference is "
+            "dynamic, not a static load error."
+        )
+    return lines
+
+
+def _fault_crawl_differences(pm: Mapping[str, Any]) -> list[str]:
+    """Sentences comparing the fault reductions and the crawl of the two plants."""
+    lines: list[str] = []
+    fault = pm.get("fault") or {}
+    for sc, key, what in (
+        ("fault-leg", "rf_fz_reduction_pct", "right-front unloading"),
+        ("fault-torso", "tau_f1_peak_reduction_pct", "peak |τ_f1| reduction"),
+    ):
+        a = fault.get(f"rigid/{sc}", {}).get(key)
+        b = fault.get(f"mujoco/{sc}", {}).get(key)
+        if a is not None and b is not None:
+            lines.append(f"- {what}: rigid {_f(a)} %, MuJoCo {_f(b)} %.")
+    t_r = fault.get("rigid/fault-torso", {}).get("tau_f1_peak_nominal_nm")
+    t_m = fault.get("mujoco/fault-torso", {}).get("tau_f1_peak_nominal_nm")
+    if t_r and t_m:
+        lines.append(
+            f"- The W = I run's peak |τ_f1| is {_f(t_m)} N m on MuJoCo against {_f(t_r)} N m on "
+            "the rigid plant; the likely causes (not separated here) are the front legs' own "
+            "inertia and MuJoCo's contact transients, which the lumped model does not have."
+        )
+    c_r, c_m = (pm.get("crawl") or {}).get("rigid"), (pm.get("crawl") or {}).get("mujoco")
+    if c_r and c_m:
+        lines.append(
+            f"- Crawl: {_f(c_r.get('distance_mm'))} mm (rigid) and {_f(c_m.get('distance_mm'))} "
+            f"mm (MuJoCo) of {_f(c_m.get('distance_commanded_mm'))}; position RMSE "
+            f"{_f(c_r.get('rmse_position_mm'))} vs {_f(c_m.get('rmse_position_mm'))} mm, slip "
+            f"events {_f(c_r.get('slips'))} vs {_f(c_m.get('slips'))} (MuJoCo's largest "
+            f"cumulative foot slip {_f(c_m.get('max_slip_mm'))} mm): soft contacts and swinging "
+            "legs with mass."
+        )
     return lines
 
 
@@ -413,7 +477,7 @@ def render_plant_section(pm: Mapping[str, Any]) -> str:
                 f"{_f(c.get('rmse_attitude_deg'))} | {_f(c.get('relaxed_pct'), 2)} | "
                 f"{_f(c.get('slips'))} | {_f(c.get('max_slip_mm'))} |"
             )
-    diffs = _differences(runs)
+    diffs = _differences(runs) + _fault_crawl_differences(pm)
     if diffs:
         lines += ["", "Where the plants differ (from the table):", "", *diffs]
     lines += [
@@ -421,9 +485,10 @@ def render_plant_section(pm: Mapping[str, Any]) -> str:
         "Why they can differ: on MuJoCo the legs have mass (the leg layer compensates their "
         "weight and bias forces from the measured state, but the reduced model the controller "
         "and the rigid plant share has them locked and lumped, so leg swing and leg inertia "
-        "during a push act on the torso only on MuJoCo); contacts are soft (the base sinks and "
-        "the foot forces lag, see Σf_z / m g) and feet can slip (max slip) where the rigid "
-        "plant's point anchors hold exactly up to μ f_n.",
+        "during a push act on the torso only on MuJoCo); contacts are soft (a foot penetrates "
+        "and its force builds up over the contact's time constant, and a foot can bounce off "
+        "and leave the stance set) and feet can slip (max slip), where the rigid plant's "
+        "point anchors hold exactly up to μ f_n.",
         "",
         f"CPU time of this section's runs: {pm['cpu_s']:.1f} s.",
     ]
