@@ -30,6 +30,7 @@ LOADERS = {
     "_proxsuite.py": ("proxsuite",),
     # The MuJoCo loop imports mujoco (~0.6 s): only MuJoCo runs pay for it.
     "experiment.py": ("vffasa.sim.mujoco_loop",),
+    "bench_mujoco.py": ("vffasa.sim.mujoco_loop",),  # bench --plant rigid does not pay it
 }
 #: Modules whose function-level imports their owners are still removing.
 PENDING: tuple[str, ...] = ()

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from vffasa.bench import CONTROLLER_ORDER, SCALING_SIZES, format_table, run_bench
+from vffasa.bench_mujoco import format_mujoco_table, run_mujoco_bench
 from vffasa.cli import _types as ct
 from vffasa.cli._common import run_standalone
 from vffasa.errors import VFFASAError
@@ -49,8 +50,6 @@ def cmd_bench(args: argparse.Namespace) -> int:
     kw = dict(quick=args.quick, noise=args.noise, seed=args.seed)
     try:
         if mujoco:
-            from vffasa.bench_mujoco import format_mujoco_table, run_mujoco_bench
-
             res = run_mujoco_bench(**kw, progress=lambda s: bar.update(1, s))
         else:
             res = run_bench(**kw, progress=lambda s: bar.update(1, s))
