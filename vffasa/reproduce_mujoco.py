@@ -20,8 +20,9 @@ so the rise is the same step on both). The crawl starts as each plant starts it 
 from the plan's t = 0, MuJoCo where the planned stand-up reaches 0.8 × the height); its metrics
 are taken over the gait phase, which both share.
 
-The default set is sized to keep ``reproduce`` near a minute on two cores: low noise only, one
-seed, two crawl cycles. ``quick`` runs one 2-s VF-FASA + QP ``paper`` run (stand-up and push) on
+The default set is sized to keep its share of ``reproduce`` small (about 30 s of CPU time of the
+~265 s the whole ``reproduce`` takes on the 2-core Xeon here): low noise only, one seed, two crawl
+cycles. ``quick`` runs one 2-s VF-FASA + QP ``paper`` run (stand-up and push) on
 each plant and no crawl.
 
 :func:`plant_specs` lists the runs, :func:`run_plant_job` runs one (in a worker process),
@@ -416,7 +417,7 @@ def render_plant_section(pm: Mapping[str, Any]) -> str:
     else:
         lines += [
             "",
-            "To keep `reproduce` near a minute on two cores this section runs low noise only, "
+            "To keep its share of `reproduce`'s time small this section runs low noise only, "
             f"one seed and a {s['crawl_cycles']}-cycle crawl.",
         ]
     head = "| run | plant | state | " + " | ".join(c[0] for c in _COLUMNS)
