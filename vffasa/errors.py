@@ -17,6 +17,7 @@ __all__ = [
     "GainError",
     "JointTypeError",
     "LogError",
+    "ObserverError",
     "OutputPathError",
     "PhysicalInertiaWarning",
     "PoleError",
@@ -106,6 +107,10 @@ class PoleError(ControllerError):
         self.index = index
         self.pole = pole
         super().__init__(message)
+
+
+class ObserverError(ControllerError):
+    """A disturbance observer was given a bad bandwidth, limit or input."""
 
 
 class ReferenceTrajectoryError(ControllerError):

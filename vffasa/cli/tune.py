@@ -11,7 +11,9 @@ from vffasa.cli import _types as ct
 from vffasa.cli._common import (
     add_backend_arguments,
     add_ground_arguments,
+    add_observer_arguments,
     add_plant_argument,
+    observer_params,
     run_standalone,
 )
 from vffasa.experiment import RunSpec
@@ -50,6 +52,7 @@ def register(subparsers: Any) -> None:
         help="VF-FASA's inertia: its diagonal as in the paper (default), or the full M",
     )
     p.add_argument("--start", default=None, help="poles file to start from (default the paper's)")
+    add_observer_arguments(p)
     p.add_argument("--seeds", default="0-2", help="training seeds (default 0-2)")
     p.add_argument("--heldout-seeds", default="100-104", help="held-out seeds (default 100-104)")
     p.add_argument("--budget", type=ct.positive_int, default=60, help="most candidates evaluated")
@@ -75,6 +78,7 @@ def register(subparsers: Any) -> None:
 def cmd_tune(args: argparse.Namespace) -> int:
     """``vffasa tune --out POLES.json ...``: tune, write the poles file, print the costs."""
     params = dict(CONTROLLER_PARAMS["vf-fasa"]) if args.controller_model == "diagonal" else {}
+    params.update(observer_params(args))  # tune the poles with the observer in the loop
     base = RunSpec(
         controller="vf-fasa",
         allocator=args.allocator,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -16,6 +17,9 @@ import pinocchio as pin
 from vffasa.errors import ReferenceTrajectoryError
 from vffasa.robot import Dynamics, Robot
 from vffasa.state import paper_from_pinocchio, pinocchio_from_paper
+
+if TYPE_CHECKING:
+    from vffasa.observers import MomentumObserver
 
 __all__ = ["Controller", "Reference", "VirtualForce"]
 
@@ -145,6 +149,8 @@ class Controller(ABC):
 
     #: Short name used on the command line and in reports ("vf-fasa", "mf-pd", ...).
     name: str = "controller"
+    #: Disturbance observer whose estimate d̂ the law subtracts (VF-FASA, DC-PD), or None.
+    observer: MomentumObserver | None = None
 
     def __init__(self, robot: Robot) -> None:
         self.robot = robot

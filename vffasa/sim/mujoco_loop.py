@@ -158,6 +158,10 @@ def simulate_mujoco(
     }
     recorder.arrays.update(extra)
     logs = recorder.arrays
+    observer = controller.observer
+    if observer is not None:  # the controller runs every plant step; log its estimate d̂
+        observer.period = dt
+        logs["d_hat"] = np.zeros((n_steps, 6 + nj))
     if gait is not None:
         recorder.com_of = None  # the full model's CoM is logged below instead of the reduced one
         logs["com"] = np.zeros((n_steps, 3))
@@ -229,6 +233,8 @@ def simulate_mujoco(
                 torques_cmd = out.torso_torques
                 command = (out.u_hat, out.virtual_force.paper, forces_cmd, torques_cmd)
                 recorder.control_tick(k, out.status, 0.0)
+                if observer is not None:
+                    logs["d_hat"][k] = observer.paper
             else:  # airborne (a jump, a bounce): nothing to allocate; the legs reach for the ground
                 forces_cmd = np.zeros((n_feet, 3))
                 torques_cmd = np.zeros(nj)

@@ -75,12 +75,16 @@ class PlantStep:
         torques: Applied torso torques (n_torso,) [N m].
         slipping: Whether each foot slipped (n_feet,).
         saturated: Whether each torso torque hit its limit (n_torso,).
+        generalized: The generalized force of the applied foot forces and torso torques,
+            B̂_true u_applied (nv,) at the step's start, Pinocchio's coordinates [N, N m]
+            (pushes and damping not included).
     """
 
     forces: np.ndarray
     torques: np.ndarray
     slipping: np.ndarray
     saturated: np.ndarray
+    generalized: np.ndarray | None = None
 
 
 class RigidPlant:
@@ -320,7 +324,9 @@ class RigidPlant:
                     self.anchors[i] = self.terrain.on_surface(self.anchors[i][:2])
                     self.normals[i] = self.terrain.normal(*self.anchors[i][:2])
         self.q, self.v = q_next, v_next
-        return PlantStep(applied, tq, slipping, saturated)
+        generalized = np.einsum("kin,ki->n", jac, applied)
+        generalized[6:] += tq
+        return PlantStep(applied, tq, slipping, saturated, generalized)
 
     def _rk4(
         self,

@@ -1,0 +1,409 @@
+"""A generalized-momentum observer of the lumped disturbance of the virtual-force model (eq. 7).
+
+The controller's model of the torso (eq. 7, with the disturbance the paper leaves to future work,
+section VI) is
+
+    M q̈ + C q̇ + G − f_r = B̂ u + d,
+
+where B̂ u is the generalized force the allocation *delivers* and d lumps everything the model
+misses: pushes (Jᵀ f_push), the inertia the paper's diagonal model drops ((D − M) q̈), the legs'
+mass, parameter errors, actuation and contact shortfalls. This module estimates d without an
+acceleration measurement.
+
+Why a momentum observer (and not an extended state observer). De Luca & Mattone's residual
+(De Luca, Mattone, "Actuator failure detection and isolation using generalized momenta", ICRA
+2003; "Sensorless robot collision detection and hybrid force/motion control", ICRA 2005; survey:
+Haddadin, De Luca, Albu-Schäffer, "Robot collisions: a survey on detection, isolation, and
+identification", IEEE T-RO 33(6), 2017, sec. IV) integrates the momentum balance
+``ṗ = τ + Cᵀ q̇ − G + d`` (which uses ``Ṁ = C + Cᵀ``) so that ``ṙ = K (d − r)``: the estimate is an
+exact first-order filter of the true d, decoupled per coordinate, whatever the trajectory — so
+its one parameter K *is* its bandwidth, its error has a closed form, and in closed loop with FASA
+the error dynamics stay block-triangular (below). An extended state observer (Han 2009; Gao 2003)
+would also need no acceleration, but it adds an observer of q and q̇ with its own gains (two or
+three per coordinate, a bandwidth ω_o setting all of them), re-estimates the velocity we already
+measure, and its disturbance channel is second order, so its response to a step is not a single
+time constant. The momentum observer needs only the model terms VF-FASA already computes.
+
+Coordinates. Pinocchio's free-flyer velocity is in the base (LOCAL) frame, so its momentum
+p = M v is a body-frame quantity; the paper's gains and the disturbance's meaning (a lateral push
+is an F_y) are world-aligned. The observer therefore works on the paper-order momentum
+π = M̂_w ẋ, with ẋ = T v the world-aligned velocity (T of :mod:`vffasa.controllers._common`) and
+M̂_w the controller's inertia in those coordinates: the full ``T M Tᵀ`` or its diagonal ``D``
+(the paper's model, ``diagonal_inertia=True``). Its rate along the motion is
+
+    π̇ = T (B̂ u + f_r − nle + M c) + Ṁ̂_w ẋ + T d,
+        Ṁ_w = T (Ŝ M + M Ŝᵀ + C + Cᵀ) Tᵀ,    Ṫ = T Ŝ,  Ŝ = blockdiag([ω]×, [ω]×, 0),
+
+with c = [ω × v_lin, 0, 0] the frame term of :mod:`vffasa.controllers._common`, C Pinocchio's
+Coriolis matrix (``pin.computeCoriolisMatrix``; Pinocchio's C satisfies Ṁ = C + Cᵀ for the
+local free flyer, checked by finite differences in the tests) and, for the diagonal model,
+Ṁ̂_w = diag(Ṁ_w). For the full model this is De Luca's ``Ṫ p + T (τ + f_r − G + Cᵀ v + d)``. The
+continuous observer
+
+    r = K (π − π(0) − ∫ (T (B̂ u + f_r − nle + M c) + Ṁ̂_w ẋ + r) dt)   ⇒   ṙ = K (T d − r)
+
+gives the world-aligned estimate r ≈ T d, and d̂ = Tᵀ r in Pinocchio's coordinates, which the
+controller subtracts from û.
+
+Discrete time. The controller samples at Δt; the momentum is differenced (no velocity is
+differentiated: a velocity difference enters, times the gain), the model rate σ is averaged over
+the period (trapezoid), and the filter's pole is the exact ``a = exp(−K Δt)``:
+
+    Δ_k = π_k − π_{k−1} − Δt (½ (σ_{k−1} + σ_k) + T_{k−1} B̂u_{k−1}),
+    r_k = a r_{k−1} + (1 − a)/Δt · Δ_k,
+
+so a constant d is reached with time constant exactly 1/K. The Ṫ and Ṁ terms use the measured
+angular velocity ω (through Ŝ and Pinocchio's C), not a difference of measured attitudes: the
+trapezoid form M̄ (ẋ_k − ẋ_{k−1}), which needs no C, differences the attitude noise: measured
+here, it gave 2.8× the estimate's noise on the yaw moment and 1.7× on the torso torques at the
+paper's high noise.
+
+Bandwidth. K (1/s), one value or one per paper coordinate; default :data:`DEFAULT_BANDWIDTH`
+= 50 1/s (time constant 20 ms, Δt K = 0.1 at 500 Hz): faster than the paper's slowest closed-loop
+poles (15 1/s) so that the estimate settles before the tracking error does, and below a tenth of
+the control rate so that the one-period delay of the compensation stays a small phase lag.
+Measurement noise passes as K σ_π (momentum noise) and actuation noise as
+sqrt(KΔt / (2 − KΔt)) σ_w (white generalized-force noise per tick): a larger K rejects faster
+and is noisier.
+
+Bound (anti-windup). The input is the delivered B̂ u — never the demanded û: when an allocator
+relaxes an infeasible demand (a push beyond friction), û − B̂ u is a shortfall the robot never
+received; an observer fed with û would read it as disturbance, demand more, and wind up. An
+allocation that enforces no limits (the pseudoinverse) can command what no contact transmits (a
+pulling foot): :func:`vffasa.control_step.delivered_force` first projects each foot force on
+what its contact can transmit (f_n ≥ 0, the friction cone of μ, f_n ≤ f_max, |τ| ≤ τ_max) — the
+shortfall is again not a disturbance. The state r is clipped each tick into the box of what the
+allocator's limits can produce with the current stance (:class:`ForceLimits`, μ, f_max, τ_max
+through B̂; recomputed when the stance changes and every 25 updates): a larger estimate could not
+be cancelled anyway.
+
+Stance changes. The momentum balance does not depend on which feet are down (their forces are the
+input B̂ u), so the observer's state carries over a stance change unchanged; only the bound changes
+(a foot that lifts takes its share out of it) and the estimate is clipped into the new box. A
+touchdown impulse is not part of the rigid model (massless legs): it shows as a short transient of
+d̂, filtered with the observer's time constant.
+
+Closed-loop stability (observer + FASA). With the full model, the estimation error ε = T d − r
+obeys ε̇ = −K ε + T ḋ whatever the controller does, and the FASA tracking error obeys
+ë = −A0 e − A1 ė + M_w⁻¹ ε (eq. 21 plus the residual). The linear closed loop (e, ė, ε) is block
+triangular: its eigenvalues are the FASA poles (κ_i, κ_{i+m}) and −K_i — the separation principle,
+so any K > 0 keeps it stable. With the diagonal model, d itself depends on the acceleration
+((D − M_w) ẍ), and the loop (e, ė, r) is no longer triangular; its eigenvalues at the default are
+computed for every built-in robot in the tests, on the linearisation of the implemented tick map
+(plant + controller + observer) by finite differences: stable wherever the diagonal law alone is
+(spectral radius 0.990 with, 0.973 without the observer on the crocodile); with Table II's
+front-link I_zz as printed (``crocodile-published``) the diagonal law alone is unstable at 500 Hz
+(1.44) and the observer does not change that (1.53).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from vffasa.errors import ObserverError
+from vffasa.observers.limits import ForceLimits
+from vffasa.robot import Dynamics, Robot
+from vffasa.state import state_names
+
+__all__ = ["DEFAULT_BANDWIDTH", "DisturbanceEstimate", "MomentumObserver"]
+
+#: Default observer bandwidth K [1/s] (time constant 20 ms).
+DEFAULT_BANDWIDTH = 50.0
+
+
+@dataclass(frozen=True)
+class DisturbanceEstimate:
+    """The observer's output after one update.
+
+    Attributes:
+        d_hat: d̂ (nv,) in Pinocchio's coordinates [N, N m] — what the controller subtracts.
+        paper: The same, world-aligned in paper order ``[n_x, n_y, n_z, F_x, F_y, F_z, τ...]``
+            [N m, N].
+        bound: The box bound it was clipped into (paper order), from the allocator's limits.
+        clipped: Whether any coordinate was clipped this update.
+        status: "initialized" (first sample, no estimate yet) or "updated".
+    """
+
+    d_hat: np.ndarray
+    paper: np.ndarray
+    bound: np.ndarray
+    clipped: bool
+    status: str
+
+
+class MomentumObserver:
+    """Generalized-momentum observer of the virtual-force model's lumped disturbance (see module).
+
+    :meth:`update` runs once per control tick, with that tick's :class:`Dynamics` and the
+    generalized force B̂ u delivered at the *previous* tick
+    (:func:`vffasa.control_step.delivered_force`), before the controller computes this tick's û;
+    the controller reads :attr:`d_hat`. A controller given the observer does this itself:
+    :class:`vffasa.ControlStep` hands it the delivered force through ``controller.feedback`` and
+    its next ``virtual_force`` updates the observer.
+
+    With the diagonal model the gain is ``(I − A) M_w D⁻¹`` instead of ``(I − A)``: in closed loop
+    d itself depends on the compensation through (D − M_w) ẍ, and this gain makes the linearised
+    estimation error decay as ``a^k`` (rate K) again; with the full model M_w D⁻¹ = I.
+
+    Args:
+        robot: The controller's robot model.
+        bandwidth: K [1/s]: one value, or one per paper coordinate (6 + n_torso). Default
+            :data:`DEFAULT_BANDWIDTH`.
+        limits: The allocator's limits bounding the estimate (default: the paper's μ = 0.5,
+            f_max = 300 N, τ_max = 100 N m; :meth:`ForceLimits.of` reads an allocator's).
+        diagonal_inertia: Observe d for the paper's diagonal inertia model instead of the full
+            one. A controller given this observer sets it to its own model.
+        period: The control period Δt [s] a controller's updates assume (default 0.002 s, the
+            paper's 500 Hz; :func:`vffasa.sim.simulate` sets its own).
+
+    Raises:
+        ObserverError: A bandwidth that is not finite and positive, or of the wrong length, or
+            a period that is not finite and positive.
+    """
+
+    name = "momentum"
+    #: Updates between two recomputations of the bound with an unchanged stance.
+    BOUND_EVERY = 25
+
+    def __init__(
+        self,
+        robot: Robot,
+        bandwidth: float | Sequence[float] | np.ndarray = DEFAULT_BANDWIDTH,
+        limits: ForceLimits | None = None,
+        diagonal_inertia: bool = False,
+        period: float = 0.002,
+    ) -> None:
+        self.robot = robot
+        if not (math.isfinite(period) and period > 0.0):
+            raise ObserverError(f"period = {period} s; expected the control period, finite and > 0")
+        self.period = float(period)
+        m = 6 + robot.n_torso
+        if robot.nv != m:
+            raise ObserverError(f"robot has nv = {robot.nv}; expected 6 + n_torso = {m}")
+        self.coordinate_names = state_names(robot.torso_joints)
+        try:
+            k = np.array(bandwidth, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise ObserverError(f"bandwidth {bandwidth!r}: expected a number [1/s]") from None
+        if k.size == 1:
+            k = np.full(m, float(k[0]))
+        if k.shape != (m,):
+            raise ObserverError(
+                f"bandwidth has {k.size} entries; expected 1 or {m}, one per coordinate "
+                f"{list(self.coordinate_names)} [1/s]"
+            )
+        if not (np.all(np.isfinite(k)) and np.all(k > 0.0)):
+            raise ObserverError(f"bandwidth {k.tolist()}: expected finite values > 0 [1/s]")
+        k.setflags(write=False)
+        self.bandwidth = k
+        self.limits = limits if limits is not None else ForceLimits()
+        self.diagonal_inertia = bool(diagonal_inertia)
+        self.n_torso = robot.n_torso
+        self._m = m
+        self._shape = (m,)
+        T = np.zeros((m, m))
+        T[6:, 6:] = np.eye(m - 6)
+        self._T = T
+        # Both R blocks of T (T[0:3, 3:6] and T[3:6, 0:3]) as one strided view, written at once.
+        self._Tblocks = np.lib.stride_tricks.as_strided(
+            T.reshape(-1)[3:], shape=(2, 3, 3), strides=((3 * m - 3) * 8, m * 8, 8)
+        )
+        self._gain_map = np.eye(m)
+        self._model = robot.model
+        self._data = robot.model.createData()
+        self._dt_key = -1.0
+        self._a = np.zeros(m)
+        self._g = np.zeros(m)
+        self._ga = np.zeros(m)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self, dynamics: Dynamics | None = None, estimate: np.ndarray | None = None) -> None:
+        """Forget the state; optionally start at ``dynamics`` with a known estimate.
+
+        Args:
+            dynamics: The state to start from; default: the next :meth:`update` starts.
+            estimate: The starting estimate, paper order (m,) [N m, N]; default zero.
+
+        Raises:
+            ObserverError: An estimate of the wrong size or with non-finite entries.
+        """
+        self._r = np.zeros(self._m)
+        if estimate is not None:
+            r = np.array(estimate, dtype=float).ravel()
+            if r.shape != (self._m,) or not np.all(np.isfinite(r)):
+                raise ObserverError(
+                    f"estimate {r.tolist()}: expected {self._m} finite values in paper order"
+                )
+            self._r = r
+        self._prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._bound = np.full(self._m, np.inf)
+        self._bound_key: tuple[str, ...] | None = None
+        self._bound_age = 0
+        self._d_hat = np.zeros(self._m)
+        if dynamics is not None:
+            self._prev = self._terms(dynamics)
+            self._d_hat = self._prev[2].T.dot(self._r)
+
+    @property
+    def d_hat(self) -> np.ndarray:
+        """The current estimate d̂ (nv,) in Pinocchio's coordinates [N, N m]."""
+        return self._d_hat
+
+    @property
+    def paper(self) -> np.ndarray:
+        """The current estimate in paper order, world-aligned [N m, N] (a copy)."""
+        return self._r.copy()
+
+    @property
+    def bound(self) -> np.ndarray:
+        """The current bound of the estimate, paper order [N m, N] (a copy)."""
+        return self._bound.copy()
+
+    @property
+    def time_constant(self) -> np.ndarray:
+        """1/K per coordinate [s]."""
+        return 1.0 / self.bandwidth
+
+    # ------------------------------------------------------------------ update
+    def update(
+        self, dynamics: Dynamics, delivered: np.ndarray | None, dt: float
+    ) -> DisturbanceEstimate:
+        """One observer step (see the module's discretisation).
+
+        Args:
+            dynamics: Robot terms at this tick's measured state.
+            delivered: B̂ u delivered at the previous tick (nv,) in Pinocchio's coordinates
+                [N, N m]; None at the first tick.
+            dt: Time since the previous update [s] (the control period).
+
+        Returns:
+            The estimate, its bound and whether it was clipped.
+
+        Raises:
+            ObserverError: A bad ``dt`` or ``delivered``, or dynamics of another robot.
+        """
+        if dynamics.v.shape != self._shape:
+            raise ObserverError(
+                f"dynamics has nv = {dynamics.v.shape[0]}; expected {self._m} for robot "
+                f"{self.robot.name!r}"
+            )
+        prev = self._prev
+        cur = self._terms(dynamics)
+        self._prev = cur
+        if (
+            dynamics.stance != self._bound_key
+            or self._bound_age >= self.BOUND_EVERY
+            or prev is None
+        ):
+            self._bound = self.limits.bound(cur[2], dynamics.foot_jacobians, self.n_torso)
+            self._bound_key = dynamics.stance
+            self._bound_age = 0
+        self._bound_age += 1
+        b = self._bound
+        if prev is None or delivered is None:
+            return self._estimate(cur[2], False, "initialized")
+        if dt != self._dt_key:
+            if not (math.isfinite(dt) and dt > 0.0):
+                raise ObserverError(f"dt = {dt} s; expected the control period, finite and > 0")
+            self._a = np.exp(-self.bandwidth * dt)
+            self._g = (1.0 - self._a) / dt
+            self._ga = 1.0 - self._a
+            self._dt_key = dt
+        u = delivered
+        if type(u) is not np.ndarray or u.shape != self._shape or not math.isfinite(u.dot(u)):
+            u = np.asarray(u, dtype=float)
+            if u.shape != self._shape or not math.isfinite(float(u.sum())):
+                raise ObserverError(
+                    f"delivered B̂u has shape {u.shape} or non-finite entries; expected "
+                    f"{self._m} finite values (the previous tick's Allocation.generalized_force)"
+                )
+        pi0, s0, T0 = prev
+        pi1, s1, T1 = cur
+        # Δ = π_k − π_{k−1} − Δt (½ (σ_{k−1} + σ_k) + T_{k−1} B̂u).
+        inc = pi1 - pi0
+        s = s0 + s1
+        s += 2.0 * T0.dot(u)
+        s *= 0.5 * dt
+        inc -= s
+        if self.diagonal_inertia:
+            # r += (I − A) M_w D⁻¹ (Δ/Δt − r).
+            inc *= 1.0 / dt
+            inc -= self._r
+            r = self._gain_map.dot(inc)
+            r *= self._ga
+            r += self._r
+        else:
+            r = self._a * self._r
+            inc *= self._g
+            r += inc
+        clipped = False
+        if not (abs(r) <= b).all():
+            np.clip(r, -b, b, out=r)
+            clipped = True
+        self._r = r
+        return self._estimate(T1, clipped, "updated")
+
+    def _estimate(self, T: np.ndarray, clipped: bool, status: str) -> DisturbanceEstimate:
+        self._d_hat = T.T.dot(self._r)
+        out = DisturbanceEstimate.__new__(DisturbanceEstimate)
+        # Frozen dataclass: fill its fields directly (its __init__ costs microseconds per step).
+        out.__dict__.update(
+            d_hat=self._d_hat, paper=self._r, bound=self._bound, clipped=clipped, status=status
+        )
+        return out
+
+    def _terms(self, dyn: Dynamics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(π, σ, T) at one tick, paper order.
+
+        π = M̂_w ẋ, its model rate σ = T (f_r − nle + M c) + Ṁ̂_w ẋ, and T; with the diagonal
+        model also ``M_w D⁻¹`` (the gain correction).
+        """
+        self._Tblocks[...] = dyn.rotation
+        T = self._T.copy()
+        M, v = dyn.M, dyn.v
+        C = pin.computeCoriolisMatrix(self._model, self._data, dyn.q, v)
+        W = _skew(v[3:6])
+        if self.diagonal_inertia:
+            # Ŝ M with Ŝ = blockdiag([ω]×, [ω]×, 0) (Ṫ = T Ŝ).
+            SM = np.zeros_like(M)
+            SM[0:3] = W.dot(M[0:3])
+            SM[3:6] = W.dot(M[3:6])
+            Mw = T.dot(M).dot(T.T)
+            dw = Mw.diagonal().copy()  # D = diag(T M Tᵀ)
+            self._gain_map = Mw / dw  # M_w D⁻¹ (columns scaled)
+            xd = T.dot(v)
+            A = SM + C  # Ṁ_w = T (A + Aᵀ) Tᵀ, so diag(Ṁ_w) = 2 diag(T A Tᵀ)
+            ddw = 2.0 * (T.dot(A) * T).sum(axis=1)
+            h = dyn.damping_force - dyn.nle
+            v0, v1, v2, w0, w1, w2 = v[:6].tolist()
+            h += M[:, :3].dot((w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0))
+            sigma = T.dot(h)
+            sigma += ddw * xd
+            return dw * xd, sigma, T
+        # Full model: π = T p, π̇ = Ṫ p + T (τ + f_r − G + Cᵀ v + d) (De Luca's balance, rotated).
+        p = M.dot(v)
+        rate = dyn.damping_force - dyn.gravity
+        rate += C.T.dot(v)
+        rate[:6] += W.dot(p[:6].reshape(2, 3).T).T.reshape(6)  # Ŝ p = [ω × p_lin, ω × p_ang]
+        return T.dot(p), T.dot(rate), T
+
+    def parameters(self) -> dict[str, object]:
+        """Name, bandwidth [1/s], period [s], model and limits, JSON-serializable."""
+        return {
+            "name": self.name,
+            "bandwidth": self.bandwidth.tolist(),
+            "period": self.period,
+            "diagonal_inertia": self.diagonal_inertia,
+            "limits": self.limits.as_dict(),
+        }
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    x, y, z = w.tolist()
+    return np.array(((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0)))
