@@ -248,6 +248,8 @@ def run_bench(
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
     sizes: tuple[int, ...] = SCALING_SIZES,
+    *,
+    robot_name: str = "crocodile",
 ) -> dict[str, Any]:
     """Measure everything ``vffasa bench`` reports.
 
@@ -257,6 +259,8 @@ def run_bench(
         seed: Noise seed.
         progress: Called with a short label after each measurement.
         sizes: Torso sizes of the scaling runs.
+        robot_name: The built-in robot of the Table III runs (default the paper's model,
+            ``crocodile``; ``crocodile-published`` is Table II as printed).
 
     Returns:
         A JSON-serializable dict (see the module docstring and ``vffasa bench --json``).
@@ -264,7 +268,7 @@ def run_bench(
     note = progress or (lambda _label: None)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalInertiaWarning)
-        robot = robots.load("crocodile")
+        robot = robots.load(robot_name)
     duration = 0.5 if quick else None
     scenario = make_scenario("paper", robot, duration)
     table: dict[str, dict[str, Any]] = {}
@@ -322,6 +326,7 @@ def run_bench(
     results["realtime"] = realtime
     results["scaling"] = scaling(sizes, quick, noise, seed, note)
     results["settings"] = {
+        "robot": robot_name,
         "scenario": "paper",
         "duration_s": scenario.duration,
         "noise": noise,

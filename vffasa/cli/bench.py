@@ -35,6 +35,13 @@ def register(subparsers: Any) -> None:
         "(crocodile-full), its real-time factor against the rigid plant's, the leg layer's share "
         "and one mj_step",
     )
+    p.add_argument(
+        "--robot",
+        default="crocodile",
+        choices=("crocodile", "crocodile-published"),
+        help="with --plant rigid: the model of the Table III runs (default crocodile, Table II "
+        "with its front-link I_zz read as a misprint; crocodile-published: as printed)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench)
 
@@ -52,7 +59,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if mujoco:
             res = run_mujoco_bench(**kw, progress=lambda s: bar.update(1, s))
         else:
-            res = run_bench(**kw, progress=lambda s: bar.update(1, s))
+            res = run_bench(**kw, progress=lambda s: bar.update(1, s), robot_name=args.robot)
     except KeyError as exc:  # a run that produced no step times
         raise VFFASAError(f"bench: a run produced no control steps ({exc})") from None
     if args.json:
