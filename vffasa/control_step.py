@@ -133,9 +133,9 @@ class ControlStep:
         self.allocator = allocator
         self.legs = legs
         self._torso = robot.torso_joints
-        self._joint_maps: dict[tuple[str, ...], np.ndarray] = {}
-        self._q = np.zeros(robot.nq)
-        self._v = np.zeros(robot.nv)
+        self._joint_maps: dict[tuple[str, ...], np.ndarray | slice] = {}
+        self._q_shape = (robot.nq,)
+        self._v_shape = (robot.nv,)
 
     def reset(self) -> None:
         """Forget every warm start (controller, allocator, legs) before a new run."""
@@ -176,9 +176,8 @@ class ControlStep:
         allocator = self.allocator
         if weights is not None and weights is not allocator.weights:
             allocator.weights = weights
-        normals = contacts.normals
-        flat = normals.shape[0] == 0 or bool((normals[:, 2] == 1.0).all())
-        alloc = allocator.allocate(dyn, vf.u_hat, normals=None if flat else normals)
+        normals = None if contacts.level else contacts.normals
+        alloc = allocator.allocate(dyn, vf.u_hat, normals=normals)
         delivered = alloc.generalized_force
         observer = self.controller.observer
         if observer is not None:  # what the contacts can transmit (a pinv command may pull)
@@ -206,49 +205,50 @@ class ControlStep:
     def reduce(self, state: MeasuredState) -> tuple[np.ndarray, np.ndarray]:
         """The reduced model's (q, v) of a measured state: the base and the torso joints.
 
+        The configuration is validated (finite, unit quaternion) by :meth:`vffasa.Robot.dynamics`.
+
         Raises:
-            ConfigurationError: Wrong sizes or non-finite entries.
+            ConfigurationError: Wrong sizes.
             UnknownNameError: A torso joint the measurement does not have.
         """
         index = self._joint_maps.get(state.joint_names)
         if index is None:
             index = self._joint_index(state.joint_names)
-        q, v = self._q, self._v
         try:
-            q[0:3] = state.base_position
-            q[3:7] = state.base_quaternion
-            v[0:3] = state.base_linear_velocity
-            v[3:6] = state.base_angular_velocity
-            q[7:] = state.joint_positions[index]
-            v[6:] = state.joint_velocities[index]
+            q = np.concatenate(
+                (state.base_position, state.base_quaternion, state.joint_positions[index])
+            )
+            v = np.concatenate(
+                (
+                    state.base_linear_velocity,
+                    state.base_angular_velocity,
+                    state.joint_velocities[index],
+                )
+            )
         except (ValueError, IndexError, TypeError) as exc:
+            raise ConfigurationError(f"measured state does not fit the robot: {exc}") from None
+        if q.shape != self._q_shape or v.shape != self._v_shape:
             raise ConfigurationError(
-                f"measured state does not fit the robot: {exc}; expected base position (3), "
-                f"quaternion xyzw (4), linear and angular velocity (3 each) and one position and "
-                f"velocity per name in joint_names ({len(state.joint_names)})"
-            ) from None
-        if not (math.isfinite(sum(q.tolist())) and math.isfinite(sum(v.tolist()))):
-            bad = [
-                n for n, x in zip(self._names(state), [*q, *v], strict=True) if not math.isfinite(x)
-            ]
-            raise ConfigurationError(f"measured state has non-finite entries: {bad}")
-        return q.copy(), v.copy()
+                f"measured state gives q of shape {q.shape} and v of shape {v.shape}; expected "
+                f"base position (3), quaternion xyzw (4), linear and angular velocity (3 each) "
+                f"and one position and velocity per name in joint_names "
+                f"({len(state.joint_names)})"
+            )
+        return q, v
 
-    def _joint_index(self, names: tuple[str, ...]) -> np.ndarray:
+    def _joint_index(self, names: tuple[str, ...]) -> np.ndarray | slice:
         position = {name: i for i, name in enumerate(names)}
         if len(position) != len(names):
             raise ConfigurationError(f"measured joint names repeat a joint: {names}")
         missing = [j for j in self._torso if j not in position]
         if missing:
             raise UnknownNameError("measured joint", missing[0], names)
-        index = np.array([position[j] for j in self._torso], dtype=int)
+        order = [position[j] for j in self._torso]
+        index: np.ndarray | slice = (
+            slice(None) if order == list(range(len(names))) else np.array(order, dtype=int)
+        )
         self._joint_maps[names] = index
         return index
-
-    def _names(self, state: MeasuredState) -> list[str]:
-        base_q = ["p_x", "p_y", "p_z", "quat_x", "quat_y", "quat_z", "quat_w"]
-        base_v = ["v_x", "v_y", "v_z", "omega_x", "omega_y", "omega_z"]
-        return [*base_q, *self._torso, *base_v, *(f"{j} rate" for j in self._torso)]
 
 
 #: Statuses whose u already satisfies the allocator's limits (the QP's answers).

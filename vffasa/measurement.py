@@ -70,17 +70,20 @@ class Contacts:
         stance: Names of the feet in contact, in the order of the rows below.
         positions: Their world positions (k, 3) [m].
         normals: Unit contact normals in {w} (k, 3) (the ground's, pointing up).
+        level: Whether every normal is +z (level ground): the allocator then builds its cones
+            about +z without reading ``normals``.
     """
 
     stance: tuple[str, ...]
     positions: np.ndarray
     normals: np.ndarray
+    level: bool = False
 
     @classmethod
     def flat(cls, stance: Sequence[str], positions: np.ndarray) -> Contacts:
         """Contacts on level ground (every normal +z)."""
         positions = np.asarray(positions, dtype=float).reshape(len(stance), 3)
-        return cls(tuple(stance), positions, np.tile([0.0, 0.0, 1.0], (len(stance), 1)))
+        return cls(tuple(stance), positions, np.tile([0.0, 0.0, 1.0], (len(stance), 1)), True)
 
     def check(self) -> None:
         """Raise :class:`StanceError` on repeated feet, wrong shapes or non-finite entries."""

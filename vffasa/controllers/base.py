@@ -71,8 +71,9 @@ class Reference:
         q_d = np.asarray(q_d, dtype=float)
         v_d = np.array(q_d_dot, dtype=float)
         a_d = np.array(q_d_ddot, dtype=float)
-        rpy, rpy_dot = q_d[0:3], v_d[0:3].copy()
-        if rpy_dot.any() or a_d[0:3].any():
+        rates = v_d[0:3].tolist() + a_d[0:3].tolist()
+        if any(rates):  # level, non-turning references (most of a run) need no conversion
+            rpy, rpy_dot = q_d[0:3], v_d[0:3].copy()
             J = pin.rpy.computeRpyJacobian(rpy, pin.ReferenceFrame.WORLD)
             J_dot = pin.rpy.computeRpyJacobianTimeDerivative(rpy, rpy_dot, pin.ReferenceFrame.WORLD)
             v_d[0:3] = J @ rpy_dot

@@ -134,6 +134,7 @@ class RigidPlant:
             raise ScenarioError(str(exc)) from None
         self.robot = robot
         self.terrain = terrain
+        self._foot_names = robot.foot_names
         self.model = robot.model.copy()
         if not gravity:
             self.model.gravity = pin.Motion.Zero()
@@ -180,8 +181,8 @@ class RigidPlant:
     def contacts(self) -> Contacts:
         """The stance feet the plant has now, with their true world points and normals."""
         mask = self.stance
-        names = tuple(f for f, s in zip(self.robot.foot_names, mask.tolist(), strict=True) if s)
-        return Contacts(names, self.anchors[mask], self.normals[mask])
+        names = tuple(f for f, s in zip(self._foot_names, mask.tolist(), strict=True) if s)
+        return Contacts(names, self.anchors[mask], self.normals[mask], self.terrain is None)
 
     # ------------------------------------------------------------------ contact changes
     def lift_off(self, foot: int) -> None:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from vffasa.control_step import StepResult
 from vffasa.measurement import Contacts, MeasuredState
 from vffasa.robot import Robot
 from vffasa.sim.noise import NoiseModel, VelocityFilter, VelocitySource
@@ -42,7 +41,7 @@ class Sensors:
         self.noise = noise
         self.velocity = velocity
         self.filter = VelocityFilter(robot.model, period, cutoff)
-        self.feet = robot.foot_names
+        self._joints = robot.torso_joints
 
     def start(self, plant: RigidPlant) -> None:
         """Start the velocity filter from the plant's state."""
@@ -50,22 +49,13 @@ class Sensors:
 
     def measure(self, plant: RigidPlant) -> tuple[MeasuredState, Contacts]:
         """The measured joint state and the stance feet at their measured world points."""
-        state = self.noise.measure(plant.measure())
-        if self.velocity is VelocitySource.FILTERED:
-            q = np.concatenate([state.base_position, state.base_quaternion, state.joint_positions])
-            v = self.filter.update(q)
-            state = MeasuredState(
-                state.base_position,
-                state.base_quaternion,
-                v[0:3],
-                v[3:6],
-                state.joint_names,
-                state.joint_positions,
-                v[6:],
-            )
+        q = self.noise.measure_configuration(plant.q)
+        v = self.filter.update(q) if self.velocity is VelocitySource.FILTERED else plant.v
+        state = MeasuredState.from_arrays(q, v, self._joints)
         true = plant.contacts()
-        return state, Contacts(true.stance, self.noise.measure_feet(true.positions), true.normals)
+        feet = self.noise.measure_feet(true.positions)
+        return state, Contacts(true.stance, feet, true.normals, true.level)
 
-    def actuate(self, out: StepResult) -> tuple[np.ndarray, np.ndarray]:
+    def actuate(self, forces: np.ndarray, torques: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Foot forces (n_feet, 3) and torso torques with actuation noise (what the plant gets)."""
-        return self.noise.actuate(out.force_map(self.feet), out.torso_torques)
+        return self.noise.actuate(forces, torques)

@@ -104,10 +104,7 @@ def simulate(
         :mod:`vffasa.sim.health`).
     """
     period = control_period(control_rate, dt)
-    try:
-        velocity = VelocitySource.parse(velocity)
-    except OptionError as exc:
-        raise ScenarioError(str(exc)) from None
+    velocity = _velocity_source(velocity)
     plant_robot = plant_robot or robot
     mu = scenario.terrain.mu if scenario.terrain is not None else mu
     plant = RigidPlant(plant_robot, mu=mu, dt=dt, terrain=scenario.terrain, ideal=ideal_contacts)
@@ -123,8 +120,8 @@ def simulate(
     falls = FallDetector(robot.standing_height, scenario.terrain)
     reference, pushes = scenario.reference_function(robot), PushSchedule(scenario, plant_robot)
     weights = WeightSchedule(allocator.weights, scenario)
-    nv, n_feet, nj = robot.nv, len(robot.feet), robot.n_torso
-    command = (np.zeros(nv), np.zeros(6 + nj), np.zeros((n_feet, 3)), np.zeros(nj))
+    nv, feet, nj = robot.nv, robot.foot_names, robot.n_torso
+    command = (np.zeros(nv), np.zeros(6 + nj), np.zeros((len(feet), 3)), np.zeros(nj))
     actuated = command[2], command[3]
     end_status, message = "ok", ""
     for k in range(n_steps):
@@ -142,13 +139,9 @@ def simulate(
             except VFFASAError as exc:
                 end_status, message = "failed", f"t = {t:.3f} s: {exc}"
                 break
-            actuated = sensors.actuate(out)
-            command = (
-                out.u_hat,
-                out.virtual_force.paper,
-                out.force_map(robot.foot_names),
-                out.torso_torques,
-            )
+            forces = out.force_map(feet)
+            actuated = sensors.actuate(forces, out.torso_torques)
+            command = (out.u_hat, out.virtual_force.paper, forces, out.torso_torques)
             recorder.control_tick(k, out.status, out.compute_time)
             disturbance.control_tick(out)
         external = pushes.at(t)
@@ -166,36 +159,37 @@ def simulate(
                 obs(k, recorder.run())
     if progress is not None:
         progress(1.0)
-    if end_status == "ok":  # not fallen: is it physically sensible? (counts and sizes, no clocks)
-        health = assess(
-            recorder.run().arrays,
-            robot.mass,
-            STATUS_CODES,
+    settings: dict[str, object] = {"noise": noise, "seed": seed, "dt": dt, "mu": mu}
+    cutoff = velocity_cutoff if velocity is VelocitySource.FILTERED else None
+    settings.update(control_rate=control_rate, velocity=velocity.value, velocity_cutoff=cutoff)
+    settings["ideal_contacts"] = plant.ideal
+    return _finish(recorder, step, robot, plant_robot, scenario, settings, end_status, message)
+
+
+def _finish(
+    recorder: RunRecorder,
+    step: ControlStep,
+    robot: Robot,
+    plant_robot: Robot,
+    scenario: Scenario,
+    settings: dict[str, object],
+    status: str,
+    message: str,
+) -> Run:
+    """The run log with its metadata; a run that did not fall is first checked for sense.
+
+    A run still "ok" ends ``diverged`` or ``unconverged`` when its state, effort or solver counts
+    leave physical sense (:func:`vffasa.sim.health.assess`: counts and sizes, never clocks).
+    """
+    if status == "ok":
+        controller = step.controller
+        unconverged, solves = (
             getattr(controller, "unconverged", 0),
             getattr(controller, "solves", 0),
         )
-        end_status, message = health.status, health.message
-    settings: dict[str, object] = {
-        "noise": noise,
-        "seed": seed,
-        "dt": dt,
-        "control_rate": control_rate,
-        "mu": mu,
-    }
-    return recorder.run(
-        _metadata(
-            robot,
-            plant_robot,
-            step,
-            scenario,
-            settings,
-            velocity,
-            velocity_cutoff,
-            end_status,
-            message,
-            plant.ideal,
-        )
-    )
+        health = assess(recorder.run().arrays, robot.mass, STATUS_CODES, unconverged, solves)
+        status, message = health.status, health.message
+    return recorder.run(_metadata(robot, plant_robot, step, scenario, settings, status, message))
 
 
 class _DisturbanceLog:
@@ -257,6 +251,13 @@ class _DisturbanceLog:
                 a["d_actuation"][k] = truth.actuation(q, generalized, self.delivered)
 
 
+def _velocity_source(velocity: VelocitySource | str) -> VelocitySource:
+    try:
+        return VelocitySource.parse(velocity)
+    except OptionError as exc:
+        raise ScenarioError(str(exc)) from None
+
+
 def control_period(control_rate: float, dt: float) -> int:
     """Plant steps per control tick, ``1 / (control_rate dt)``.
 
@@ -278,11 +279,8 @@ def _metadata(
     step: ControlStep,
     scenario: Scenario,
     settings: dict[str, object],
-    velocity: VelocitySource,
-    velocity_cutoff: float,
     status: str,
     message: str,
-    ideal_contacts: bool = False,
 ) -> dict[str, object]:
     """The run's metadata: models, parameters, scenario, settings, end status, versions."""
     metadata: dict[str, object] = {
@@ -300,14 +298,7 @@ def _metadata(
         "controller": step.controller.parameters(),
         "allocator": step.allocator.parameters(),
         "scenario": scenario.describe(),
-        "noise": settings["noise"],
-        "seed": settings["seed"],
-        "dt": settings["dt"],
-        "control_rate": settings["control_rate"],
-        "velocity": velocity.value,
-        "velocity_cutoff": velocity_cutoff if velocity is VelocitySource.FILTERED else None,
-        "mu": settings["mu"],
-        "ideal_contacts": ideal_contacts,
+        **settings,
         "status": status,
         "message": message,
         "status_codes": list(STATUS_CODES),
