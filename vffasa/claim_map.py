@@ -43,6 +43,7 @@ from vffasa.claims import CLAIMS, judge_claims
 from vffasa.errors import VFFASAError
 from vffasa.experiment import RunSpec, allocator_mu
 from vffasa.metrics import fault_reduction
+from vffasa.paper import ALLOCATOR_CONE_MARGIN
 from vffasa.sim.log import atomic_write
 from vffasa.sweep import run_id, run_sweep
 
@@ -197,7 +198,7 @@ def cell_specs(condition: Condition, seed: int, robot: str = "crocodile") -> dic
     a = condition.allocator
     ideal = condition.mu == IDEAL
     mu = PAPER_MU if ideal else float(condition.mu)
-    allocator_params = {"mu": allocator_mu(PAPER_MU)} if a == "qp" else {}
+    allocator_params = {"mu": allocator_mu(PAPER_MU, ALLOCATOR_CONE_MARGIN)} if a == "qp" else {}
     diagonal = condition.model == "diagonal"
 
     def spec(controller: str, scenario: str) -> RunSpec:
@@ -496,8 +497,8 @@ def render_markdown(result: ClaimMapResult, heading: str = "##", reading: str = 
         f" claim holds in a cell (✓) when it holds in at least {need} of the {n} seeds (the"
         " count is the number of seeds in which it held). 'ideal' is the rigid plant that"
         " applies every commanded foot force exactly (no slip, a foot may pull); the QP keeps"
-        f" the paper's μ = {PAPER_MU} in every cell (its cone inside it by the library's default"
-        f" margin, at {allocator_mu(PAPER_MU):g}). The controller model is that of VF-FASA,"
+        f" the paper's μ = {allocator_mu(PAPER_MU, ALLOCATOR_CONE_MARGIN):g} in every cell, as the"
+        " reproduction's tables do. The controller model is that of VF-FASA,"
         " DC-PD and VF-MPC alike; VF-MPC is the default one (Riccati terminal cost). Claims are"
         " judged by `vffasa.claims.judge_claims`, as in the tables above.",
         "",

@@ -311,7 +311,8 @@ def reproduce(
             grid on the corrected reading, the claims' runs on the published one), "corrected"
             or "published" (the whole grid on that reading alone).
         full: Run the full claim map (:data:`vffasa.claim_map.FULL`, 5 seeds) instead of its
-            compact slice (:data:`vffasa.claim_map.COMPACT`), under each reading run; ``quick``
+            compact slice (:data:`vffasa.claim_map.COMPACT`, on the first reading only), under each
+            reading run; ``quick``
             runs neither.
 
     Returns:
@@ -397,8 +398,8 @@ def reproduce(
 
     timing = _timing_pass(quick, seed, bar, READINGS[primary])
     claim_maps: dict[str, Any] = {}
-    if not quick:
-        for r in readings:
+    if not quick:  # the compact slice on the first reading; --full: the whole grid on each
+        for r in readings if full else readings[:1]:
             grid = replace(FULL if full else COMPACT, robot=READINGS[r])
             folder = out / "claim-map" if r == primary else out / "claim-map" / r
             claim_maps[r] = run_claim_map(grid, folder, workers=workers, progress=progress)
