@@ -30,7 +30,7 @@ def test_full_grid_is_the_issue_s_grid() -> None:
     for key, spec in runs.items():
         assert key == spec.key
         assert spec.push_force == (0.0, 75.0, 0.0) and spec.seed == 3 and spec.noise == "low"
-        assert spec.ideal_contacts and spec.allocator_params == {"mu": allocator_mu(0.5)}
+        assert spec.ideal_contacts and spec.allocator_params == {"mu": 0.5}  # the paper's mu
         model_based = spec.controller != "mf-pd"
         assert spec.controller_params == ({"diagonal_inertia": True} if model_based else {})
     pinv = cm.cell_specs(cm.Condition(0.7, 100.0, "pinv", "full"), 0)["vf-fasa/pinv/low"]

@@ -59,10 +59,9 @@ from vffasa.sim.mujoco_model import MuJoCoSettings
 from vffasa.sim.mujoco_plant import MuJoCoPlant
 from vffasa.sim.noise import NoiseModel
 from vffasa.sim.plant import PlantStep
-from vffasa.sim.recorder import STATUS_CODES, RunRecorder
+from vffasa.sim.recorder import RunRecorder, run_metadata
 from vffasa.sim.scenarios import Scenario
 from vffasa.sim.schedules import PushSchedule, WeightSchedule
-from vffasa.state import state_names
 
 __all__ = ["mujoco_scenario", "simulate_mujoco"]
 
@@ -340,43 +339,28 @@ def _metadata(
     status: str,
     message: str,
 ) -> dict[str, object]:
-    metadata: dict[str, object] = {
-        "robot": robot.name,
-        "urdf": str(robot.urdf_path),
-        "plant": plant.name,
-        "plant_robot": robot.name,
-        "torso_joints": list(robot.torso_joints),
-        "foot_names": list(robot.foot_names),
-        "feet": {f.name: f.frame for f in robot.feet},
-        "reference_q": robot.reference_configuration[7:].tolist(),
-        "full_joint_names": list(plant.map.joint_names),
-        "state_names": list(state_names(robot.torso_joints)),
-        "standing_height": robot.standing_height,
-        "start_height": scenario.start_height,
-        "mass": robot.mass,
-        "controller": step.controller.parameters(),
-        "allocator": step.allocator.parameters(),
-        "scenario": scenario.describe(),
-        "noise": noise,
-        "seed": seed,
-        "dt": dt,
-        "control_rate": 1.0 / dt,
-        "velocity": "true",
-        "velocity_cutoff": None,
-        "mu": mu,
-        "mujoco": {
-            "settings": {f: getattr(plant.mj.settings, f) for f in MuJoCoSettings.__slots__},
-            "ground_offset": plant.mj.ground_offset,
-            "dropped_inertials": list(plant.mj.dropped_inertials),
-        },
-        "leg_gains": {f: getattr(legs.gains, f) for f in LegGains.__slots__},
-        "status": status,
-        "message": message,
-        "status_codes": list(STATUS_CODES),
-        "versions": {**package_versions(), "mujoco": _mujoco_version()},
-    }
-    if scenario.terrain is not None:
-        metadata["terrain"] = scenario.terrain.describe()
+    metadata = run_metadata(robot, step, scenario, plant.name, status, message)
+    metadata.update(
+        {
+            "plant_robot": robot.name,
+            "full_joint_names": list(plant.map.joint_names),
+            "start_height": scenario.start_height,
+            "noise": noise,
+            "seed": seed,
+            "dt": dt,
+            "control_rate": 1.0 / dt,
+            "velocity": "true",
+            "velocity_cutoff": None,
+            "mu": mu,
+            "mujoco": {
+                "settings": {f: getattr(plant.mj.settings, f) for f in MuJoCoSettings.__slots__},
+                "ground_offset": plant.mj.ground_offset,
+                "dropped_inertials": list(plant.mj.dropped_inertials),
+            },
+            "leg_gains": {f: getattr(legs.gains, f) for f in LegGains.__slots__},
+            "versions": {**package_versions(), "mujoco": _mujoco_version()},
+        }
+    )
     return metadata
 
 

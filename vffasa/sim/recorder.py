@@ -14,14 +14,16 @@ from typing import Protocol
 import numpy as np
 
 from vffasa.allocation.base import AllocationStatus, Weights
+from vffasa.control_step import ControlStep
 from vffasa.controllers.base import Reference
 from vffasa.limits import check_log_fits
 from vffasa.robot import Robot
 from vffasa.sim.log import Run
 from vffasa.sim.plant import PlantStep
-from vffasa.state import base_rotation, paper_configuration, paper_from_pinocchio
+from vffasa.sim.scenarios import Scenario
+from vffasa.state import base_rotation, paper_configuration, paper_from_pinocchio, state_names
 
-__all__ = ["STATUS_CODES", "RunRecorder"]
+__all__ = ["STATUS_CODES", "RunRecorder", "run_metadata"]
 
 #: Allocation status ↔ the integer code stored in logs (-1: no control tick at that sample).
 STATUS_CODES: tuple[str, ...] = tuple(s.value for s in AllocationStatus)
@@ -148,3 +150,44 @@ class RunRecorder:
     def run(self, metadata: dict[str, object] | None = None) -> Run:
         """The log of the steps recorded so far (views of the preallocated arrays)."""
         return Run({name: arr[: self.steps] for name, arr in self.arrays.items()}, metadata or {})
+
+
+def run_metadata(
+    robot: Robot,
+    step: ControlStep,
+    scenario: Scenario,
+    plant: str,
+    status: str,
+    message: str,
+) -> dict[str, object]:
+    """What every run log says of its models and run: the part both plants' loops share.
+
+    Args:
+        robot: The controller's model.
+        step: The control step (its controller's and allocator's parameters).
+        scenario: The scenario run.
+        plant: The plant's name ("rigid", "mujoco").
+        status: The run's end status.
+        message: Why it ended, when not "ok".
+    """
+    metadata: dict[str, object] = {
+        "robot": robot.name,
+        "urdf": str(robot.urdf_path),
+        "plant": plant,
+        "torso_joints": list(robot.torso_joints),
+        "foot_names": list(robot.foot_names),
+        "feet": {f.name: f.frame for f in robot.feet},
+        "reference_q": robot.reference_configuration[7:].tolist(),
+        "state_names": list(state_names(robot.torso_joints)),
+        "standing_height": robot.standing_height,
+        "mass": robot.mass,
+        "controller": step.controller.parameters(),
+        "allocator": step.allocator.parameters(),
+        "scenario": scenario.describe(),
+        "status": status,
+        "message": message,
+        "status_codes": list(STATUS_CODES),
+    }
+    if scenario.terrain is not None:
+        metadata["terrain"] = scenario.terrain.describe()
+    return metadata

@@ -52,11 +52,10 @@ from vffasa.sim.health import assess
 from vffasa.sim.log import Run, package_versions
 from vffasa.sim.noise import NoiseModel, VelocitySource
 from vffasa.sim.plant import ExternalForce, RigidPlant
-from vffasa.sim.recorder import STATUS_CODES, RunRecorder
+from vffasa.sim.recorder import STATUS_CODES, RunRecorder, run_metadata
 from vffasa.sim.scenarios import Scenario
 from vffasa.sim.schedules import PushSchedule, WeightSchedule
 from vffasa.sim.sensors import Sensors
-from vffasa.state import state_names
 
 __all__ = ["FALL_TILT", "STATUS_CODES", "control_period", "simulate"]
 
@@ -283,27 +282,6 @@ def _metadata(
     message: str,
 ) -> dict[str, object]:
     """The run's metadata: models, parameters, scenario, settings, end status, versions."""
-    metadata: dict[str, object] = {
-        "robot": robot.name,
-        "urdf": str(robot.urdf_path),
-        "plant_robot": plant_robot.name,
-        "plant": RigidPlant.name,
-        "torso_joints": list(robot.torso_joints),
-        "foot_names": list(robot.foot_names),
-        "feet": {f.name: f.frame for f in robot.feet},
-        "reference_q": robot.reference_configuration[7:].tolist(),
-        "state_names": list(state_names(robot.torso_joints)),
-        "standing_height": robot.standing_height,
-        "mass": robot.mass,
-        "controller": step.controller.parameters(),
-        "allocator": step.allocator.parameters(),
-        "scenario": scenario.describe(),
-        **settings,
-        "status": status,
-        "message": message,
-        "status_codes": list(STATUS_CODES),
-        "versions": package_versions(),
-    }
-    if scenario.terrain is not None:
-        metadata["terrain"] = scenario.terrain.describe()
+    metadata = run_metadata(robot, step, scenario, RigidPlant.name, status, message)
+    metadata.update(settings, plant_robot=plant_robot.name, versions=package_versions())
     return metadata
