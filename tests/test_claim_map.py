@@ -6,7 +6,6 @@ import pytest
 
 from vffasa import claim_map as cm
 from vffasa.errors import VFFASAError
-from vffasa.experiment import allocator_mu
 from vffasa.sweep import flatten_metrics, run_id
 
 
