@@ -10,9 +10,13 @@ over any URDF, on Pinocchio and ProxSuite.
 * :mod:`vffasa.robot` / :mod:`vffasa.robots` — the reduced model of any URDF, built-in robots;
 * :mod:`vffasa.fasa`, :mod:`vffasa.controllers` — FASA design, VF-FASA and the baselines;
 * :mod:`vffasa.allocation` — the mapping matrix, the weighted pseudoinverse, the QP;
+* :mod:`vffasa.observers` — the generalized-momentum disturbance observer;
 * :class:`vffasa.ControlStep` — one real-time step (measured state in, forces and torques out);
-* :mod:`vffasa.sim`, :mod:`vffasa.metrics`, :mod:`vffasa.experiment` — simulation and metrics;
-* :mod:`vffasa.reproduce`, :mod:`vffasa.sweep`, :mod:`vffasa.tune`, :mod:`vffasa.bench` — studies;
+  :mod:`vffasa.leg_mapping`, :mod:`vffasa.leg_control` — its leg layers (massless, full body);
+* :mod:`vffasa.sim`, :mod:`vffasa.metrics`, :mod:`vffasa.experiment` — simulation (the rigid
+  plant and MuJoCo) and metrics; :mod:`vffasa.table2` — the Table II readings' measures;
+* :mod:`vffasa.reproduce`, :mod:`vffasa.claim_map`, :mod:`vffasa.claims`, :mod:`vffasa.sweep`,
+  :mod:`vffasa.tune`, :mod:`vffasa.bench` — studies;
 * :mod:`vffasa.viz` — the meshcat viewer and the figures (imported on first use);
 * :mod:`vffasa.cli` — the ``vffasa`` command (every argparse line);
 * :mod:`vffasa.paper` — the paper's numbers; :mod:`vffasa.poles_io` — poles files;
