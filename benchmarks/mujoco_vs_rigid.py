@@ -25,6 +25,7 @@ import numpy as np
 
 import vffasa
 from vffasa.allocation import make_allocator
+from vffasa.bench import machine_info
 from vffasa.controllers import make_controller
 from vffasa.experiment import allocator_mu
 from vffasa.metrics import crawl_metrics, fault_reduction, run_metrics
@@ -163,7 +164,7 @@ def main(out: Path) -> dict[str, object]:
         }
         print("fault/crawl", plant, json.dumps(extra[plant], default=float), flush=True)
     results["fault_crawl"] = extra
-    results["machine"] = "2-core AMD EPYC, shared with 5 other sessions"
+    results["machine"] = machine_info()  # CPU, cores, load average, versions
     out.write_text(json.dumps(results, indent=2, default=float))
     _print_table(results)
     return results
