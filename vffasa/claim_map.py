@@ -29,7 +29,6 @@ counts (:meth:`ClaimMapResult.as_dict`).
 
 from __future__ import annotations
 
-import io
 import math
 import time
 from collections.abc import Mapping
@@ -538,6 +537,8 @@ def write_figure(result: ClaimMapResult, path: str | Path) -> Path | None:
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+
+        from vffasa.viz.plots import save_figure
     except ImportError:
         return None
     g = result.grid
@@ -572,9 +573,7 @@ def write_figure(result: ClaimMapResult, path: str | Path) -> Path | None:
         fontsize=10,
     )
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    plt.close(fig)
-    path = Path(path)
-    atomic_write(path, buf.getvalue())
-    return path
+    try:
+        return save_figure(fig, path)  # atomically, as every figure of the package
+    finally:
+        plt.close(fig)

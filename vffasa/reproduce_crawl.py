@@ -6,14 +6,12 @@ the Fig. 7(e) analogue (:func:`plot_crawl_forces`) and returns its metrics.
 
 from __future__ import annotations
 
-import io
 import time
 import warnings
 from pathlib import Path
 from typing import Any
 
 from vffasa.experiment import RunSpec, execute
-from vffasa.sim.log import atomic_write
 
 __all__ = ["crawl_reproduction", "plot_crawl_forces"]
 
@@ -27,6 +25,8 @@ def plot_crawl_forces(run: Any, path: str | Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from vffasa.viz.plots import save_figure
 
     t = run["t"]
     feet = run.foot_names
@@ -60,12 +60,10 @@ def plot_crawl_forces(run: Any, path: str | Path) -> Path:
     ax.legend(loc="upper right", fontsize=8)
     ax.set_xlim(float(t[0]), float(t[-1]))
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    plt.close(fig)
-    path = Path(path)
-    atomic_write(path, buf.getvalue())
-    return path
+    try:
+        return save_figure(fig, path)  # atomically, as every figure of the package
+    finally:
+        plt.close(fig)
 
 
 def crawl_reproduction(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
