@@ -31,8 +31,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -40,11 +40,13 @@ import numpy as np
 
 from vffasa.claims import CLAIMS, judge_claims
 from vffasa.errors import VFFASAError
-from vffasa.experiment import RunSpec, allocator_mu
+from vffasa.experiment import DEFAULT_CONE_MARGIN, RunSpec, allocator_mu
 from vffasa.metrics import fault_reduction
-from vffasa.paper import ALLOCATOR_CONE_MARGIN
+from vffasa.paper import ALLOCATOR_CONE_MARGIN, CONTROLLER_PARAMS
+from vffasa.reproduce_mujoco import PLANT_ROBOT as MUJOCO_ROBOT
+from vffasa.reproduce_mujoco import START_FRACTION as MUJOCO_START_FRACTION
 from vffasa.sim.log import atomic_write
-from vffasa.sweep import run_id, run_sweep
+from vffasa.sweep import SweepResult, SweepSession, run_id, run_sweep
 
 __all__ = [
     "ALLOCATORS",
@@ -53,6 +55,9 @@ __all__ = [
     "HOLD_FRACTION",
     "IDEAL",
     "MODELS",
+    "MUJOCO_COMPACT",
+    "MUJOCO_FULL",
+    "PLANTS",
     "CellResult",
     "ClaimGrid",
     "ClaimMapError",
@@ -60,6 +65,8 @@ __all__ = [
     "Condition",
     "cell_specs",
     "evaluate",
+    "finish_claim_map",
+    "open_claim_map",
     "render_markdown",
     "run_claim_map",
     "threshold",
@@ -74,11 +81,12 @@ PAPER_MU = 0.5
 ALLOCATORS = ("pinv", "qp")
 #: Controller models: the paper's diagonal of M (section IV) and the full M.
 MODELS = ("diagonal", "full")
+#: Plants a map can run on.
+PLANTS = ("rigid", "mujoco")
 #: Share of seeds in which a claim must hold for it to hold in a cell (4 of 5).
 HOLD_FRACTION = 0.8
 #: Controllers of the ``paper`` runs of a cell (those :func:`judge_claims` compares).
 PAPER_RUN_CONTROLLERS = ("vf-fasa", "mf-pd", "dc-pd", "vf-mpc")
-_MODEL_BASED = frozenset({"vf-fasa", "dc-pd", "vf-mpc"})
 _FAULT_SCENARIOS = ("fault-nominal", "fault-leg", "fault-torso")
 _NOISE = "low"
 
@@ -96,12 +104,14 @@ class Condition:
         push_n: Push magnitude [N] (+y, literal newtons).
         allocator: "pinv" or "qp".
         model: "diagonal" or "full" (controller model of the model-based controllers).
+        plant: "rigid" (the reduced model on point feet) or "mujoco" (the whole URDF).
     """
 
     mu: float | str
     push_n: float
     allocator: str
     model: str
+    plant: str = "rigid"
 
     @property
     def mu_label(self) -> str:
@@ -110,9 +120,10 @@ class Condition:
 
     @property
     def key(self) -> str:
-        """Identifier such as ``qp/full/100N/mu=0.7`` (or ``.../ideal``)."""
+        """Identifier such as ``qp/full/100N/mu=0.7`` (``.../ideal``; ``...@mujoco``)."""
         mu = IDEAL if self.mu == IDEAL else f"mu={float(self.mu):g}"
-        return f"{self.allocator}/{self.model}/{self.push_n:g}N/{mu}"
+        key = f"{self.allocator}/{self.model}/{self.push_n:g}N/{mu}"
+        return key if self.plant == "rigid" else f"{key}@{self.plant}"
 
 
 @dataclass(frozen=True)
@@ -126,7 +137,9 @@ class ClaimGrid:
         models: Subset of :data:`MODELS`.
         seeds: Noise seeds.
         robot: Built-in robot of every run (e.g. one reading of Table II: ``crocodile``,
-            ``crocodile-published``).
+            ``crocodile-published``; ``crocodile-full`` on MuJoCo).
+        plant: "rigid" (the reduced model on point feet, :mod:`vffasa.sim.plant`) or "mujoco"
+            (the whole URDF, :mod:`vffasa.sim.mujoco_loop`; no :data:`IDEAL`).
     """
 
     mus: tuple[float | str, ...]
@@ -135,8 +148,16 @@ class ClaimGrid:
     models: tuple[str, ...] = MODELS
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     robot: str = "crocodile"
+    plant: str = "rigid"
 
     def __post_init__(self) -> None:
+        if self.plant not in PLANTS:
+            raise ClaimMapError(f"claim map: plant {self.plant!r}; expected one of {PLANTS}")
+        if self.plant != "rigid" and IDEAL in self.mus:
+            raise ClaimMapError(
+                f"claim map: plant mu 'ideal' on the {self.plant} plant; the ideal plant is a"
+                " rigid-plant option (expected numbers > 0)"
+            )
         for name in ("mus", "pushes_n", "allocators", "models", "seeds"):
             if not getattr(self, name):
                 raise ClaimMapError(f"claim map: {name} is empty; expected at least one value")
@@ -156,7 +177,7 @@ class ClaimGrid:
     def conditions(self) -> list[Condition]:
         """Every cell, allocator-major, then model, push and μ."""
         return [
-            Condition(mu, float(p), a, m)
+            Condition(mu, float(p), a, m, self.plant)
             for a in self.allocators
             for m in self.models
             for p in self.pushes_n
@@ -180,6 +201,7 @@ class ClaimGrid:
             "models": list(self.models),
             "seeds": list(self.seeds),
             "robot": self.robot,
+            "plant": self.plant,
         }
 
 
@@ -187,21 +209,45 @@ class ClaimGrid:
 FULL = ClaimGrid(mus=(0.5, 0.6, 0.7, 0.8, 1.0, IDEAL), pushes_n=(50.0, 75.0, 100.0))
 #: The compact slice of the default ``vffasa reproduce``.
 COMPACT = ClaimGrid(mus=(0.5, 0.7, 1.0, IDEAL), pushes_n=(100.0,), seeds=(0,))
+#: The MuJoCo row of the full map: ``crocodile-full`` on MuJoCo at μ = 0.5 and 1.0 with a 100-N
+#: push, the QP and the paper's controller model (the baselines of the plant comparison,
+#: :mod:`vffasa.reproduce_mujoco`, run with the QP), 5 seeds.
+MUJOCO_FULL = ClaimGrid(
+    mus=(0.5, 1.0),
+    pushes_n=(100.0,),
+    allocators=("qp",),
+    models=("diagonal",),
+    robot=MUJOCO_ROBOT,
+    plant="mujoco",
+)
+#: The MuJoCo row of the default ``vffasa reproduce``: :data:`MUJOCO_FULL` with seed 0.
+MUJOCO_COMPACT = replace(MUJOCO_FULL, seeds=(0,))
 
 
 def cell_specs(condition: Condition, seed: int, robot: str = "crocodile") -> dict[str, RunSpec]:
     """The runs of one cell and seed: the ``paper`` runs of four controllers, three fault runs.
 
-    Keys: "controller/allocator/low" and "fault-…/vf-fasa/allocator/low" (:attr:`RunSpec.key`).
+    On the rigid plant the QP allocates with the paper's μ = 0.5 (cone margin
+    :data:`vffasa.paper.ALLOCATOR_CONE_MARGIN`, as the reproduction's tables); on MuJoCo with
+    the plant comparison's settings (:mod:`vffasa.reproduce_mujoco`: the QP's cone 10 % inside
+    the paper's μ, (1 − 0.1) × 0.5 = 0.45, since a soft contact creeps at the cone's edge; every
+    run starts at 0.8 × the standing height). In both the allocator's μ stays that of μ = 0.5
+    whatever the plant's: the plant's friction is the swept quantity, the controller's design
+    is not.
+
+    Keys: "controller/allocator/low" and "fault-…/vf-fasa/allocator/low" (:attr:`RunSpec.key`,
+    without the plant's suffix).
     """
     a = condition.allocator
     ideal = condition.mu == IDEAL
     mu = PAPER_MU if ideal else float(condition.mu)
-    allocator_params = {"mu": allocator_mu(PAPER_MU, ALLOCATOR_CONE_MARGIN)} if a == "qp" else {}
+    mujoco = condition.plant == "mujoco"
+    margin = DEFAULT_CONE_MARGIN if mujoco else ALLOCATOR_CONE_MARGIN
+    allocator_params = {"mu": allocator_mu(PAPER_MU, margin)} if a == "qp" else {}
     diagonal = condition.model == "diagonal"
 
     def spec(controller: str, scenario: str) -> RunSpec:
-        params = {"diagonal_inertia": True} if diagonal and controller in _MODEL_BASED else {}
+        params = dict(CONTROLLER_PARAMS.get(controller, {})) if diagonal else {}
         return RunSpec(
             controller,
             a,
@@ -213,7 +259,10 @@ def cell_specs(condition: Condition, seed: int, robot: str = "crocodile") -> dic
             allocator_params=dict(allocator_params),
             push_force=(0.0, float(condition.push_n), 0.0),
             mu=mu,
+            cone_margin=margin,
             ideal_contacts=ideal,
+            plant=condition.plant,
+            start_fraction=MUJOCO_START_FRACTION if mujoco else None,
         )
 
     out = {f"{c}/{a}/{_NOISE}": spec(c, "paper") for c in PAPER_RUN_CONTROLLERS}
@@ -390,14 +439,51 @@ def run_claim_map(
     Returns:
         The map, with the sweep's counts and wall time.
     """
-    out = Path(out)
     start = time.perf_counter()
     sweep = run_sweep(
-        grid.specs(), out, workers=workers, resume=True, progress=progress, plots=False
+        grid.specs(), Path(out), workers=workers, resume=True, progress=progress, plots=False
     )
+    return _judge_and_write(grid, sweep, time.perf_counter() - start, figure)
+
+
+def open_claim_map(grid: ClaimGrid, out: str | Path, *, progress: bool = True) -> SweepSession:
+    """Open (or resume) a map's sweep directory for a caller that runs the runs itself.
+
+    ``vffasa reproduce`` runs the map's :attr:`SweepSession.tasks` in its own process pool,
+    beside (and shared with) its other runs, hands each result to :meth:`SweepSession.add`, and
+    ends with :func:`finish_claim_map`. The directory is then what :func:`run_claim_map` leaves.
+    """
+    return SweepSession(grid.specs(), Path(out), resume=True, progress=progress)
+
+
+def finish_claim_map(
+    grid: ClaimGrid,
+    session: SweepSession,
+    *,
+    wall_time_s: float = 0.0,
+    figure: bool = True,
+    workers: int = 0,
+) -> ClaimMapResult:
+    """Close a session of :func:`open_claim_map`, judge the map, write its table (and figure).
+
+    Args:
+        grid: The map's grid (that of the session).
+        session: The open session, every task of which has been run or given up.
+        wall_time_s: Wall time the caller spent on the map [s] (shared with its other runs).
+        figure: Write ``claim_map.png`` (skipped without matplotlib).
+        workers: Worker processes that ran the tasks.
+    """
+    sweep = session.close(plots=False, workers=workers, backend="reproduce")
+    return _judge_and_write(grid, sweep, wall_time_s, figure)
+
+
+def _judge_and_write(
+    grid: ClaimGrid, sweep: SweepResult, wall_time_s: float, figure: bool
+) -> ClaimMapResult:
+    out = sweep.out
     by_id = {str(r["run_id"]): r for r in sweep.rows}
     result = evaluate(grid, by_id)
-    result.wall_time_s = time.perf_counter() - start
+    result.wall_time_s = wall_time_s
     result.executed, result.skipped = sweep.executed, sweep.skipped
     md = out / "claim_map.md"
     atomic_write(md, render_markdown(result).encode())
@@ -435,7 +521,7 @@ def threshold(
     order = sorted(result.grid.mus, key=lambda mu: math.inf if mu == IDEAL else float(mu))
     found: float | str | None = None
     for mu in reversed(order):
-        cell = result.cell(Condition(mu, float(push_n), allocator, model))
+        cell = result.cell(Condition(mu, float(push_n), allocator, model, result.grid.plant))
         ok = all(cell.holds.values()) if claim is None else cell.holds[claim]
         if not ok:
             break
@@ -454,9 +540,9 @@ def _where(result: ClaimMapResult, a: str, m: str, p: float, claim: str | None) 
         mu
         for mu in result.grid.mus
         if (
-            all(result.cell(Condition(mu, float(p), a, m)).holds.values())
+            all(result.cell(Condition(mu, float(p), a, m, result.grid.plant)).holds.values())
             if claim is None
-            else result.cell(Condition(mu, float(p), a, m)).holds[claim]
+            else result.cell(Condition(mu, float(p), a, m, result.grid.plant)).holds[claim]
         )
     ]
     if not held:
@@ -474,8 +560,34 @@ def verdict(result: ClaimMapResult) -> list[str]:
             each = "; ".join(
                 f"{_SHORT.get(c, c)} {_where(result, a, m, p, c)}" for c in result.claims
             )
-            lines.append(f"{a}, {m} model, {p:g} N push: all claims hold {every} ({each})")
+            where = "" if result.grid.plant == "rigid" else f"{_plant_name(result.grid)}, "
+            lines.append(f"{where}{a}, {m} model, {p:g} N push: all claims hold {every} ({each})")
     return lines
+
+
+def _plant_name(grid: ClaimGrid) -> str:
+    """``MuJoCo (crocodile-full)``, or ``rigid plant (crocodile)``."""
+    name = "MuJoCo" if grid.plant == "mujoco" else f"{grid.plant} plant"
+    return f"{name} ({grid.robot})"
+
+
+def _settings_text(grid: ClaimGrid) -> str:
+    """How the map's plant and allocator are set (a sentence of its Markdown)."""
+    if grid.plant == "mujoco":
+        return (
+            f" On MuJoCo (`{grid.robot}`: the whole URDF, legs with mass, soft contacts) with the"
+            " plant comparison's settings: every run starts at"
+            f" {MUJOCO_START_FRACTION:g} × the standing height, and the QP keeps μ ="
+            f" {allocator_mu(PAPER_MU, DEFAULT_CONE_MARGIN):g} (the paper's μ with its cone"
+            f" {DEFAULT_CONE_MARGIN:.0%} inside, as a soft contact creeps at the edge) in every"
+            " cell."
+        )
+    return (
+        " 'ideal' is the rigid plant that applies every commanded foot force exactly (no slip, a"
+        " foot may pull); the QP keeps the paper's μ ="
+        f" {allocator_mu(PAPER_MU, ALLOCATOR_CONE_MARGIN):g} in every cell, as the reproduction's"
+        " tables do."
+    )
 
 
 def render_markdown(result: ClaimMapResult, heading: str = "##", reading: str = "") -> str:
@@ -494,10 +606,8 @@ def render_markdown(result: ClaimMapResult, heading: str = "##", reading: str = 
         "",
         f"Plant friction μ × push × allocator × controller model, {n} seed(s) at low noise; a"
         f" claim holds in a cell (✓) when it holds in at least {need} of the {n} seeds (the"
-        " count is the number of seeds in which it held). 'ideal' is the rigid plant that"
-        " applies every commanded foot force exactly (no slip, a foot may pull); the QP keeps"
-        f" the paper's μ = {allocator_mu(PAPER_MU, ALLOCATOR_CONE_MARGIN):g} in every cell, as the"
-        " reproduction's tables do. The controller model is that of VF-FASA,"
+        " count is the number of seeds in which it held)." + _settings_text(g) + " The controller"
+        " model is that of VF-FASA,"
         " DC-PD and VF-MPC alike; VF-MPC is the default one (Riccati terminal cost). Claims are"
         " judged by `vffasa.claims.judge_claims`, as in the tables above.",
         "",
@@ -516,7 +626,7 @@ def render_markdown(result: ClaimMapResult, heading: str = "##", reading: str = 
             for p in g.pushes_n:
                 cells = []
                 for mu in g.mus:
-                    c = result.cell(Condition(mu, float(p), a, m))
+                    c = result.cell(Condition(mu, float(p), a, m, result.grid.plant))
                     mark = "✓" if c.holds[claim] else "✗"
                     extra = "" if c.complete else f" ({c.evaluated} run)"
                     cells.append(f"{mark} {c.counts[claim]}/{n}{extra}")
@@ -526,8 +636,16 @@ def render_markdown(result: ClaimMapResult, heading: str = "##", reading: str = 
     return "\n".join(lines)
 
 
-def write_figure(result: ClaimMapResult, path: str | Path) -> Path | None:
+def write_figure(
+    result: ClaimMapResult, path: str | Path, also: Sequence[ClaimMapResult] = ()
+) -> Path | None:
     """``claims × conditions``: one panel per allocator and model, the share of seeds per cell.
+
+    Args:
+        result: The map.
+        path: The PNG to write (atomically).
+        also: More maps drawn below it, one panel per allocator and model each (the MuJoCo
+            row beside the rigid plant's map).
 
     Returns:
         The path, or ``None`` when matplotlib is missing.
@@ -541,36 +659,38 @@ def write_figure(result: ClaimMapResult, path: str | Path) -> Path | None:
         from vffasa.viz.plots import save_figure
     except ImportError:
         return None
-    g = result.grid
-    groups = _groups(result)
-    cols = [(p, mu) for p in g.pushes_n for mu in g.mus]
-    n = len(g.seeds)
+    maps = [result, *also]
+    panels = [(r, a, m) for r in maps for a, m in _groups(r)]
+    widest = max(len(r.grid.pushes_n) * len(r.grid.mus) for r in maps)
     fig, axes = plt.subplots(
-        len(groups),
+        len(panels),
         1,
-        figsize=(max(6.0, 0.55 * len(cols) + 3.5), 1.9 * len(groups) + 0.8),
+        figsize=(max(6.0, 0.55 * widest + 3.5), 1.9 * len(panels) + 0.8),
         squeeze=False,
     )
-    for ax, (a, m) in zip(axes[:, 0], groups, strict=True):
-        share = np.zeros((len(result.claims), len(cols)))
+    for ax, (r, a, m) in zip(axes[:, 0], panels, strict=True):
+        g = r.grid
+        n = len(g.seeds)
+        cols = [(p, mu) for p in g.pushes_n for mu in g.mus]
+        share = np.zeros((len(r.claims), len(cols)))
         for j, (p, mu) in enumerate(cols):
-            cell = result.cell(Condition(mu, float(p), a, m))
-            for i, claim in enumerate(result.claims):
+            cell = r.cell(Condition(mu, float(p), a, m, g.plant))
+            for i, claim in enumerate(r.claims):
                 share[i, j] = cell.counts[claim] / n
                 mark = "✓" if cell.holds[claim] else "✗"
                 ax.text(j, i, mark, ha="center", va="center", fontsize=8)
         ax.imshow(share, cmap="RdYlGn", vmin=0.0, vmax=1.0, aspect="auto")
-        ax.set_yticks(range(len(result.claims)))
-        ax.set_yticklabels([_SHORT.get(c, c) for c in result.claims], fontsize=7)
+        ax.set_yticks(range(len(r.claims)))
+        ax.set_yticklabels([_SHORT.get(c, c) for c in r.claims], fontsize=7)
         ax.set_xticks(range(len(cols)))
         ax.set_xticklabels(
             [f"{IDEAL if mu == IDEAL else f'μ={mu:g}'}\n{p:g} N" for p, mu in cols], fontsize=6
         )
-        ax.set_title(f"{a}, {m} controller model", fontsize=9)
+        ax.set_title(
+            f"{_plant_name(g)}: {a}, {m} controller model, share of {n} seed(s)", fontsize=9
+        )
     fig.suptitle(
-        f"Where the paper's claims hold, {g.robot} (share of {n} seed(s); ✓: ≥ "
-        f"{HOLD_FRACTION:.0%})",
-        fontsize=10,
+        f"Where the paper's claims hold (✓: in ≥ {HOLD_FRACTION:.0%} of the seeds)", fontsize=10
     )
     fig.tight_layout()
     try:

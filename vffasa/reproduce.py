@@ -36,12 +36,22 @@ import platform
 import time
 import warnings
 from collections.abc import Callable, Mapping
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from vffasa.claim_map import COMPACT, FULL, render_markdown, run_claim_map
+from vffasa.claim_map import (
+    COMPACT,
+    FULL,
+    MUJOCO_COMPACT,
+    MUJOCO_FULL,
+    ClaimGrid,
+    ClaimMapResult,
+    finish_claim_map,
+    open_claim_map,
+    render_markdown,
+    write_figure,
+)
 from vffasa.claims import CLAIMS, judge_claims
 from vffasa.controllers import CONTROLLERS as CONTROLLER_REGISTRY
 from vffasa.controllers import make_controller
@@ -53,14 +63,15 @@ from vffasa.errors import (
 )
 from vffasa.experiment import RunSpec, build_robot, execute
 from vffasa.limits import check_seed
-from vffasa.metrics import fault_reduction, step_time_stats
-from vffasa.orphans import exit_when_parent_dies
+from vffasa.metrics import fault_reduction
 from vffasa.progress import ProgressBar
 from vffasa.reproduce_crawl import crawl_reproduction
+from vffasa.reproduce_jobs import Job, JobResult, add_job, estimate_cost, run_jobs, share_key
 from vffasa.reproduce_mujoco import plant_log_path, plant_metrics, plant_specs, run_plant_job
 from vffasa.reproduce_mujoco import render_plant_section as render_mujoco_section
 from vffasa.robots import load as load_robot
 from vffasa.sim.log import Run, atomic_write, check_writable_directory, package_versions
+from vffasa.sweep import SweepSession, flatten_metrics
 from vffasa.table2 import PAPER_PUSH_FORCES, model_coupling, run_extras
 
 __all__ = [
@@ -72,7 +83,7 @@ __all__ = [
     "render_report",
     "reproduce",
 ]
-from vffasa.reproduce_report import claim_reasons, render_report
+from vffasa.reproduce_report import claim_reasons, render_report, render_schedule
 from vffasa.reproduce_setup import (
     ALLOCATORS,
     CONTROLLERS,
@@ -84,6 +95,7 @@ from vffasa.reproduce_setup import (
     PAPER_CONE_MARGIN,
     PAPER_CONTROLLER_PARAMS,
     PAPER_FAULT,
+    PAPER_PUSH,
     READING_TEXT,
     READINGS,
     TABLE2_CHOICES,
@@ -140,6 +152,7 @@ def _specs(
                         robot=robot,
                         controller_params=params,
                         cone_margin=PAPER_CONE_MARGIN,
+                        push_force=PAPER_PUSH,
                     )
                 )
     if not quick:  # our library default beside the paper's controller model
@@ -157,6 +170,7 @@ def _specs(
                         controller_params=full,
                         label=FULL_M,
                         cone_margin=PAPER_CONE_MARGIN,
+                        push_force=PAPER_PUSH,
                     )
                 )
         # The paper's controller model with the momentum observer (its default bandwidth).
@@ -176,6 +190,7 @@ def _specs(
                         controller_params=observed,
                         label=OBSERVER,
                         cone_margin=PAPER_CONE_MARGIN,
+                        push_force=PAPER_PUSH,
                     )
                 )
     fault_params = _controller_params("vf-fasa")
@@ -198,6 +213,7 @@ def _specs(
                         controller_params=params,
                         label=label,
                         cone_margin=PAPER_CONE_MARGIN,
+                        push_force=PAPER_PUSH,
                     )
                 )
     return specs
@@ -209,27 +225,118 @@ def _run_job(spec: RunSpec, log_path: str | None) -> tuple[RunSpec, dict[str, An
     return spec, metrics
 
 
-def _timing_pass(
-    quick: bool, seed: int, progress: ProgressBar | None, robot: str = "crocodile"
-) -> dict[str, Any]:
-    """Serial step-time measurement of each controller × allocator over the 4-s ``paper`` run."""
+_cost = estimate_cost
+
+#: Key of the claim map's MuJoCo row in ``metrics["claim_map"]`` (beside the readings' maps).
+MUJOCO_MAP = "mujoco"
+#: Metrics a section adds to a run's (:func:`_run_job`, :func:`run_plant_job`); a claim map's
+#: rows leave them out, so a row is the same whichever section's job ran it.
+_SECTION_EXTRAS = frozenset(
+    {
+        "extras",
+        "wall_s",
+        "cpu_s",
+        "relaxed_pct",
+        "weight_ratio",
+        "max_slip_mm",
+        "leg_share_pct",
+        "plant",
+        "log",
+    }
+)
+#: The sections of the job, in the order their runs are asked for (a shared run counts for the
+#: first section that asked for it).
+SECTIONS = ("main", "plant", "crawl", "claim", "figure")
+
+
+def _ready_figures(
+    waiting: list[_Figure], results: Mapping[str, Mapping[str, Any]], primary: str
+) -> list[Job]:
+    """The waiting figures whose runs are all in, as jobs (removed from ``waiting``)."""
+    ready = [f for f in waiting if all(k in results[r] for r, k in f.needs)]
+    jobs = []
+    for fig in ready:
+        waiting.remove(fig)
+        data = fig.data(results[primary]) if fig.data is not None else None
+        jobs.append(
+            Job(
+                f"figure:{fig.png.name}",
+                _draw,
+                (fig.kind, str(fig.png), fig.logs, data),
+                _FIGURE_COST,
+                [("figure", "", str(fig.png))],
+            )
+        )
+    return jobs
+
+
+#: A figure goes before every run still waiting (it is the job's serial tail otherwise).
+_FIGURE_COST = 1e6
+
+
+def _run_claim_job(spec: RunSpec) -> tuple[RunSpec, dict[str, Any]]:
+    """A claim-map run that no other section needs: no log, the run's metrics only."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, metrics = execute(spec)
+    return spec, metrics
+
+
+def _failed(res: JobResult) -> dict[str, Any]:
+    """A run whose job raised: status "failed" and the exception."""
+    return {"status": "failed", "message": res.error}
+
+
+def _claim_row(metrics: Mapping[str, Any], res: JobResult) -> dict[str, Any]:
+    """The sweep row of a claim-map run (as :func:`vffasa.sweep.execute_task` makes it)."""
+    row = flatten_metrics({k: v for k, v in metrics.items() if k not in _SECTION_EXTRAS})
+    row.setdefault("status", "ok")
+    row.setdefault("message", "")
+    return {**row, "attempts": 1, "wall_time_s": res.wall_s, "worker": res.worker}
+
+
+class _SectionLedger:
+    """Runs, executed jobs and CPU time per section of the job (``metrics["schedule"]``)."""
+
+    def __init__(self) -> None:
+        self.asked: dict[str, int] = dict.fromkeys(SECTIONS, 0)
+        self.executed: dict[str, int] = dict.fromkeys(SECTIONS, 0)
+        self.cpu_s: dict[str, float] = dict.fromkeys(SECTIONS, 0.0)
+        self.shared = 0
+
+    def add(self, job: Job, res: JobResult) -> None:
+        owner = job.consumers[0][0]
+        self.executed[owner] += 1
+        self.cpu_s[owner] += res.cpu_s
+        for consumer in job.consumers:
+            self.asked[consumer[0]] += 1
+        self.shared += len(job.consumers) - 1
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            name: {
+                "runs": self.asked[name],
+                "executed": self.executed[name],
+                "shared_from_earlier_sections": self.asked[name] - self.executed[name],
+                "cpu_s": self.cpu_s[name],
+            }
+            for name in SECTIONS
+        } | {"shared_runs": self.shared}
+
+
+def _timing(runs: Mapping[str, Mapping[str, Any]], quick: bool) -> dict[str, Any]:
+    """Table III: each controller × allocator's step times, from the main grid's low-noise runs.
+
+    The main grid's runs already measure every control step (``step_time`` of
+    :func:`vffasa.metrics.run_metrics`, after 10 warm-up steps); running them a second time,
+    serially, for the table cost a tenth of the job with one core idle.
+    """
     out: dict[str, Any] = {}
     for c in ("vf-fasa", "mf-pd") if quick else CONTROLLERS:
         for a in ALLOCATORS:
-            spec = RunSpec(
-                c,
-                a,
-                "paper",
-                "low",
-                seed,
-                robot=robot,
-                controller_params=_controller_params(c),
-                cone_margin=PAPER_CONE_MARGIN,
-            )
-            run, _ = execute(spec)
-            out[f"{c}/{a}"] = step_time_stats(run["step_time"])
-            if progress is not None:
-                progress.update(1, f"timing {c}/{a}")
+            m = runs.get(f"{c}/{a}/low") or {}
+            if m.get("step_time"):
+                out[f"{c}/{a}"] = dict(m["step_time"])
     return out
 
 
@@ -339,7 +446,7 @@ def reproduce(
     (out / "runs").mkdir(parents=True, exist_ok=True)
     readings = ("corrected", "published") if table2 == "both" else (table2,)
     primary = readings[0]
-    jobs: list[tuple[str, RunSpec]] = []
+    jobs_main: list[tuple[str, RunSpec]] = []
     for reading in readings:
         noises = ("low",) if reading != primary else NOISES  # the claims' runs only
         for spec in _specs(quick, seed, poles, READINGS[reading], noises):
@@ -353,56 +460,123 @@ def reproduce(
                 )
             ):
                 continue  # a smoke test: VF-FASA's paper runs under the second reading only
-            jobs.append((reading, spec))
-    n_timing = (2 if quick else len(CONTROLLERS)) * len(ALLOCATORS)
+            jobs_main.append((reading, spec))
     plant_jobs = [(s, str(plant_log_path(out, s))) for s in plant_specs(quick, seed)]
-    bar = ProgressBar(len(jobs) + len(plant_jobs) + n_timing + 1, "reproduce", enabled=progress)
     workers = workers or min(os.cpu_count() or 1, 4)
 
     results: dict[str, dict[str, dict[str, Any]]] = {r: {} for r in readings}
     logs: dict[str, dict[str, Path]] = {r: {} for r in readings}
 
-    def log_path(reading: str, spec: RunSpec) -> Path:
+    def log_file(reading: str, key: str) -> Path:
         folder = out / "runs" if reading == primary else out / "runs" / reading
-        folder.mkdir(parents=True, exist_ok=True)
-        return folder / (spec.key.replace("/", "_") + ".npz")
+        return folder / (key.replace("/", "_") + ".npz")
 
-    def record(reading: str, spec: RunSpec, run_metrics: dict[str, Any]) -> None:
-        results[reading][spec.key] = run_metrics
-        logs[reading][spec.key] = log_path(reading, spec)
-        label = spec.key if reading == primary else f"{reading}: {spec.key}"
-        bar.update(1, label)
-        if on_progress:
-            on_progress(label)
+    def log_path(reading: str, spec: RunSpec) -> Path:
+        path = log_file(reading, spec.key)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return path
 
-    crawl: dict[str, Any] = {}
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers, initializer=exit_when_parent_dies) as pool:
-            crawl_future = pool.submit(crawl_reproduction, str(out), quick)  # the longest job
-            plant_futures = [pool.submit(run_plant_job, *job) for job in plant_jobs]
-            futures = {pool.submit(_run_job, s, str(log_path(r, s))): r for r, s in jobs}
-            for fut in as_completed(futures):
-                spec, run_metrics = fut.result()
-                record(futures[fut], spec, run_metrics)
-            crawl = crawl_future.result()
-            bar.update(1, "crawl")
-            plant_results = [f.result() for f in plant_futures]
-    else:
-        for r, s in jobs:
-            spec, run_metrics = _run_job(s, str(log_path(r, s)))
-            record(r, spec, run_metrics)
-        crawl = crawl_reproduction(out, quick)
-        bar.update(1, "crawl")
-        plant_results = [run_plant_job(*job) for job in plant_jobs]
-    bar.update(len(plant_jobs), "rigid vs MuJoCo")
-
-    timing = _timing_pass(quick, seed, bar, READINGS[primary])
-    claim_maps: dict[str, Any] = {}
+    # Every section's runs as one job list: a run two sections ask for runs once. The sections
+    # that need a run's log (main grid, plant comparison) ask first, so their job runs it.
+    jobs: dict[str, Job] = {}
+    logs_of = {(r, s.key): log_path(r, s) for r, s in jobs_main}
+    for r, s in jobs_main:
+        add_job(jobs, share_key(s), ("main", r, s), _run_job, (s, str(logs_of[r, s.key])), _cost(s))
+    for s, path in plant_jobs:
+        add_job(jobs, share_key(s), ("plant", "", s), run_plant_job, (s, path), _cost(s))
+    crawl_spec = RunSpec("vf-fasa", "qp", "crawl", "low", cycles=1 if quick else 3)
+    add_job(
+        jobs,
+        "crawl-section",
+        ("crawl", "", crawl_spec),
+        crawl_reproduction,
+        (str(out), quick),
+        _cost(crawl_spec),
+    )
+    maps: dict[str, tuple[ClaimGrid, Path]] = {}
     if not quick:  # the compact slice on the first reading; --full: the whole grid on each
         for r in readings if full else readings[:1]:
-            grid = replace(FULL if full else COMPACT, robot=READINGS[r])
             folder = out / "claim-map" if r == primary else out / "claim-map" / r
-            claim_maps[r] = run_claim_map(grid, folder, workers=workers, progress=progress)
+            maps[r] = (replace(FULL if full else COMPACT, robot=READINGS[r]), folder)
+        maps[MUJOCO_MAP] = (MUJOCO_FULL if full else MUJOCO_COMPACT, out / "claim-map" / "mujoco")
+    sessions: dict[str, SweepSession] = {}
+    try:
+        for name, (grid, folder) in maps.items():
+            sessions[name] = session = open_claim_map(grid, folder, progress=False)
+            for index, s in session.tasks:
+                add_job(
+                    jobs, share_key(s), ("claim", name, s, index), _run_claim_job, (s,), _cost(s)
+                )
+        expected = {(r, s.key) for r, s in jobs_main}
+        waiting: list[_Figure] = []
+        if figures:  # each drawn in the pool as soon as the runs it shows are in
+            for fig in _figure_list(out, primary, readings, log_file):
+                fig.needs &= expected
+                if fig.needs:
+                    waiting.append(fig)
+        figure_files: list[Path] = []
+        figure_errors: list[str] = []
+        bar = ProgressBar(
+            sum(len(j.consumers) for j in jobs.values()) + len(waiting),
+            "reproduce",
+            enabled=progress,
+        )
+        crawl: dict[str, Any] = {}
+        plant_results: list[tuple[RunSpec, dict[str, Any]]] = []
+        sections = _SectionLedger()
+
+        def on_result(job: Job, res: JobResult) -> list[Job]:
+            nonlocal crawl
+            sections.add(job, res)
+            for consumer in job.consumers:
+                kind, name, spec = consumer[:3]
+                if kind == "figure":
+                    if res.error is None:
+                        figure_files.extend(Path(f) for f in res.value)
+                    else:
+                        figure_errors.append(f"{Path(spec).name}: {res.error}")
+                    bar.update(1, f"figure {Path(spec).name}")
+                    continue
+                if kind == "crawl":
+                    crawl = res.value if res.error is None else _failed(res)
+                    bar.update(1, "crawl")
+                    continue
+                metrics = dict(res.value[1]) if res.error is None else _failed(res)
+                if kind == "main":
+                    results[name][spec.key] = metrics
+                    logs[name][spec.key] = log_path(name, spec)
+                    label = spec.key if name == primary else f"{name}: {spec.key}"
+                elif kind == "plant":
+                    plant_results.append((spec, metrics))
+                    label = f"{spec.plant}: {spec.key}"
+                else:
+                    sessions[name].add(consumer[3], _claim_row(metrics, res))
+                    label = f"claim map ({name}): {spec.key}"
+                bar.update(1, label)
+                if on_progress:
+                    on_progress(label)
+            return _ready_figures(waiting, results, primary)
+
+        schedule = run_jobs(jobs.values(), workers, on_result)
+    except BaseException:
+        for session in sessions.values():
+            session.close(plots=False)  # keeps every finished row: --full resumes from them
+        raise
+    claim_maps: dict[str, ClaimMapResult] = {}
+    for name, (grid, _folder) in maps.items():
+        claim_maps[name] = finish_claim_map(
+            grid,
+            sessions[name],
+            wall_time_s=schedule["wall_s"],
+            figure=name not in (primary, MUJOCO_MAP),
+        )
+    if primary in claim_maps and figures:  # the MuJoCo row drawn under the first reading's map
+        png = write_figure(
+            claim_maps[primary], maps[primary][1] / "claim_map.png", also=[claim_maps[MUJOCO_MAP]]
+        )
+        if png is not None:
+            claim_maps[primary].files.append(png)
+    timing = _timing(results[primary], quick)
 
     by_reading = {r: _reading_metrics(r, results[r]) for r in readings}
     main = by_reading[primary]
@@ -445,6 +619,7 @@ def reproduce(
         "readings": by_reading,
         "claim_map": {r: cm.as_dict() for r, cm in claim_maps.items()},
         "mujoco": plant_metrics(plant_results, quick),
+        "schedule": {**schedule, "workers": workers, "sections": sections.as_dict()},
         "model_coupling": coupling,
         "paper": {"values": PAPER, "fault": PAPER_FAULT, "push_forces": PAPER_PUSH_FORCES},
         "claim_criteria": CLAIMS,
@@ -455,11 +630,14 @@ def reproduce(
             "versions": package_versions(),
         },
     }
-    files: list[Path] = []
-    if figures:
-        files.extend(_figures(out, logs[primary], metrics))
-        if "published" in readings and primary != "published":
-            files.extend(_virtual_force_figures(out, logs["published"], "published"))
+    files: list[Path] = sorted(figure_files)
+    if figure_errors:
+        metrics["figure_errors"] = figure_errors
+        warnings.warn(
+            "reproduce: figures not drawn: " + "; ".join(figure_errors),
+            RuntimeWarning,
+            stacklevel=2,
+        )
     if crawl.get("figure"):
         files.append(out / str(crawl["figure"]))
     metrics["wall_time_s"] = time.perf_counter() - t_start
@@ -469,8 +647,14 @@ def reproduce(
     report = render_report(metrics) + render_mujoco_section(metrics["mujoco"])
     if claim_maps:
         for r, cm in claim_maps.items():
-            report += "\n" + render_markdown(cm, reading=f"{r} reading, robot `{READINGS[r]}`")
+            reading = (
+                f"MuJoCo plant, robot `{cm.grid.robot}`"
+                if r == MUJOCO_MAP
+                else f"{r} reading, robot `{READINGS[r]}`"
+            )
+            report += "\n" + render_markdown(cm, reading=reading)
             files.extend(cm.files)
+    report += "\n" + render_schedule(metrics["schedule"])
     atomic_write(report_path, report.encode())
     all_logs = sorted(p for r in readings for p in logs[r].values())
     all_logs += [Path(p) for _, p in plant_jobs]
@@ -486,67 +670,130 @@ def _json_default(x: object) -> object:
     raise TypeError(f"not JSON-serializable: {type(x).__name__}")
 
 
-def _figures(out: Path, logs: Mapping[str, Path], metrics: Mapping[str, Any]) -> list[Path]:
-    """The Fig. 4–7 analogues."""
+def _draw(kind: str, png: str, logs: Mapping[str, str], data: Any = None) -> list[str]:
+    """Draw one figure of the report in a worker from run logs; the files written.
+
+    Args:
+        kind: "fig4" (time responses of ``logs`` by label), "fig5" (RMSE radar of ``data``:
+            label → RMSE, titled by ``logs["title"]``), "fig6" (virtual forces of
+            ``logs["run"]``) or "fig7" (``logs["nominal"]``, ``["leg"]``, ``["torso"]``).
+        png: Where to write it.
+        logs: The runs' log files.
+        data: What a figure takes from the metrics instead of a log.
+
+    Returns:
+        ``[png]``, or ``[]`` when a run it shows is missing or empty, or matplotlib is.
+    """
     try:
         import vffasa.viz.plots as plots
     except (ImportError, VFFASAError):  # matplotlib missing: no figures, said in the report
         return []
-    written: list[Path] = []
-
-    def load(key: str) -> Run | None:
-        path = logs.get(key)
-        return Run.load(path) if path is not None and path.is_file() else None
-
-    for a in ALLOCATORS:
-        for noise in NOISES:
-            runs = {
-                LABELS[c]: r
-                for c in CONTROLLERS
-                if (r := load(f"{c}/{a}/{noise}")) is not None and r.t.size
-            }
-            if runs:
-                written.append(plots.plot_time_responses(runs, out / f"fig4_{a}_{noise}.png"))
-        rmse = {}
-        for noise in NOISES:
-            for c in CONTROLLERS:
-                m = metrics["runs"].get(f"{c}/{a}/{noise}")
-                if m and m.get("tracking"):
-                    rmse[f"{LABELS[c]} ({noise})"] = m["tracking"]["rmse"]
-        if rmse:
-            written.append(
-                plots.plot_rmse_radar(rmse, out / f"fig5_rmse_{a}.png", title=f"RMSE 2–4 s, {a}")
-            )
-        vf = load(f"vf-fasa/{a}/low")
-        if vf is not None and vf.t.size:
-            written.append(plots.plot_virtual_forces(vf, out / f"fig6_virtual_forces_{a}.png"))
-        nominal = load(f"fault-nominal/vf-fasa/{a}/low")
-        leg = load(f"fault-leg/vf-fasa/{a}/low")
-        torso = load(f"fault-torso/vf-fasa/{a}/low")
-        if nominal is not None and leg is not None and torso is not None:
-            written.append(
-                plots.plot_weight_tuning(nominal, leg, torso, out / f"fig7_weights_{a}.png")
-            )
-    return written
-
-
-def _virtual_force_figures(out: Path, logs: Mapping[str, Path], reading: str) -> list[Path]:
-    """Fig. 6 analogues of one more reading (``fig6_virtual_forces_<alloc>_<reading>.png``)."""
-    try:
-        import vffasa.viz.plots as plots
-    except (ImportError, VFFASAError):
-        return []
-    written: list[Path] = []
-    for a in ALLOCATORS:
-        path = logs.get(f"vf-fasa/{a}/low")
-        if path is None or not path.is_file():
+    if kind == "fig5":
+        return [str(plots.plot_rmse_radar(data, png, title=logs["title"]))] if data else []
+    runs = {}
+    for label, path in logs.items():
+        if not Path(path).is_file():
             continue
         run = Run.load(path)
         if run.t.size:
-            written.append(
-                plots.plot_virtual_forces(run, out / f"fig6_virtual_forces_{a}_{reading}.png")
+            runs[label] = run
+    if kind == "fig4":
+        return [str(plots.plot_time_responses(runs, png))] if runs else []
+    if kind == "fig6":
+        return [str(plots.plot_virtual_forces(runs["run"], png))] if "run" in runs else []
+    if kind == "fig7" and len(runs) == 3:
+        return [str(plots.plot_weight_tuning(runs["nominal"], runs["leg"], runs["torso"], png))]
+    return []
+
+
+@dataclass
+class _Figure:
+    """A figure of the report waiting for its runs: drawn by :func:`_draw` once all are in.
+
+    Attributes:
+        kind, png, logs: :func:`_draw`'s arguments.
+        needs: ``(reading, key)`` of the runs it shows.
+        data: ``results → data`` for :func:`_draw` (the RMSE of Fig. 5), once the runs are in.
+    """
+
+    kind: str
+    png: Path
+    logs: dict[str, str]
+    needs: set[tuple[str, str]]
+    data: Callable[[Mapping[str, Mapping[str, Any]]], Any] | None = None
+
+
+def _figure_list(
+    out: Path, primary: str, readings: tuple[str, ...], path: Callable[[str, str], Path]
+) -> list[_Figure]:
+    """The Fig. 4–7 analogues (and Fig. 6 of the published reading), with the runs each needs.
+
+    Args:
+        out: Output directory.
+        primary: The first reading run (its runs are the figures').
+        readings: Every reading run.
+        path: ``(reading, key) → log path`` of a main-grid run.
+    """
+    figs: list[_Figure] = []
+    p = primary
+    for a in ALLOCATORS:
+        for noise in NOISES:
+            keys = {LABELS[c]: f"{c}/{a}/{noise}" for c in CONTROLLERS}
+            figs.append(
+                _Figure(
+                    "fig4",
+                    out / f"fig4_{a}_{noise}.png",
+                    {label: str(path(p, k)) for label, k in keys.items()},
+                    {(p, k) for k in keys.values()},
+                )
             )
-    return written
+
+        def rmse(results: Mapping[str, Mapping[str, Any]], a: str = a) -> dict[str, Any]:
+            out_: dict[str, Any] = {}
+            for noise in NOISES:
+                for c in CONTROLLERS:
+                    m = results.get(f"{c}/{a}/{noise}")
+                    if m and m.get("tracking"):
+                        out_[f"{LABELS[c]} ({noise})"] = m["tracking"]["rmse"]
+            return out_
+
+        figs.append(
+            _Figure(
+                "fig5",
+                out / f"fig5_rmse_{a}.png",
+                {"title": f"RMSE 2–4 s, {a}"},
+                {(p, f"{c}/{a}/{n}") for c in CONTROLLERS for n in NOISES},
+                rmse,
+            )
+        )
+        figs.append(
+            _Figure(
+                "fig6",
+                out / f"fig6_virtual_forces_{a}.png",
+                {"run": str(path(p, f"vf-fasa/{a}/low"))},
+                {(p, f"vf-fasa/{a}/low")},
+            )
+        )
+        faults = {n: f"fault-{n}/vf-fasa/{a}/low" for n in ("nominal", "leg", "torso")}
+        figs.append(
+            _Figure(
+                "fig7",
+                out / f"fig7_weights_{a}.png",
+                {n: str(path(p, k)) for n, k in faults.items()},
+                {(p, k) for k in faults.values()},
+            )
+        )
+        if "published" in readings and primary != "published":
+            key = f"vf-fasa/{a}/low"
+            figs.append(
+                _Figure(
+                    "fig6",
+                    out / f"fig6_virtual_forces_{a}_published.png",
+                    {"run": str(path("published", key))},
+                    {("published", key)},
+                )
+            )
+    return figs
 
 
 # ------------------------------------------------------------------ report

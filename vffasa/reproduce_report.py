@@ -24,7 +24,7 @@ from vffasa.reproduce_setup import (
 )
 from vffasa.table2 import PAPER_PUSH_FORCES
 
-__all__ = ["claim_reasons", "render_report"]
+__all__ = ["claim_reasons", "render_report", "render_schedule"]
 
 
 def _fmt(x: Any, digits: int = 3) -> str:
@@ -441,7 +441,10 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         "## Computation time (Table III)",
         "",
         "Full control step (measured state in → foot forces and torso torques out) over the 4-s "
-        f"`paper` scenario (low noise, {primary} reading) after 10 warm-up steps, run serially. "
+        f"`paper` scenario (low noise, {primary} reading) after 10 warm-up steps, measured in the "
+        "main grid's runs themselves (one run on each core of the job's pool, so another run "
+        "shares the machine with it; compare the controllers with each other, not across "
+        "machines). "
         "The paper's figures are MATLAB on an i7-9700.",
         "",
         row(
@@ -660,3 +663,39 @@ def _reading_section(
             )
         lines.append("")
     return lines
+
+
+_SECTION_NAMES = {
+    "main": "main grid (both Table II readings) and fault runs",
+    "plant": "rigid plant vs MuJoCo on `crocodile-full`",
+    "crawl": "crawl (Fig. 7(e))",
+    "claim": "claim map (rigid plant and MuJoCo row)",
+}
+
+
+def render_schedule(schedule: Mapping[str, Any]) -> str:
+    """The job's cost: runs per section, those shared with an earlier section, CPU time."""
+    sections = schedule.get("sections") or {}
+    lines = [
+        "## How long this took",
+        "",
+        f"One pool of {schedule.get('workers')} worker process(es) ran every section's runs, the"
+        " most expensive first (VF-MPC and MuJoCo runs cost several rigid VF-FASA runs); a run"
+        " two sections ask for ran once and serves both (the claim map's paper-setting cells are"
+        " the main grid's runs, its MuJoCo μ = 0.5 cell the plant comparison's), and Table III"
+        " takes its step times from the main grid's runs. "
+        f"{int(schedule.get('jobs', 0))} runs in {_fmt(schedule.get('wall_s'))} s of wall time,"
+        f" {_fmt(schedule.get('cpu_s'))} s of CPU in the workers.",
+        "",
+        "| section | runs asked for | run by this section | shared with an earlier one | CPU [s] |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for key, name in _SECTION_NAMES.items():
+        sec = sections.get(key)
+        if not sec:
+            continue
+        lines.append(
+            f"| {name} | {sec['runs']} | {sec['executed']} | "
+            f"{sec['shared_from_earlier_sections']} | {_fmt(sec['cpu_s'])} |"
+        )
+    return "\n".join(lines) + "\n"

@@ -21,6 +21,7 @@ __all__ = [
     "PAPER_CONE_MARGIN",
     "PAPER_CONTROLLER_PARAMS",
     "PAPER_FAULT",
+    "PAPER_PUSH",
     "READINGS",
     "READING_TEXT",
     "REPORT_ROWS",
@@ -71,3 +72,8 @@ PAPER_CONE_MARGIN = ALLOCATOR_CONE_MARGIN
 #: Controller parameters of the reproduction (:data:`vffasa.paper.CONTROLLER_PARAMS`), the
 #: paper-literal VF-MPC with VF-MPC's.
 PAPER_CONTROLLER_PARAMS = {**CONTROLLER_PARAMS, "vf-mpc-paper": CONTROLLER_PARAMS["vf-mpc"]}
+
+#: The paper's push (section IV): 100 N lateral (+y) from 1.0 to 1.5 s, in literal newtons. Given
+#: explicitly (the ``paper`` scenario's own push is scaled to the robot, by exactly 1 on the
+#: three-link crocodile) so a run is written the same way here and in the claim map's cells.
+PAPER_PUSH = (0.0, 100.0, 0.0)

@@ -54,11 +54,12 @@ from vffasa.sweep.backends import (
     DaskBackend,
     LocalBackend,
     make_backend,
+    worker_init,
 )
 from vffasa.sweep.grid import grid, specs_from_file, validate_spec
 from vffasa.sweep.parsing import parse_floats, parse_ints, parse_param
 from vffasa.sweep.rows import TIMING_COLUMNS, SweepError, execute_task, flatten_metrics, run_id
-from vffasa.sweep.run import SweepResult, run_sweep
+from vffasa.sweep.run import SweepResult, SweepSession, run_sweep
 from vffasa.sweep.summary import KEY_METRICS, summarize, summary_markdown, write_boxplots
 from vffasa.sweep.table import read_rows
 
@@ -72,6 +73,7 @@ __all__ = [
     "LocalBackend",
     "SweepError",
     "SweepResult",
+    "SweepSession",
     "execute_task",
     "flatten_metrics",
     "grid",
@@ -86,5 +88,6 @@ __all__ = [
     "summarize",
     "summary_markdown",
     "validate_spec",
+    "worker_init",
     "write_boxplots",
 ]

@@ -32,6 +32,7 @@ __all__ = [
     "check_backend_arguments",
     "check_workers",
     "make_backend",
+    "worker_init",
 ]
 
 #: Backend names accepted by :func:`make_backend`.
@@ -62,7 +63,12 @@ class Backend(Protocol):
         """Release the workers."""
 
 
-def _worker_init() -> None:
+def worker_init() -> None:
+    """Initializer of a sweep's worker processes (also of ``reproduce``'s pool).
+
+    Workers ignore SIGINT (the parent decides what an interrupt stops), exit when the parent
+    dies, and close the directory locks inherited from it.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt stops
     exit_when_parent_dies()  # no worker outlives a killed sweep
     close_inherited_locks()  # the sweep's directory lock belongs to the sweep, not its workers
@@ -115,7 +121,7 @@ class LocalBackend:
 
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_init)
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=worker_init)
         return self._pool
 
     def _drop_pool(self) -> None:
@@ -168,7 +174,7 @@ class LocalBackend:
             raise
 
     def _run_alone(self, spec: RunSpec, runner: Runner | None) -> Row:
-        with ProcessPoolExecutor(max_workers=1, initializer=_worker_init) as pool:
+        with ProcessPoolExecutor(max_workers=1, initializer=worker_init) as pool:
             try:
                 return {**pool.submit(execute_task, spec, runner).result(), "attempts": 2}
             except BrokenProcessPool:

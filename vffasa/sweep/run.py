@@ -20,7 +20,7 @@ from vffasa.sweep.rows import Row, Runner, SweepError, jsonable, param_columns, 
 from vffasa.sweep.summary import summarize, summary_markdown, write_boxplots
 from vffasa.sweep.table import Table, grid_rows, read_rows, write_parquet
 
-__all__ = ["DERIVED_FILES", "SweepResult", "run_sweep"]
+__all__ = ["DERIVED_FILES", "SweepResult", "SweepSession", "run_sweep"]
 
 #: Every file a sweep writes into its directory; ``--force`` removes them all before it starts.
 DERIVED_FILES: tuple[str, ...] = (
@@ -109,38 +109,32 @@ def run_sweep(
             (the message names its process).
         BackendError: The backend cannot be used.
     """
-    if not specs:
-        raise SweepError("the sweep has no runs")
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise SweepError(f"{out} exists and is not a directory")
     if isinstance(backend, str):
         check_backend_arguments(backend, workers, scheduler)
-    unique: dict[str, RunSpec] = {}
-    for spec in specs:
-        unique.setdefault(run_id(spec), spec)
-    ordered = list(unique.values())
-    index_of = {rid: i for i, rid in enumerate(unique)}
-    check_writable_directory(out, "--out")
-    lock = DirectoryLock(out).acquire()
+    session = SweepSession(
+        specs,
+        out,
+        resume=resume,
+        overwrite=overwrite,
+        rerun_failed=rerun_failed,
+        allow_grid_change=allow_grid_change,
+        progress=progress,
+    )
+    n_workers = 0
     try:
-        return _run_locked(
-            ordered,
-            index_of,
-            out,
-            backend=backend,
-            workers=workers,
-            scheduler=scheduler,
-            resume=resume,
-            overwrite=overwrite,
-            rerun_failed=rerun_failed,
-            allow_grid_change=allow_grid_change,
-            progress=progress,
-            plots=plots,
-            runner=runner,
-        )
+        if session.tasks:
+            be = make_backend(backend, workers, scheduler)
+            n_workers = be.workers
+            try:
+                be.run(session.tasks, runner, session.add)
+            finally:
+                if isinstance(backend, str):
+                    be.close()
     finally:
-        lock.release()
+        result = session.close(
+            plots=plots, workers=n_workers, backend=str(getattr(backend, "name", backend))
+        )
+    return result
 
 
 def _stored_grid(out: Path) -> list[str] | None:
@@ -156,100 +150,163 @@ def _stored_grid(out: Path) -> list[str] | None:
     return [str(r["run_id"]) for r in logged] if logged else None
 
 
-def _run_locked(
-    ordered: list[RunSpec],
-    index_of: dict[str, int],
-    out: Path,
-    *,
-    backend: str | Backend,
-    workers: int | None,
-    scheduler: str | None,
-    resume: bool,
-    overwrite: bool,
-    rerun_failed: bool,
-    allow_grid_change: bool,
-    progress: bool,
-    plots: bool,
-    runner: Runner | None,
-) -> SweepResult:
-    has_sweep = any((out / name).exists() for name in ("rows.jsonl", "runs.csv", "sweep.json"))
-    if has_sweep and not (resume or overwrite):
-        raise SweepError(f"{out} already holds a sweep; pass --resume to continue it or --force")
-    if resume and has_sweep and not allow_grid_change:
-        stored = _stored_grid(out)
-        if stored is not None and set(stored) != set(index_of):
-            common = len(set(stored) & set(index_of))
+class SweepSession:
+    """An open sweep directory: its lock, the rows it holds, and the table new rows go to.
+
+    :func:`run_sweep` is a session whose :attr:`tasks` a backend runs. A caller with its own
+    scheduler (``vffasa reproduce`` runs the claim map's runs in one pool with its other runs)
+    opens a session, runs :attr:`tasks` as it likes, hands each result to :meth:`add` and ends
+    with :meth:`close`; the directory is then the same as after :func:`run_sweep` (resumable,
+    one row per run).
+
+    Args:
+        specs: The runs; duplicates (by :func:`run_id`) are kept once.
+        out: The sweep's directory (created).
+        resume, overwrite, rerun_failed, allow_grid_change, progress: As :func:`run_sweep`.
+
+    Attributes:
+        specs: The runs without duplicates, in grid order.
+        index_of: Grid index of each run id.
+        tasks: ``(index, spec)`` of the runs still to be run.
+        skipped: Rows found done (resume).
+
+    Raises:
+        SweepError: As :func:`run_sweep`.
+    """
+
+    def __init__(
+        self,
+        specs: Sequence[RunSpec],
+        out: str | Path,
+        *,
+        resume: bool = False,
+        overwrite: bool = False,
+        rerun_failed: bool = False,
+        allow_grid_change: bool = False,
+        progress: bool = True,
+    ) -> None:
+        if not specs:
+            raise SweepError("the sweep has no runs")
+        self.out = Path(out)
+        if self.out.exists() and not self.out.is_dir():
+            raise SweepError(f"{self.out} exists and is not a directory")
+        unique: dict[str, RunSpec] = {}
+        for spec in specs:
+            unique.setdefault(run_id(spec), spec)
+        self.specs = list(unique.values())
+        self.index_of = {rid: i for i, rid in enumerate(unique)}
+        check_writable_directory(self.out, "--out")
+        self._lock = DirectoryLock(self.out).acquire()
+        try:
+            done = self._open(resume, overwrite, rerun_failed, allow_grid_change)
+        except BaseException:
+            self._lock.release()
+            raise
+        self.skipped = len(done)
+        self.tasks = [(i, s) for i, s in enumerate(self.specs) if i not in done]
+        self._start = time.perf_counter()
+        self._table = Table(self.out, done, self.index_of)
+        self._bar = ProgressBar(
+            len(self.tasks), label="sweep", enabled=progress and bool(self.tasks)
+        )
+        self._counts: Counter[str] = Counter()
+        self._closed = False
+
+    def _open(
+        self, resume: bool, overwrite: bool, rerun_failed: bool, allow_grid_change: bool
+    ) -> dict[int, Row]:
+        out = self.out
+        has_sweep = any((out / name).exists() for name in ("rows.jsonl", "runs.csv", "sweep.json"))
+        if has_sweep and not (resume or overwrite):
             raise SweepError(
-                f"{out} holds a sweep of another grid ({len(stored)} runs, {common} of them in "
-                f"this grid of {len(index_of)}); pass --allow-grid-change to resume it with this "
-                "grid, or --force to start afresh"
+                f"{out} already holds a sweep; pass --resume to continue it or --force"
             )
-    if overwrite and not resume:
-        for name in DERIVED_FILES:
-            (out / name).unlink(missing_ok=True)
-    done: dict[int, Row] = {}
-    if resume:
-        done = grid_rows(read_rows(out), index_of)
-        if rerun_failed:
-            done = {i: r for i, r in done.items() if r.get("status") != "failed"}
-    atomic_write(
-        out / "sweep.json",
-        json.dumps({"runs": [s.as_dict() for s in ordered]}, indent=1, default=jsonable).encode(),
-    )
-    tasks = [(i, s) for i, s in enumerate(ordered) if i not in done]
-    start = time.perf_counter()
-    own_backend = isinstance(backend, str)
-    table = Table(out, done, index_of)
-    bar = ProgressBar(len(tasks), label="sweep", enabled=progress and bool(tasks))
-    counts: Counter[str] = Counter()
+        if resume and has_sweep and not allow_grid_change:
+            stored = _stored_grid(out)
+            if stored is not None and set(stored) != set(self.index_of):
+                common = len(set(stored) & set(self.index_of))
+                raise SweepError(
+                    f"{out} holds a sweep of another grid ({len(stored)} runs, {common} of them "
+                    f"in this grid of {len(self.index_of)}); pass --allow-grid-change to resume "
+                    "it with this grid, or --force to start afresh"
+                )
+        if overwrite and not resume:
+            for name in DERIVED_FILES:
+                (out / name).unlink(missing_ok=True)
+        done: dict[int, Row] = {}
+        if resume:
+            done = grid_rows(read_rows(out), self.index_of)
+            if rerun_failed:
+                done = {i: r for i, r in done.items() if r.get("status") != "failed"}
+        atomic_write(
+            out / "sweep.json",
+            json.dumps(
+                {"runs": [s.as_dict() for s in self.specs]}, indent=1, default=jsonable
+            ).encode(),
+        )
+        return done
 
-    def on_result(index: int, result: Row) -> None:
-        row = {**param_columns(index, ordered[index]), **result}
-        table.add(row)
-        counts[str(row["status"])] += 1
-        bar.update(1, ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+    def add(self, index: int, result: Row) -> None:
+        """Record the result of the task at grid ``index`` (its row gets the spec's columns).
 
-    n_workers = 0
-    try:
-        if tasks:
-            be = make_backend(backend, workers, scheduler)
-            n_workers = be.workers
-            try:
-                be.run(tasks, runner, on_result)
-            finally:
-                if own_backend:
-                    be.close()
-    finally:
-        rows = table.close()
-        files = [table.csv_path, table.jsonl_path, out / "sweep.json"]
-        if write_parquet(out / "runs.parquet", table.columns, rows):
-            files.append(out / "runs.parquet")
-    wall = time.perf_counter() - start
-    summary = summarize(rows)
-    summary["sweep"] = {
-        "executed": len(tasks),
-        "skipped": len(done),
-        "wall_time_s": wall,
-        "workers": n_workers,
-        "backend": getattr(backend, "name", backend),
-        "runs_per_second": len(tasks) / wall if wall > 0 else None,
-    }
-    atomic_write(out / "summary.json", json.dumps(summary, indent=1, default=jsonable).encode())
-    atomic_write(out / "summary.md", summary_markdown(summary).encode())
-    files += [out / "summary.json", out / "summary.md"]
-    png = write_boxplots(out / "boxplots.png", rows) if plots and rows else None
-    if png is not None:
-        files.append(png)
-    else:
-        (out / "boxplots.png").unlink(missing_ok=True)  # a stale plot would disagree with the log
-    return SweepResult(
-        out=out,
-        rows=rows,
-        summary=summary,
-        executed=len(tasks),
-        skipped=len(done),
-        wall_time_s=wall,
-        workers=n_workers,
-        backend=str(getattr(backend, "name", backend)),
-        files=files,
-    )
+        Args:
+            index: The task's grid index (:attr:`tasks`).
+            result: ``status``, ``message``, ``attempts``, the flat metrics and the timing
+                columns (what :func:`vffasa.sweep.execute_task` returns, plus ``attempts``).
+        """
+        row = {**param_columns(index, self.specs[index]), **result}
+        self._table.add(row)
+        self._counts[str(row["status"])] += 1
+        self._bar.update(1, ", ".join(f"{k} {v}" for k, v in sorted(self._counts.items())))
+
+    def close(self, *, plots: bool = True, workers: int = 0, backend: str = "local") -> SweepResult:
+        """Write the tables in grid order, the summary and the plots; release the directory.
+
+        Args:
+            plots: Write ``boxplots.png``.
+            workers: Workers that ran the tasks (for the summary).
+            backend: Name of what ran them (for the summary).
+        """
+        if self._closed:
+            raise SweepError(f"the sweep in {self.out} is already closed")
+        self._closed = True
+        out = self.out
+        try:
+            rows = self._table.close()
+            files = [self._table.csv_path, self._table.jsonl_path, out / "sweep.json"]
+            if write_parquet(out / "runs.parquet", self._table.columns, rows):
+                files.append(out / "runs.parquet")
+            wall = time.perf_counter() - self._start
+            executed = sum(self._counts.values())
+            summary = summarize(rows)
+            summary["sweep"] = {
+                "executed": executed,
+                "skipped": self.skipped,
+                "wall_time_s": wall,
+                "workers": workers,
+                "backend": backend,
+                "runs_per_second": executed / wall if wall > 0 else None,
+            }
+            atomic_write(
+                out / "summary.json", json.dumps(summary, indent=1, default=jsonable).encode()
+            )
+            atomic_write(out / "summary.md", summary_markdown(summary).encode())
+            files += [out / "summary.json", out / "summary.md"]
+            png = write_boxplots(out / "boxplots.png", rows) if plots and rows else None
+            if png is not None:
+                files.append(png)
+            else:
+                (out / "boxplots.png").unlink(missing_ok=True)  # a stale plot would disagree
+        finally:
+            self._lock.release()
+        return SweepResult(
+            out=out,
+            rows=rows,
+            summary=summary,
+            executed=executed,
+            skipped=self.skipped,
+            wall_time_s=wall,
+            workers=workers,
+            backend=backend,
+            files=files,
+        )

@@ -1,0 +1,234 @@
+"""The runs of ``vffasa reproduce`` as one job list: shared between sections, longest first.
+
+``reproduce`` has sections — the main grid under each Table II reading, the crawl, the plant
+comparison (rigid vs MuJoCo), the claim map (rigid, and its MuJoCo row), the timing table — and
+several of them need the same run: the claim map's μ = 0.5, 100-N, paper-model cell *is* the
+main grid's low-noise pinv and QP runs and fault runs; its MuJoCo row at μ = 0.5 *is* the plant
+comparison's QP runs. This module runs each distinct run once and hands its result to every
+section that asked for it:
+
+* :func:`share_key` is a run's identity up to how it is written: two specs with the same key
+  simulate the same thing (the label is a report name; the crawl-only fields do not act
+  outside the crawl; the QP's μ is the same whether given or derived from the cone margin;
+  neither the cone margin nor the allocator's μ acts on the pseudoinverse).
+* :class:`Job` is one run (or the crawl section) with the sections that consume it;
+  :func:`add_job` merges a request into the job of its key.
+* :func:`run_jobs` runs the jobs on one process pool, the most expensive first
+  (:func:`estimate_cost`: VF-MPC and MuJoCo runs are several times a rigid VF-FASA run), so both
+  cores stay busy to the end instead of waiting on one long run started last; each result goes
+  to ``on_result`` as it arrives, which may add jobs (``reproduce`` draws each figure in the pool
+  as soon as the runs it shows are done, instead of all of them in this process at the end).
+
+The timing table (Table III) is taken from the main grid's runs' step times (their
+``step_time`` metrics), not from a second serial pass of the same runs.
+"""
+
+from __future__ import annotations
+
+import heapq
+import os
+import socket
+import time
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from vffasa.experiment import DEFAULT_CONE_MARGIN, RunSpec, allocator_mu
+from vffasa.sweep import run_id, worker_init
+
+__all__ = ["Job", "JobResult", "add_job", "estimate_cost", "run_jobs", "share_key"]
+
+_DEFAULTS = {f.name: f.default for f in fields(RunSpec)}
+_CRAWL_ONLY = ("terrain", "slope_deg", "slope_direction", "cycles")
+#: Rough CPU cost of a run relative to a rigid VF-FASA run of the same simulated length,
+#: measured on the 2-core Xeon here (a 4-s rigid VF-FASA run: ~0.5 s of CPU).
+_CONTROLLER_COST = {"vf-mpc": 4.0, "vf-mpc-paper": 1.3}
+_MUJOCO_COST = 4.0
+_OBSERVER_COST = 1.3
+
+
+def share_key(spec: RunSpec) -> str:
+    """A run's identity up to how its spec is written (see the module docstring).
+
+    Two specs with equal keys simulate the same run: the same robot, controller, allocator,
+    scenario, plant, noise and seed, with the same parameters in effect.
+    """
+    changes: dict[str, Any] = {"label": ""}
+    if spec.scenario != "crawl":
+        changes.update({name: _DEFAULTS[name] for name in _CRAWL_ONLY})
+    params = dict(spec.allocator_params)
+    if spec.allocator == "qp":
+        params.setdefault("mu", allocator_mu(spec.mu, spec.cone_margin))
+        params["mu"] = float(params["mu"])
+    changes.update(allocator_params=params, cone_margin=DEFAULT_CONE_MARGIN)
+    return run_id(replace(spec, **changes))
+
+
+def estimate_cost(spec: RunSpec) -> float:
+    """A run's CPU cost in units of a 4-s rigid VF-FASA run (for scheduling only).
+
+    Proportional to the simulated time (the scenario's 4 s, a crawl's cycles of 2.4 s plus its
+    standing, transition and closing phases), times the controller's and the plant's factors.
+    """
+    if spec.duration is not None:
+        seconds = float(spec.duration)
+    elif spec.scenario == "crawl":
+        seconds = 2.4 * (spec.cycles + 2)
+    else:
+        seconds = 4.0
+    cost = seconds / 4.0 * _CONTROLLER_COST.get(spec.controller, 1.0)
+    if spec.controller_params.get("observer"):
+        cost *= _OBSERVER_COST
+    if spec.plant == "mujoco":
+        cost *= _MUJOCO_COST
+    return cost
+
+
+@dataclass
+class Job:
+    """One run to execute, and who needs its result.
+
+    Attributes:
+        key: :func:`share_key` of its spec (or a name, for a job that is no single run).
+        fn: Picklable function run in a worker: ``fn(*args)`` returns the result.
+        args: Its arguments.
+        cost: :func:`estimate_cost` (larger first).
+        consumers: What each section needs to know to take the result (opaque here).
+    """
+
+    key: str
+    fn: Callable[..., Any]
+    args: tuple[Any, ...]
+    cost: float
+    consumers: list[Any] = field(default_factory=list)
+
+
+def add_job(
+    jobs: dict[str, Job],
+    key: str,
+    consumer: Any,
+    fn: Callable[..., Any],
+    args: tuple[Any, ...],
+    cost: float,
+) -> Job:
+    """Add a consumer to the job of ``key``; a new key makes a job that runs ``fn(*args)``.
+
+    The first request of a key decides what its job runs: a section that needs more of a run
+    than the others (its log, its extra metrics) asks first.
+
+    Args:
+        jobs: Jobs by key.
+        key: The run's :func:`share_key`.
+        consumer: What the section needs to take the result.
+        fn: The job's function, if the key is new (picklable, module level).
+        args: Its arguments.
+        cost: Its :func:`estimate_cost`.
+
+    Returns:
+        The job.
+    """
+    job = jobs.get(key)
+    if job is None:
+        job = jobs[key] = Job(key, fn, args, cost)
+    job.consumers.append(consumer)
+    return job
+
+
+@dataclass(frozen=True)
+class JobResult:
+    """What a worker returns for a job.
+
+    Attributes:
+        value: ``fn(*args)``, or ``None`` when it raised.
+        error: ``None``, or the exception's type, message and where it was raised.
+        wall_s: Wall time of the job [s].
+        cpu_s: CPU time of the worker process on it [s].
+        worker: ``host:pid`` of the worker.
+    """
+
+    value: Any
+    error: str | None
+    wall_s: float
+    cpu_s: float
+    worker: str
+
+
+def _run(fn: Callable[..., Any], args: tuple[Any, ...]) -> JobResult:
+    """Run one job in a worker, timing it; an exception becomes ``error`` (never raised)."""
+    c0, t0 = time.process_time(), time.perf_counter()
+    try:
+        value, error = fn(*args), None
+    except Exception as exc:
+        frame = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+        where = f" ({Path(frame.filename).name}:{frame.lineno})" if frame else ""
+        value, error = None, f"{type(exc).__name__}: {' '.join(str(exc).split())}{where}"
+    return JobResult(
+        value,
+        error,
+        time.perf_counter() - t0,
+        time.process_time() - c0,
+        f"{socket.gethostname()}:{os.getpid()}",
+    )
+
+
+def run_jobs(
+    jobs: Iterable[Job],
+    workers: int,
+    on_result: Callable[[Job, JobResult], Iterable[Job] | None],
+) -> dict[str, float]:
+    """Run every job once, the most expensive first, and pass each result to ``on_result``.
+
+    The jobs wait in a queue ordered by decreasing :attr:`Job.cost`; ``workers`` processes take
+    them from its head (one more job than workers is handed to the pool at a time, so a worker
+    never waits for this process). ``on_result`` may return more jobs — work that the results
+    so far make possible, e.g. a figure of runs that are now all done — which join the queue by
+    their cost. With ``workers`` = 1 the jobs run here, in the same order.
+
+    Args:
+        jobs: The jobs (each key once).
+        workers: Worker processes.
+        on_result: Called in this process as each job finishes; returns follow-up jobs or None.
+
+    Returns:
+        ``wall_s`` (of the whole list), ``cpu_s`` (summed over the jobs) and ``jobs`` (count).
+    """
+    queue: list[tuple[float, int, Job]] = []
+    counter = 0
+
+    def push(more: Iterable[Job] | None) -> None:
+        nonlocal counter
+        for job in more or ():
+            heapq.heappush(queue, (-job.cost, counter, job))
+            counter += 1
+
+    push(jobs)
+    start = time.perf_counter()
+    cpu = 0.0
+    if workers <= 1:
+        while queue:
+            job = heapq.heappop(queue)[2]
+            res = _run(job.fn, job.args)
+            cpu += res.cpu_s
+            push(on_result(job, res))
+    else:
+        with ProcessPoolExecutor(max_workers=workers, initializer=worker_init) as pool:
+            inflight: dict[Future[JobResult], Job] = {}
+            try:
+                while queue or inflight:
+                    while queue and len(inflight) <= workers:
+                        job = heapq.heappop(queue)[2]
+                        inflight[pool.submit(_run, job.fn, job.args)] = job
+                    done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        job = inflight.pop(fut)
+                        res = fut.result()
+                        cpu += res.cpu_s
+                        push(on_result(job, res))
+            except BaseException:
+                for fut in inflight:
+                    fut.cancel()
+                raise
+    return {"wall_s": time.perf_counter() - start, "cpu_s": cpu, "jobs": float(counter)}
