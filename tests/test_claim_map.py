@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from vffasa import claim_map as cm
 from vffasa.errors import VFFASAError
-from vffasa.sweep import flatten_metrics, run_id
+from vffasa.sweep import flatten_metrics, read_rows, run_id
 
 
 def test_full_grid_is_the_issue_s_grid() -> None:
@@ -179,3 +181,96 @@ def test_threshold_is_the_smallest_mu_from_which_a_claim_holds_for_good() -> Non
             by_id[run_id(spec["fault-leg/vf-fasa/pinv/low"])]["fault.rf_fz_mean_n"] = 99.0
     text = cm.verdict(cm.evaluate(grid, by_id))[0]
     assert "unloads the right-front foot ≥ 95 % only at μ ∈ {0.7}" in text
+
+
+def test_mujoco_row_is_the_plant_comparison_s_qp_runs_at_the_paper_s_mu() -> None:
+    from vffasa.experiment import allocator_mu
+    from vffasa.reproduce_jobs import share_key
+    from vffasa.reproduce_mujoco import plant_specs
+
+    g = cm.MUJOCO_COMPACT
+    assert g.plant == "mujoco" and g.robot == "crocodile-full" and g.mus == (0.5, 1.0)
+    assert cm.MUJOCO_FULL.seeds == (0, 1, 2, 3, 4)
+    specs = g.specs()
+    assert len(specs) == 2 * 7
+    for s in specs:
+        assert s.plant == "mujoco" and s.robot == "crocodile-full" and not s.ideal_contacts
+        assert s.start_fraction == 0.8 and s.push_force == (0.0, 100.0, 0.0)
+        # The QP keeps the paper's mu (10 % inside it, as on MuJoCo everywhere) at either plant mu.
+        mu_alloc = s.allocator_params.get("mu", allocator_mu(s.mu, s.cone_margin))
+        assert mu_alloc == pytest.approx(0.45)
+    cond = cm.Condition(0.5, 100.0, "qp", "diagonal", "mujoco")
+    assert cond.key == "qp/diagonal/100N/mu=0.5@mujoco"
+    cell = {share_key(s) for s in cm.cell_specs(cond, 0, g.robot).values()}
+    section = {share_key(s) for s in plant_specs() if s.plant == "mujoco"}
+    assert cell <= section  # the μ = 0.5 cell runs nothing the plant comparison does not
+    at_one = {
+        share_key(s)
+        for s in cm.cell_specs(
+            cm.Condition(1.0, 100.0, "qp", "diagonal", "mujoco"), 0, g.robot
+        ).values()
+    }
+    assert not at_one & section
+    with pytest.raises(VFFASAError, match="rigid-plant option"):
+        cm.ClaimGrid(mus=(cm.IDEAL,), pushes_n=(100.0,), plant="mujoco")
+    with pytest.raises(VFFASAError, match="expected one of"):
+        cm.ClaimGrid(mus=(0.5,), pushes_n=(100.0,), plant="gazebo")
+
+
+def test_mujoco_row_rule_and_outputs_on_hand_made_metrics(tmp_path) -> None:
+    grid = cm.MUJOCO_FULL
+    by_id = {}
+    for cond in grid.conditions():
+        for seed in grid.seeds:
+            made = _metrics(seed)
+            for key, spec in cm.cell_specs(cond, seed, grid.robot).items():
+                by_id[run_id(spec)] = flatten_metrics(made[key.split("/")[0]])
+    result = cm.evaluate(grid, by_id)
+    assert [c.condition.key for c in result.cells] == [
+        "qp/diagonal/100N/mu=0.5@mujoco",
+        "qp/diagonal/100N/mu=1@mujoco",
+    ]
+    for cell in result.cells:  # the same seeds' verdicts as on the rigid plant's hand-made cell
+        assert cell.complete and cell.counts["faster_standing_than_mfpd_and_vfmpc"] == 4
+        assert cell.holds["faster_standing_than_mfpd_and_vfmpc"]
+        assert not cell.holds["smaller_push_deviation_than_pds"]
+    assert cm.threshold(result, "qp", "diagonal", 100.0, "rf_unloading_ge_95pct") == 0.5
+    md = cm.render_markdown(result, reading="MuJoCo plant")
+    assert "| μ = 0.5 | μ = 1 |" in md and "On MuJoCo (`crocodile-full`" in md
+    assert cm.verdict(result)[0].startswith("MuJoCo (crocodile-full), qp, diagonal model")
+    rigid_grid = cm.ClaimGrid(mus=(0.5,), pushes_n=(100.0,), models=("diagonal",))
+    rigid = cm.evaluate(rigid_grid, _by_id(rigid_grid))
+    png = cm.write_figure(rigid, tmp_path / "map.png", also=[result])
+    assert png is not None and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_compact_map_s_paper_cells_are_the_main_grid_s_runs() -> None:
+    """The claim map's μ = 0.5, 100-N, paper-model cells are runs the main grid makes anyway."""
+    from vffasa.reproduce import _specs
+    from vffasa.reproduce_jobs import share_key
+
+    main = {share_key(s) for s in _specs(False, 0, None)}
+    for a in cm.ALLOCATORS:
+        diag = cm.cell_specs(cm.Condition(0.5, 100.0, a, "diagonal"), 0)
+        assert {share_key(s) for s in diag.values()} <= main
+        full = cm.cell_specs(cm.Condition(0.5, 100.0, a, "full"), 0)
+        shared = {k for k, s in full.items() if share_key(s) in main}
+        # VF-FASA with the full M and its fault runs, and MF-PD (no model); not DC-PD / VF-MPC.
+        assert shared == {f"vf-fasa/{a}/low", f"mf-pd/{a}/low"} | {
+            f"fault-{n}/vf-fasa/{a}/low" for n in ("nominal", "leg", "torso")
+        }
+    other = cm.cell_specs(cm.Condition(0.7, 100.0, "pinv", "diagonal"), 0)
+    assert not {share_key(s) for s in other.values()} & main
+
+
+@pytest.mark.slow
+def test_one_real_mujoco_cell(tmp_path) -> None:
+    """μ = 1.0 on MuJoCo, seed 0: seven real runs, judged; the claims' runs all finished."""
+    grid = replace(cm.MUJOCO_COMPACT, mus=(1.0,))
+    result = cm.run_claim_map(grid, tmp_path, workers=2, progress=False, figure=False)
+    assert result.executed == 7
+    (cell,) = result.cells
+    assert cell.complete and cell.condition.plant == "mujoco"
+    rows = [r for r in read_rows(tmp_path)]
+    assert {r["plant"] for r in rows} == {"mujoco"} and all(r["mu"] == 1.0 for r in rows)
+    assert all(r["status"] in ("ok", "fell") for r in rows), [r["message"] for r in rows]

@@ -457,3 +457,44 @@ def test_specs_file_errors(tmp_path):
         specs_from_file(tmp_path / "missing.json")
     (tmp_path / "runs.json").write_text(textwrap.dedent('[{"controller": "mf-pd", "seed": 3}]'))
     assert specs_from_file(tmp_path / "runs.json") == [RunSpec(controller="mf-pd", seed=3)]
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("false", False),
+        ("False", False),
+        ("no", False),
+        ("0", False),
+        ("true", True),
+        ("YES", True),
+        ("1", True),
+    ],
+)
+def test_cli_boolean_axis_is_a_boolean(tmp_path, capsys, text, expected):
+    """``--param ideal_contacts=false`` is False (it was the truthy string "false")."""
+    from vffasa.cli.sweep import main
+
+    args = ["--out", str(tmp_path), "--controllers", "vf-fasa", "--seeds", "0"]
+    assert main([*args, "--param", f"ideal_contacts={text}", "--dry-run"]) == 0
+    (line,) = capsys.readouterr().out.splitlines()
+    spec = json.loads(line.split(" ", 2)[2])
+    assert spec["ideal_contacts"] is expected
+
+
+def test_cli_boolean_axis_runs_both_plants_and_refuses_other_words(tmp_path, capsys):
+    from vffasa.cli.sweep import main
+
+    out = tmp_path / "s"
+    args = ["--out", str(out), "--controllers", "vf-fasa", "--seeds", "0", "--duration", "0.2"]
+    args += ["--param", "ideal_contacts=false,true", "--no-progress", "--no-plots"]
+    assert main(args) == 0
+    rows = {r["ideal_contacts"]: r for r in read_rows(out)}
+    assert set(rows) == {False, True}  # two runs, one on each plant, not one truthy string twice
+    capsys.readouterr()
+    bad = ["--out", str(tmp_path / "b"), "--param", "ideal_contacts=maybe", "--no-progress"]
+    assert main(bad) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("vffasa: error:") and err.count("\n") == 1
+    assert "ideal_contacts" in err and "true, false, yes, no, 1, 0" in err and "'maybe'" in err
+    assert not (tmp_path / "b").exists()

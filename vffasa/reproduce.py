@@ -641,6 +641,7 @@ def reproduce(
     if crawl.get("figure"):
         files.append(out / str(crawl["figure"]))
     metrics["wall_time_s"] = time.perf_counter() - t_start
+    metrics["schedule"]["total_wall_s"] = metrics["wall_time_s"]
     metrics_path = out / "metrics.json"
     atomic_write(metrics_path, json.dumps(metrics, indent=2, default=_json_default).encode())
     report_path = out / "report.md"

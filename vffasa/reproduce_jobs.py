@@ -193,7 +193,10 @@ def run_jobs(
         on_result: Called in this process as each job finishes; returns follow-up jobs or None.
 
     Returns:
-        ``wall_s`` (of the whole list), ``cpu_s`` (summed over the jobs) and ``jobs`` (count).
+        ``wall_s`` (of the whole list), ``cpu_s`` (summed over the jobs), ``jobs`` (count),
+        ``busy_fraction`` (the jobs' summed wall time over ``workers`` × ``wall_s``: 1 when
+        every worker ran a job all the time) and ``tail_s`` (from the moment a worker first
+        found nothing left to start, to the end).
     """
     queue: list[tuple[float, int, Job]] = []
     counter = 0
@@ -206,12 +209,14 @@ def run_jobs(
 
     push(jobs)
     start = time.perf_counter()
-    cpu = 0.0
+    cpu = busy = 0.0
+    idle_from: float | None = None  # when a worker first found the queue empty
     if workers <= 1:
         while queue:
             job = heapq.heappop(queue)[2]
             res = _run(job.fn, job.args)
             cpu += res.cpu_s
+            busy += res.wall_s
             push(on_result(job, res))
     else:
         with ProcessPoolExecutor(max_workers=workers, initializer=worker_init) as pool:
@@ -226,9 +231,20 @@ def run_jobs(
                         job = inflight.pop(fut)
                         res = fut.result()
                         cpu += res.cpu_s
+                        busy += res.wall_s
                         push(on_result(job, res))
+                    if idle_from is None and not queue and len(inflight) < workers:
+                        idle_from = time.perf_counter()
             except BaseException:
                 for fut in inflight:
                     fut.cancel()
                 raise
-    return {"wall_s": time.perf_counter() - start, "cpu_s": cpu, "jobs": float(counter)}
+    end = time.perf_counter()
+    wall = end - start
+    return {
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "jobs": float(counter),
+        "busy_fraction": busy / (max(workers, 1) * wall) if wall > 0 else 0.0,
+        "tail_s": 0.0 if idle_from is None else end - idle_from,
+    }

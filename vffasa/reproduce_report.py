@@ -670,6 +670,7 @@ _SECTION_NAMES = {
     "plant": "rigid plant vs MuJoCo on `crocodile-full`",
     "crawl": "crawl (Fig. 7(e))",
     "claim": "claim map (rigid plant and MuJoCo row)",
+    "figure": "figures (Fig. 4–7 analogues)",
 }
 
 
@@ -685,7 +686,11 @@ def render_schedule(schedule: Mapping[str, Any]) -> str:
         " the main grid's runs, its MuJoCo μ = 0.5 cell the plant comparison's), and Table III"
         " takes its step times from the main grid's runs. "
         f"{int(schedule.get('jobs', 0))} runs in {_fmt(schedule.get('wall_s'))} s of wall time,"
-        f" {_fmt(schedule.get('cpu_s'))} s of CPU in the workers.",
+        f" {_fmt(schedule.get('cpu_s'))} s of CPU in the workers; the workers were running a job"
+        f" {100 * float(schedule.get('busy_fraction', 0.0)):.0f} % of that time, and the last"
+        f" {_fmt(schedule.get('tail_s'))} s had a worker with nothing left to start. The whole"
+        f" job took {_fmt(schedule.get('total_wall_s'))} s (setup, report and the claim-map"
+        " figure in this process).",
         "",
         "| section | runs asked for | run by this section | shared with an earlier one | CPU [s] |",
         "| --- | --- | --- | --- | --- |",

@@ -11,6 +11,7 @@ import inspect
 import itertools
 import json
 import math
+import typing
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -28,7 +29,33 @@ from vffasa.sim.noise import NOISE_LEVELS
 from vffasa.sim.scenarios import SCENARIOS
 from vffasa.sweep.rows import NULLABLE, PARAM_COLUMNS, SweepError, run_id
 
-__all__ = ["grid", "specs_from_file", "validate_spec"]
+__all__ = ["BOOL_FIELDS", "grid", "parse_bool", "specs_from_file", "validate_spec"]
+
+#: The RunSpec fields whose type is ``bool`` (or ``bool | None``), read from the dataclass.
+BOOL_FIELDS = frozenset(
+    name
+    for name, hint in typing.get_type_hints(RunSpec).items()
+    if hint is bool or set(typing.get_args(hint)) == {bool, type(None)}
+)
+_TRUE = ("true", "yes", "1")
+_FALSE = ("false", "no", "0")
+
+
+def parse_bool(name: str, value: Any) -> bool:
+    """A boolean field's value: a bool, 0 or 1, or true/false/yes/no/1/0 in any case.
+
+    Raises:
+        SweepError: Anything else (a string such as "maybe", 2, 0.5), naming the field.
+    """
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)) and value in (0, 1):
+        return bool(value)
+    if isinstance(value, str) and value.strip().lower() in _TRUE + _FALSE:
+        return value.strip().lower() in _TRUE
+    raise SweepError(
+        f"{name} is a true/false field; expected one of true, false, yes, no, 1, 0, got {value!r}"
+    )
 
 
 def _coerce(name: str, value: Any) -> Any:
@@ -59,12 +86,16 @@ def _coerce(name: str, value: Any) -> Any:
         if not math.isfinite(f) or f <= 0.0:
             raise SweepError(f"{name} must be a positive finite number, got {value!r}")
         return f
-    if name == "scale_push":
-        if isinstance(value, bool):
-            return value
-        if isinstance(value, str) and value.lower() in ("true", "false"):
-            return value.lower() == "true"
-        raise SweepError(f"scale_push must be true, false or null, got {value!r}")
+    if name in BOOL_FIELDS:
+        return parse_bool(name, value)
+    if name == "start_fraction":
+        try:
+            f = float(value)
+        except (TypeError, ValueError):
+            raise SweepError(f"start_fraction must be a number > 0, got {value!r}") from None
+        if not math.isfinite(f) or f <= 0.0:
+            raise SweepError(f"start_fraction must be a finite number > 0, got {value!r}")
+        return f
     if name == "cone_margin":
         try:
             f = float(value)
