@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from vffasa._proxsuite import proxsuite
+from vffasa.allocation.active_set import ActiveSet, active_set, solve_with_active_set
 from vffasa.allocation.base import Allocation, AllocationStatus, Allocator, Weights
 from vffasa.allocation.friction import ConeKind, FrictionCone, check_normal
 from vffasa.allocation.mapping import MappingWorkspace
@@ -174,6 +175,9 @@ class _Problem:
         # H_r = W + ρ B̂ᵀB̂, g_r = −ρ B̂ᵀû, inequalities only (always feasible).
         self.Hr = np.zeros((m, m))
         self.gr = np.zeros(m)
+        # Last solution's active sets (hot starts, :mod:`vffasa.allocation.active_set`).
+        self.guess_hard: ActiveSet | None = None
+        self.guess_relaxed: ActiveSet | None = None
         self.hard = _Solver(m, nv, n_in, owner, diagonal=True)
         self.relaxed = _Solver(m, 0, n_in, owner, diagonal=False)
         self.new_C_hard = self.new_C_relaxed = True
@@ -413,6 +417,20 @@ class QPAllocator(Allocator):
                 xr, iters_r, status_r = self._relaxed(p, Bt, u_hat)
                 if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B @ xr):
                     status = "infeasible (certificate)"
+        if status == "not solved" and p.guess_hard is not None:
+            x = solve_with_active_set(p.H, None, B, u_hat, p.C, p.l, p.ub, p.guess_hard)
+            if x is not None:  # last solution's active set is this one's: proven optimal
+                p.y_prev = None
+                return finish(
+                    dynamics,
+                    x,
+                    Bt,
+                    u_hat,
+                    AllocationStatus.SOLVED,
+                    t0,
+                    iters_r,
+                    p.active(p.C @ x, tol),
+                )
         if status == "not solved":
             x, iters, status = p.hard.solve(
                 p.H, None, B, u_hat, p.C, p.l, p.ub, p.new_H, p.new_C_hard
@@ -420,6 +438,7 @@ class QPAllocator(Allocator):
             p.new_H = p.new_C_hard = False
             if x is not None:
                 p.y_prev = None
+                p.guess_hard = active_set(p.C @ x, p.l, p.ub, tol)
                 return finish(
                     dynamics,
                     x,
@@ -484,6 +503,10 @@ class QPAllocator(Allocator):
         p.Hr.flat[:: p.m + 1] += p.w
         np.matmul(Bt, u_hat, out=p.gr)
         p.gr *= -rho
+        if p.guess_relaxed is not None:
+            x = solve_with_active_set(p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.guess_relaxed)
+            if x is not None:  # last relaxed solution's active set is this one's
+                return x, 0, ""
         # H_r changes every step with B̂, but slowly: the equilibration is recomputed only when
         # the weights or the cone rows change (or on a fresh workspace), not on every update.
         xr, iters, status = p.relaxed.solve(
@@ -493,6 +516,8 @@ class QPAllocator(Allocator):
         if xr is None:  # the workspace was dropped: this solve starts cold
             xr, it, status = p.relaxed.solve(p.Hr, p.gr, None, None, p.C, p.l, p.ub, True, True)
             iters += it
+        if xr is not None:
+            p.guess_relaxed = active_set(p.C @ xr, p.l, p.ub, self.active_tol)
         return xr, iters, status
 
     def _fallback(self, p: _Problem, Bt: np.ndarray, u_hat: np.ndarray) -> np.ndarray:
