@@ -27,6 +27,12 @@ Solution strategy per step, every branch bounded in time:
    PRIMAL_INFEASIBLE on 371, and on all 373 its answer leaves a cone or a limit, by up to 445 N,
    because it shifts every constraint at once — the friction cones with the equality — where this
    path keeps the limits hard and relaxes only B̂ u = û (``benchmarks/relaxed_vs_proxsuite.py``).
+Before ProxSuite runs on either problem, the last solution's active set is tried
+(:mod:`vffasa.allocation.active_set`): one KKT solve with those rows held at their bounds, accepted
+only when the multipliers have the right signs and every other row is within its bounds — then it
+is the optimum exactly. Infeasible demands and active limits come in runs, so most such steps end
+there (303 of the 351 relaxed steps of the paper run, within 1e-9 of ProxSuite's answer).
+
 4. If ProxSuite fails on both, the pseudoinverse clipped into the limits is returned, status
    FALLBACK.
 
