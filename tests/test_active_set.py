@@ -44,8 +44,9 @@ def _clarabel(H, g, E, e, C, lower, upper) -> tuple[np.ndarray, ActiveSet]:
 def test_true_active_set_gives_the_optimum(seed: int, n_eq: int) -> None:
     H, g, E, e, C, lower, upper = _problem(seed, n_eq)
     x_ref, guess = _clarabel(H, g, E, e, C, lower, upper)
-    u = solve_with_active_set(H, g, E, e, C, lower, upper, guess)
-    assert u is not None
+    hot = solve_with_active_set(H, g, E, e, C, lower, upper, guess)
+    assert hot is not None
+    u = hot[0]
     np.testing.assert_allclose(u, x_ref, atol=1e-6)
     assert (C @ u <= upper + 1e-9).all() and (C @ u >= lower - 1e-9).all()
     # active_set() reads the same rows back from the answer's constraint values.
@@ -71,13 +72,17 @@ def test_wrong_guesses_are_rejected(seed: int) -> None:
             order = np.argsort(rows)
             guess = ActiveSet(rows[order], ups[order])
             assert solve_with_active_set(H, g, None, None, C, lower, upper, guess) is None
+            # Corrections from the wrong guess may find the optimum, never another point.
+            hot = solve_with_active_set(H, g, None, None, C, lower, upper, guess, updates=5)
+            if hot is not None:
+                np.testing.assert_allclose(hot[0], x_ref, atol=1e-6)
     # Dropping an active row whose multiplier is not zero lets the answer leave that bound.
     for i in range(true.size):
         keep = np.arange(true.size) != i
         guess = ActiveSet(true.rows[keep], true.upper[keep])
-        u = solve_with_active_set(H, g, None, None, C, lower, upper, guess)
-        if u is not None:  # only possible if that row's multiplier was zero: same optimum
-            np.testing.assert_allclose(u, x_ref, atol=1e-6)
+        hot = solve_with_active_set(H, g, None, None, C, lower, upper, guess)
+        if hot is not None:  # only possible if that row's multiplier was zero: same optimum
+            np.testing.assert_allclose(hot[0], x_ref, atol=1e-6)
 
 
 def test_singular_kkt_system_is_rejected() -> None:
@@ -86,3 +91,17 @@ def test_singular_kkt_system_is_rejected() -> None:
     lower, upper = np.append(lower, lower[0]), np.append(upper, upper[0])
     guess = ActiveSet(np.array([0, C.shape[0] - 1]), np.array([True, True]))
     assert solve_with_active_set(H, g, None, None, C, lower, upper, guess) is None
+
+
+def test_corrections_reach_the_optimum_from_an_empty_guess() -> None:
+    """From no active row, whatever the corrections find is the optimum (they may also fail)."""
+    found = 0
+    for seed in range(20):
+        H, g, E, e, C, lower, upper = _problem(seed, 0)
+        x_ref, _ = _clarabel(H, g, E, e, C, lower, upper)
+        empty = ActiveSet(np.zeros(0, dtype=int), np.zeros(0, dtype=bool))
+        hot = solve_with_active_set(H, g, None, None, C, lower, upper, empty, updates=10)
+        if hot is not None:
+            found += 1
+            np.testing.assert_allclose(hot[0], x_ref, atol=1e-6)
+    assert found > 0  # 7 of these 20 with 10 corrections

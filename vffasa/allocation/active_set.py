@@ -71,8 +71,14 @@ def solve_with_active_set(
     lower: np.ndarray,
     upper: np.ndarray,
     guess: ActiveSet,
-) -> np.ndarray | None:
-    """The QP's optimum if ``guess`` is its active set, else None.
+    updates: int = 0,
+) -> tuple[np.ndarray, ActiveSet] | None:
+    """The QP's optimum if ``guess`` (or one of ``updates`` corrections of it) is its active set.
+
+    A rejected guess is corrected as a primal–dual active-set method does (Hintermüller, Ito &
+    Kunisch, SIAM J. Optim. 13(3), 2002): rows whose multiplier has the wrong sign leave, rows the
+    answer violates enter at the bound they cross. The corrections are a heuristic — only the KKT
+    check decides — so a wrong turn costs a solve, never a wrong answer.
 
     Args:
         H: Hessian (n, n), positive definite on the null space of the equalities.
@@ -83,13 +89,37 @@ def solve_with_active_set(
         lower: Lower bounds (n_in,) (−1e20 or less stands for −∞).
         upper: Upper bounds (n_in,).
         guess: The rows assumed held at a bound, and which bound.
+        updates: How many corrected guesses to try after the first.
 
     Returns:
-        The optimum u (n,), proven by the KKT conditions, or None when the guess is not the
-        active set (or the KKT system is singular, or the answer not finite).
+        The optimum u (n,), proven by the KKT conditions, with the active set that proved it; or
+        None when no guess tried is the active set (or a KKT system is singular).
     """
     n = H.shape[0]
     n_eq = 0 if E is None else E.shape[0]
+    for _ in range(updates + 1):
+        verdict = _try(H, g, E, e, C, lower, upper, guess, n, n_eq)
+        if isinstance(verdict, np.ndarray):
+            return verdict, guess
+        if verdict is None:
+            return None
+        guess = verdict
+    return None
+
+
+def _try(
+    H: np.ndarray,
+    g: np.ndarray | None,
+    E: np.ndarray | None,
+    e: np.ndarray | None,
+    C: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    guess: ActiveSet,
+    n: int,
+    n_eq: int,
+) -> np.ndarray | ActiveSet | None:
+    """One KKT solve: the optimum, a corrected guess, or None (singular or not finite)."""
     rows = guess.rows
     CA = C[rows]
     bA = np.where(guess.upper, upper[rows], lower[rows])
@@ -115,10 +145,18 @@ def solve_with_active_set(
     u = x[:n]
     lam = x[n + n_eq :]
     scale = 1.0 + float(np.abs(lam).max(initial=0.0))
-    if (np.where(guess.upper, -lam, lam) > _ROUND * scale).any():
-        return None  # a multiplier of the wrong sign: that row wants to leave its bound
+    wrong = np.where(guess.upper, -lam, lam) > _ROUND * scale  # wants to leave its bound
     Cu = C @ u
     slack_tol = _ROUND * (1.0 + float(np.abs(Cu).max(initial=0.0)))
-    if (Cu > upper + slack_tol).any() or (Cu < lower - slack_tol).any():
-        return None  # an inactive row outside its bounds: the guess misses it
-    return u
+    above = Cu > upper + slack_tol
+    below = Cu < lower - slack_tol
+    if not (wrong.any() or above.any() or below.any()):
+        return u
+    keep = np.zeros(C.shape[0], dtype=bool)
+    keep[rows[~wrong]] = True
+    at_upper = np.zeros(C.shape[0], dtype=bool)
+    at_upper[rows] = guess.upper
+    keep &= ~(above | below)
+    at_upper[above], at_upper[below] = True, False
+    new = np.flatnonzero(keep | above | below)
+    return ActiveSet(new, at_upper[new])

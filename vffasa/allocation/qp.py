@@ -75,6 +75,8 @@ _COLD = _P.InitialGuess.NO_INITIAL_GUESS
 #: Stand-in for an infinite lower bound (ProxSuite is given finite numbers only).
 _NEG_INF = -1e20
 _UP = np.array([0.0, 0.0, 1.0])
+#: Corrected active-set guesses tried before ProxSuite (each one small KKT solve).
+_GUESS_UPDATES = 2
 
 
 class _Solver:
@@ -424,8 +426,11 @@ class QPAllocator(Allocator):
                 if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B @ xr):
                     status = "infeasible (certificate)"
         if status == "not solved" and p.guess_hard is not None:
-            x = solve_with_active_set(p.H, None, B, u_hat, p.C, p.l, p.ub, p.guess_hard)
-            if x is not None:  # last solution's active set is this one's: proven optimal
+            hot = solve_with_active_set(
+                p.H, None, B, u_hat, p.C, p.l, p.ub, p.guess_hard, _GUESS_UPDATES
+            )
+            if hot is not None:  # last solution's active set (or a correction): proven optimal
+                x, p.guess_hard = hot
                 p.y_prev = None
                 return finish(
                     dynamics,
@@ -510,8 +515,11 @@ class QPAllocator(Allocator):
         np.matmul(Bt, u_hat, out=p.gr)
         p.gr *= -rho
         if p.guess_relaxed is not None:
-            x = solve_with_active_set(p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.guess_relaxed)
-            if x is not None:  # last relaxed solution's active set is this one's
+            hot = solve_with_active_set(
+                p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.guess_relaxed, _GUESS_UPDATES
+            )
+            if hot is not None:  # last relaxed solution's active set (or a correction)
+                x, p.guess_relaxed = hot
                 return x, 0, ""
         # H_r changes every step with B̂, but slowly: the equilibration is recomputed only when
         # the weights or the cone rows change (or on a fresh workspace), not on every update.
