@@ -430,17 +430,17 @@ class QPAllocator(Allocator):
                 p.H, None, B, u_hat, p.C, p.l, p.ub, p.guess_hard, _GUESS_UPDATES
             )
             if hot is not None:  # last solution's active set (or a correction): proven optimal
-                x, p.guess_hard = hot
+                u_hot, p.guess_hard = hot
                 p.y_prev = None
                 return finish(
                     dynamics,
-                    x,
+                    u_hot,
                     Bt,
                     u_hat,
                     AllocationStatus.SOLVED,
                     t0,
                     iters_r,
-                    p.active(p.C @ x, tol),
+                    p.active(p.C @ u_hot, tol),
                 )
         if status == "not solved":
             x, iters, status = p.hard.solve(
