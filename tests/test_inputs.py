@@ -6,11 +6,13 @@ import subprocess
 import sys
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from vffasa import robots
 from vffasa.experiment import DEFAULT_CONE_MARGIN, RunSpec, execute
 from vffasa.sim.log import Run
+from vffasa.sim.noise import perturbed_quaternion
 from vffasa.sim.scenarios import make_scenario, push_scale
 
 
@@ -96,3 +98,18 @@ def test_cli_mu_reaches_the_allocator_and_bad_margin_is_one_line(tmp_path):
     bad = _cli("simulate", "--scenario", "standing", "--duration", "0.02", "--cone-margin", "1.0")
     assert bad.returncode == 2
     assert len(bad.stderr.strip().splitlines()) == 1 and "margin" in bad.stderr
+
+
+def test_perturbed_quaternion_is_pinocchio_exp3_times_r() -> None:
+    """The scalar attitude noise equals exp3(δ) R from Pinocchio, down to tiny and large δ."""
+    rng = np.random.default_rng(3)
+    for scale in (1e-9, 1e-5, 1e-3, 0.1, 1.0):
+        for _ in range(20):
+            quat = pin.Quaternion(pin.exp3(rng.standard_normal(3))).coeffs()
+            delta = scale * rng.standard_normal(3)
+            R = pin.Quaternion(quat).toRotationMatrix()
+            out = np.array(perturbed_quaternion(quat.tolist(), delta.tolist()))
+            assert out[3] >= 0.0
+            assert abs(np.linalg.norm(out) - 1.0) < 1e-15
+            expected = pin.exp3(delta) @ R
+            np.testing.assert_allclose(pin.Quaternion(out).toRotationMatrix(), expected, atol=1e-15)

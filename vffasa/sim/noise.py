@@ -96,13 +96,12 @@ class NoiseModel:
         """The controller's configuration: base position, attitude and torso angles with noise."""
         if not self.active:
             return q
-        qm = q.copy()
         # One draw for the three signals: the stream and the values of three normal() calls
         # (position, attitude, torso), each loc + scale z with loc = 0.
         d = 0.0 + self._configuration_std(q.shape[0] - 1) * self.rng.standard_normal(q.shape[0] - 1)
+        qm = q.copy()
         qm[0:3] += d[0:3]
-        R = pin.Quaternion(q[3:7]).toRotationMatrix()
-        qm[3:7] = pin.Quaternion(pin.exp3(d[3:6]) @ R).coeffs()
+        qm[3:7] = perturbed_quaternion(q[3:7].tolist(), d[3:6].tolist())
         qm[7:] += d[6:]
         return qm
 
@@ -150,6 +149,26 @@ class NoiseModel:
         f = forces + self.rng.normal(0.0, self.std["contact_force"], forces.shape)
         t = torques + self.rng.normal(0.0, self.std["joint_torque"], torques.shape)
         return f, t
+
+
+def perturbed_quaternion(quat: list[float], delta: list[float]) -> tuple[float, ...]:
+    """The unit quaternion ``(x, y, z, w)`` of exp3(δ) ^wR_b: an attitude error δ [rad] in {w}.
+
+    The product q(exp3(δ)) ⊗ q in scalar arithmetic (the same rotation as Pinocchio's
+    ``exp3(δ) @ R``, to rounding), with w ≥ 0 as Eigen's rotation-to-quaternion conversion gives
+    for the small rotations a measurement error is.
+    """
+    x2, y2, z2, w2 = quat
+    dx, dy, dz = delta
+    theta = math.sqrt(dx * dx + dy * dy + dz * dz)
+    # sin(θ/2)/θ, by its series below 1e-4 rad (exact to rounding there, no 0/0).
+    s = math.sin(0.5 * theta) / theta if theta > 1e-4 else 0.5 - theta * theta / 48.0
+    x1, y1, z1, w1 = s * dx, s * dy, s * dz, math.cos(0.5 * theta)
+    w = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
+    x = w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2
+    y = w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2
+    z = w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2
+    return (x, y, z, w) if w >= 0.0 else (-x, -y, -z, -w)
 
 
 class VelocityFilter:

@@ -135,6 +135,7 @@ class RigidPlant:
         self.robot = robot
         self.terrain = terrain
         self._foot_names = robot.foot_names
+        self._stance_names: dict[tuple[bool, ...], tuple[str, ...]] = {}
         self.model = robot.model.copy()
         if not gravity:
             self.model.gravity = pin.Motion.Zero()
@@ -181,7 +182,11 @@ class RigidPlant:
     def contacts(self) -> Contacts:
         """The stance feet the plant has now, with their true world points and normals."""
         mask = self.stance
-        names = tuple(f for f, s in zip(self._foot_names, mask.tolist(), strict=True) if s)
+        flags = tuple(mask.tolist())
+        names = self._stance_names.get(flags)
+        if names is None:
+            names = tuple(f for f, s in zip(self._foot_names, flags, strict=True) if s)
+            self._stance_names[flags] = names
         return Contacts(names, self.anchors[mask], self.normals[mask], self.terrain is None)
 
     # ------------------------------------------------------------------ contact changes
