@@ -29,11 +29,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
 
 __all__ = ["ActiveSet", "active_set", "solve_with_active_set"]
 
 #: Rounding allowance of the checks, relative to the size of the quantities compared.
 _ROUND = 1e-9
+_dgesv = lapack.dgesv
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,9 +77,11 @@ def solve_with_active_set(
 ) -> tuple[np.ndarray, ActiveSet] | None:
     """The QP's optimum if ``guess`` (or one of ``updates`` corrections of it) is its active set.
 
-    A rejected guess is corrected as a primal–dual active-set method does (Hintermüller, Ito &
-    Kunisch, SIAM J. Optim. 13(3), 2002): rows whose multiplier has the wrong sign leave, rows the
-    answer violates enter at the bound they cross. The corrections are a heuristic — only the KKT
+    A rejected guess is corrected in the manner of active-set methods (Nocedal & Wright §16.5;
+    Hintermüller, Ito & Kunisch, SIAM J. Optim. 13(3), 2002): every row whose multiplier has the
+    wrong sign leaves, and the most violated row enters at the bound it crosses (one at a time:
+    a foot's cone facets and normal bounds span only three directions, so adding every violated
+    row at once makes the KKT matrix singular). The corrections are a heuristic — only the KKT
     check decides — so a wrong turn costs a solve, never a wrong answer.
 
     Args:
@@ -136,12 +140,13 @@ def _try(
     K[n + n_eq :, :n] = CA
     K[:n, n + n_eq :] = CA.T
     rhs[n + n_eq :] = bA
-    try:
-        x = np.linalg.solve(K, rhs)
-    except np.linalg.LinAlgError:
-        return None
-    if not np.isfinite(x).all():
-        return None
+    # LAPACK's LU solve directly (numpy's wrapper costs more than the solve at this size).
+    _, _, x, info = _dgesv(K, rhs)
+    if info != 0 or not np.isfinite(x).all():
+        return None  # an exactly singular KKT matrix (info > 0), or an overflow
+    residual = K @ x - rhs
+    if float(np.abs(residual).max()) > _ROUND * (1.0 + float(np.abs(rhs).max())) * size:
+        return None  # a nearly singular KKT matrix: the solve itself is not to be trusted
     u = x[:n]
     lam = x[n + n_eq :]
     scale = 1.0 + float(np.abs(lam).max(initial=0.0))
@@ -156,7 +161,13 @@ def _try(
     keep[rows[~wrong]] = True
     at_upper = np.zeros(C.shape[0], dtype=bool)
     at_upper[rows] = guess.upper
-    keep &= ~(above | below)
-    at_upper[above], at_upper[below] = True, False
-    new = np.flatnonzero(keep | above | below)
+    # Violated rows enter, the most violated first, while the KKT matrix can stay regular
+    # (at most n − n_eq rows held at a bound).
+    violation = np.maximum(Cu - upper, lower - Cu)
+    entering = np.flatnonzero(above | below)
+    room = min(1, max(0, n - n_eq - int(keep.sum())))
+    entering = entering[np.argsort(-violation[entering])[:room]]
+    keep[entering] = True
+    at_upper[entering] = above[entering]
+    new = np.flatnonzero(keep)
     return ActiveSet(new, at_upper[new])

@@ -76,7 +76,7 @@ _COLD = _P.InitialGuess.NO_INITIAL_GUESS
 _NEG_INF = -1e20
 _UP = np.array([0.0, 0.0, 1.0])
 #: Corrected active-set guesses tried before ProxSuite (each one small KKT solve).
-_GUESS_UPDATES = 2
+_GUESS_UPDATES = 4
 
 
 class _Solver:
