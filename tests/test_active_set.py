@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import qpsolvers
+import scipy.sparse
 
 from vffasa.allocation.active_set import ActiveSet, active_set, solve_with_active_set
 
@@ -28,7 +29,8 @@ def _clarabel(H, g, E, e, C, lower, upper) -> tuple[np.ndarray, ActiveSet]:
     fin = np.flatnonzero(lower > -1e19)
     G = np.vstack([C, -C[fin]])
     h = np.concatenate([upper, -lower[fin]])
-    problem = qpsolvers.Problem(H, g, G, h, E, e)
+    sp = scipy.sparse.csc_matrix
+    problem = qpsolvers.Problem(sp(H), g, sp(G), h, None if E is None else sp(E), e)
     sol = qpsolvers.solve_problem(problem, solver="clarabel")
     assert sol.found
     z = np.asarray(sol.z)
