@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from scipy.optimize import linprog
 
+import vffasa.allocation.qp as qp_module
 from vffasa import robots
 from vffasa.allocation import (
     ALLOCATORS,
@@ -386,3 +388,59 @@ def test_registry(croc):
     assert isinstance(make_allocator("qp", croc, mu=0.4), QPAllocator)
     with pytest.raises(UnknownNameError):
         make_allocator("lp", croc)
+
+
+def test_demand_out_of_reach_by_a_hair_is_certified_not_chased(croc, monkeypatch):
+    """A lateral demand 50 mN beyond what the limits reach (an LP says so) is relaxed at once.
+
+    ProxSuite can neither solve nor detect such a problem (it runs to its iteration cap); the
+    least-squares certificate proves it infeasible, so the hard problem is never attempted.
+    """
+    d = standing(croc)
+    qp = QPAllocator(croc)
+    B = mapping_matrix(d)
+    C, lo, hi = qp.problem_rows(d.stance, d.nv)
+    m = B.shape[1]
+    # LP (HiGHS): the largest lateral force t with B u = G + t e_y inside the limits.
+    e_y = np.zeros(d.nv)
+    e_y[1] = 1.0
+    fin = lo > -1e19
+    res = linprog(
+        np.r_[np.zeros(m), -1.0],
+        A_ub=np.vstack([np.c_[C, np.zeros(len(C))], np.c_[-C[fin], np.zeros(fin.sum())]]),
+        b_ub=np.r_[hi, -lo[fin]],
+        A_eq=np.c_[B, -e_y],
+        b_eq=d.gravity,
+        bounds=[(None, None)] * (m + 1),
+        method="highs",
+    )
+    assert res.status == 0
+    hair = d.gravity + (res.x[-1] + 0.05) * e_y
+    check = linprog(
+        np.zeros(m),
+        A_ub=np.vstack([C, -C[fin]]),
+        b_ub=np.r_[hi, -lo[fin]],
+        A_eq=B,
+        b_eq=hair,
+        bounds=[(None, None)] * m,
+        method="highs",
+    )
+    assert check.status == 2  # infeasible, by an independent solver
+
+    calls: list[tuple[int, int]] = []
+    solve = qp_module._Solver.solve
+
+    def counting(self, *args, **kwargs):
+        calls.append((self.n_eq, self.max_iter))
+        return solve(self, *args, **kwargs)
+
+    monkeypatch.setattr(qp_module._Solver, "solve", counting)
+    pull = d.gravity.copy()
+    pull[2] = -50.0
+    assert qp.allocate(d, pull).status is AllocationStatus.RELAXED  # leaves an unmet demand
+    calls.clear()
+    a = qp.allocate(d, hair)
+    assert a.status is AllocationStatus.RELAXED
+    _check_inside(qp, a)
+    assert all(n_eq == 0 for n_eq, _ in calls), "the hard problem was attempted"
+    assert np.linalg.norm(a.residual) < 0.05

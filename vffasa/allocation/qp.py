@@ -22,6 +22,13 @@ Solution strategy per step, every branch bounded in time:
    every limit whose B̂ u comes closest to û in the least-squares sense, status RELAXED, with the
    residual B̂ u − û. A feasible problem never gets the slack.
 
+   Which demands are infeasible is decided by Farkas certificates (``certifies_infeasible``):
+   the last unmet demand, the relaxed answer's residual, and — when those fail, as they do for a
+   demand out of reach by a few centinewtons, whose hard problem ProxSuite can neither solve nor
+   detect within its iteration cap (2–3 ms) — the residual of the least-squares problem
+   min |B̂u − û|² inside the limits (``_least_squares``, 15 iterations at most: any direction
+   is a valid certificate, so an unfinished iterate is tried too).
+
    ProxSuite's own closest-feasible mode (``primal_infeasibility_solving``) is not used here: on
    the 373 infeasible steps of the paper run (VF-FASA, low noise, seed 0) it returned status
    PRIMAL_INFEASIBLE on 371, and on all 373 its answer leaves a cone or a limit, by up to 445 N,
@@ -75,6 +82,10 @@ _COLD = _P.InitialGuess.NO_INITIAL_GUESS
 #: Stand-in for an infinite lower bound (ProxSuite is given finite numbers only).
 _NEG_INF = -1e20
 _UP = np.array([0.0, 0.0, 1.0])
+#: ε of the least-squares certificate problem (QPAllocator._least_squares).
+_LS_REGULARIZATION = 1e-8
+#: Its iteration cap: any direction is a valid certificate, so an unfinished iterate is tried too.
+_LS_MAX_ITER = 15
 #: Corrected active-set guesses tried before ProxSuite (each one small KKT solve).
 _GUESS_UPDATES = 4
 
@@ -82,9 +93,22 @@ _GUESS_UPDATES = 4
 class _Solver:
     """One ProxSuite dense workspace, created on first use, then updated and warm-started."""
 
-    def __init__(self, n: int, n_eq: int, n_in: int, owner: QPAllocator, diagonal: bool) -> None:
+    def __init__(
+        self,
+        n: int,
+        n_eq: int,
+        n_in: int,
+        owner: QPAllocator,
+        diagonal: bool,
+        max_iter: int | None = None,
+        unfinished: bool = False,
+    ) -> None:
         self.n, self.n_eq, self.n_in = n, n_eq, n_in
         self.owner = owner
+        # An iteration cap of its own, and whether an unfinished (but finite) iterate is returned:
+        # for a problem whose answer is only used as a certificate direction.
+        self.max_iter = owner.max_iter if max_iter is None else max_iter
+        self.unfinished = unfinished
         self.hessian = _D.HessianType.Diagonal if diagonal else _D.HessianType.Dense
         self.qp: Any = None
         self.first = True
@@ -108,7 +132,7 @@ class _Solver:
             s = qp.settings
             s.eps_abs = self.owner.eps_abs
             s.eps_rel = 0.0
-            s.max_iter = self.owner.max_iter
+            s.max_iter = self.max_iter
             s.max_iter_in = self.owner.max_iter_in
             s.verbose = False
             # The first solve starts from zero: "warm start with the previous result" before any
@@ -132,9 +156,11 @@ class _Solver:
         res = qp.results
         info = res.info
         status = info.status
-        if status == _SOLVED:
+        if status == _SOLVED or self.unfinished:
             x = np.array(res.x)
             if math.isfinite(float(x @ x)):
+                if status != _SOLVED:
+                    self.qp = None  # cold restart: never warm-start from an unfinished iterate
                 return x, info.iter, ""
         self.qp = None  # cold restart: a fresh workspace at the next solve
         return None, int(info.iter), str(status).rsplit(".", 1)[-1]
@@ -188,6 +214,13 @@ class _Problem:
         self.guess_relaxed: ActiveSet | None = None
         self.hard = _Solver(m, nv, n_in, owner, diagonal=True)
         self.relaxed = _Solver(m, 0, n_in, owner, diagonal=False)
+        # Least-squares problem of the exact infeasibility certificate (QPAllocator._least_squares).
+        self.Hl = np.zeros((m, m))
+        self.gl = np.zeros(m)
+        self.least_squares = _Solver(
+            m, 0, n_in, owner, diagonal=False, max_iter=_LS_MAX_ITER, unfinished=True
+        )
+        self.new_C_least_squares = True
         self.new_C_hard = self.new_C_relaxed = True
 
     def set_normals(self, normals: np.ndarray | None) -> None:
@@ -218,7 +251,7 @@ class _Problem:
         fin = self.l > _NEG_INF
         self.D = np.vstack([-self.C, self.C[fin]])
         self.e = np.concatenate([-self.ub, self.l[fin]])
-        self.new_C_hard = self.new_C_relaxed = True
+        self.new_C_hard = self.new_C_relaxed = self.new_C_least_squares = True
         # Vertices of each foot's admissible set are f_min r_j and f_max r_j for the pyramid's
         # edge rays r_j scaled to n·r_j = 1 (block-diagonal rows, one block per foot).
         cone = self.owner.cone
@@ -442,6 +475,15 @@ class QPAllocator(Allocator):
                     iters_r,
                     p.active(p.C @ u_hot, tol),
                 )
+        if status == "not solved" and xr is not None:
+            # The relaxed residual is a Farkas direction only up to W u / ρ; the residual of the
+            # least-squares problem (no input cost) is an exact one when û is out of reach, and
+            # costs one small solve instead of a hard solve that can neither finish nor detect
+            # an infeasibility by a hair (2-3 ms, max_iter reached).
+            xl, it = self._least_squares(p, Bt, u_hat)
+            iters_r += it
+            if xl is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B @ xl):
+                status = "infeasible (certificate)"
         if status == "not solved":
             x, iters, status = p.hard.solve(
                 p.H, None, B, u_hat, p.C, p.l, p.ub, p.new_H, p.new_C_hard
@@ -533,6 +575,29 @@ class QPAllocator(Allocator):
         if xr is not None:
             p.guess_relaxed = active_set(p.C @ xr, p.l, p.ub, self.active_tol)
         return xr, iters, status
+
+    def _least_squares(
+        self, p: _Problem, Bt: np.ndarray, u_hat: np.ndarray
+    ) -> tuple[np.ndarray | None, int]:
+        """The least-squares problem: min ½|B̂u − û|² + ½ε|u|² inside the limits (ε = 1e-8).
+
+        At its optimum u*, every admissible u has yᵀB̂(u − u*) ≤ ε u*ᵀ(u − u*) with
+        y = û − B̂u*, so yᵀB̂u ≤ yᵀû − |y|² + ε u*ᵀ(u − u*): y certifies an unreachable û
+        once |y|² exceeds the ε term, i.e. for a demand out of reach by more than about
+        √ε |u| (3 cN at 300 N). :meth:`_Problem.certifies_infeasible` decides, exactly.
+
+        Returns:
+            The (possibly unfinished) iterate, or None, and the iterations used.
+        """
+        np.matmul(Bt, Bt.T, out=p.Hl)
+        p.Hl.flat[:: p.m + 1] += _LS_REGULARIZATION
+        np.matmul(Bt, u_hat, out=p.gl)
+        p.gl *= -1.0
+        x, iters, _ = p.least_squares.solve(
+            p.Hl, p.gl, None, None, p.C, p.l, p.ub, p.new_C_least_squares, p.new_C_least_squares
+        )
+        p.new_C_least_squares = False
+        return x, iters
 
     def _fallback(self, p: _Problem, Bt: np.ndarray, u_hat: np.ndarray) -> np.ndarray:
         """The (damped) pseudoinverse clipped into the cones and limits."""
