@@ -107,3 +107,15 @@ def test_corrections_reach_the_optimum_from_an_empty_guess() -> None:
             found += 1
             np.testing.assert_allclose(hot[0], x_ref, atol=1e-6)
     assert found > 0  # 7 of these 20 with 10 corrections
+
+
+def test_grouped_corrections_find_only_the_optimum() -> None:
+    """With rows grouped (as the allocator groups a foot's rows), answers are still optima."""
+    for seed in range(20):
+        H, g, E, e, C, lower, upper = _problem(seed, 0)
+        x_ref, _ = _clarabel(H, g, E, e, C, lower, upper)
+        empty = ActiveSet(np.zeros(0, dtype=int), np.zeros(0, dtype=bool))
+        groups = np.arange(C.shape[0]) // 3
+        hot = solve_with_active_set(H, g, None, None, C, lower, upper, empty, 10, groups)
+        if hot is not None:
+            np.testing.assert_allclose(hot[0], x_ref, atol=1e-6)

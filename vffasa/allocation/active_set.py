@@ -74,15 +74,16 @@ def solve_with_active_set(
     upper: np.ndarray,
     guess: ActiveSet,
     updates: int = 0,
+    groups: np.ndarray | None = None,
 ) -> tuple[np.ndarray, ActiveSet] | None:
     """The QP's optimum if ``guess`` (or one of ``updates`` corrections of it) is its active set.
 
     A rejected guess is corrected in the manner of active-set methods (Nocedal & Wright §16.5;
     Hintermüller, Ito & Kunisch, SIAM J. Optim. 13(3), 2002): every row whose multiplier has the
-    wrong sign leaves, and the most violated row enters at the bound it crosses (one at a time:
-    a foot's cone facets and normal bounds span only three directions, so adding every violated
-    row at once makes the KKT matrix singular). The corrections are a heuristic — only the KKT
-    check decides — so a wrong turn costs a solve, never a wrong answer.
+    wrong sign leaves, and the most violated row of each group enters at the bound it crosses
+    (one per group: a foot's cone facets and normal bounds span only three directions, so adding
+    all of a foot's violated rows at once makes the KKT matrix singular). The corrections are a
+    heuristic — only the KKT check decides — so a wrong turn costs a solve, never a wrong answer.
 
     Args:
         H: Hessian (n, n), positive definite on the null space of the equalities.
@@ -94,6 +95,8 @@ def solve_with_active_set(
         upper: Upper bounds (n_in,).
         guess: The rows assumed held at a bound, and which bound.
         updates: How many corrected guesses to try after the first.
+        groups: Group of each inequality row (n_in,), e.g. the foot it belongs to; at most one
+            row per group enters per correction. Default: one group (one row per correction).
 
     Returns:
         The optimum u (n,), proven by the KKT conditions, with the active set that proved it; or
@@ -102,7 +105,7 @@ def solve_with_active_set(
     n = H.shape[0]
     n_eq = 0 if E is None else E.shape[0]
     for _ in range(updates + 1):
-        verdict = _try(H, g, E, e, C, lower, upper, guess, n, n_eq)
+        verdict = _try(H, g, E, e, C, lower, upper, guess, n, n_eq, groups)
         if isinstance(verdict, np.ndarray):
             return verdict, guess
         if verdict is None:
@@ -122,6 +125,7 @@ def _try(
     guess: ActiveSet,
     n: int,
     n_eq: int,
+    groups: np.ndarray | None = None,
 ) -> np.ndarray | ActiveSet | None:
     """One KKT solve: the optimum, a corrected guess, or None (singular or not finite)."""
     rows = guess.rows
@@ -161,12 +165,17 @@ def _try(
     keep[rows[~wrong]] = True
     at_upper = np.zeros(C.shape[0], dtype=bool)
     at_upper[rows] = guess.upper
-    # Violated rows enter, the most violated first, while the KKT matrix can stay regular
-    # (at most n − n_eq rows held at a bound).
+    # Violated rows enter, the most violated of each group, while the KKT matrix can stay
+    # regular (at most n − n_eq rows held at a bound).
     violation = np.maximum(Cu - upper, lower - Cu)
     entering = np.flatnonzero(above | below)
-    room = min(1, max(0, n - n_eq - int(keep.sum())))
-    entering = entering[np.argsort(-violation[entering])[:room]]
+    entering = entering[np.argsort(-violation[entering])]
+    if groups is None:
+        entering = entering[:1]
+    else:
+        _, first = np.unique(groups[entering], return_index=True)
+        entering = entering[np.sort(first)]
+    entering = entering[: max(0, n - n_eq - int(keep.sum()))]
     keep[entering] = True
     at_upper[entering] = above[entering]
     new = np.flatnonzero(keep)

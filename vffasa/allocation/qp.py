@@ -195,6 +195,8 @@ class _Problem:
             lo_names.append(f"{name}:tau_max")
             hi_names.append(f"{name}:tau_max")
         self.lo_names, self.hi_names = lo_names, hi_names
+        # Group of each row for the active-set corrections: its foot, or its own torso joint.
+        self.groups = np.concatenate([np.repeat(np.arange(k), nf + 1), k + np.arange(nt)])
         self.normals = np.tile(_UP, (k, 1))
         self.y_prev: np.ndarray | None = None
         self.new_H_relaxed = True
@@ -460,7 +462,7 @@ class QPAllocator(Allocator):
                     status = "infeasible (certificate)"
         if status == "not solved" and p.guess_hard is not None:
             hot = solve_with_active_set(
-                p.H, None, B, u_hat, p.C, p.l, p.ub, p.guess_hard, _GUESS_UPDATES
+                p.H, None, B, u_hat, p.C, p.l, p.ub, p.guess_hard, _GUESS_UPDATES, p.groups
             )
             if hot is not None:  # last solution's active set (or a correction): proven optimal
                 u_hot, p.guess_hard = hot
@@ -558,7 +560,7 @@ class QPAllocator(Allocator):
         p.gr *= -rho
         if p.guess_relaxed is not None:
             hot = solve_with_active_set(
-                p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.guess_relaxed, _GUESS_UPDATES
+                p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.guess_relaxed, _GUESS_UPDATES, p.groups
             )
             if hot is not None:  # last relaxed solution's active set (or a correction)
                 x, p.guess_relaxed = hot
