@@ -21,8 +21,16 @@ DC-PD and VF-MPC, and VF-FASA's three fault runs (``fault-nominal``, ``fault-leg
 :func:`vffasa.metrics.fault_reduction`) — the same code that judges the reproduction — and a
 claim **holds in a cell** when it holds in at least :data:`HOLD_FRACTION` of the seeds (4 of 5).
 
+**The MuJoCo row** (:data:`MUJOCO_COMPACT`, :data:`MUJOCO_FULL`; ``ClaimGrid(plant="mujoco")``)
+runs the same cells on ``crocodile-full`` on the MuJoCo plant — μ ∈ {0.5, 1.0}, 100 N, the QP,
+the paper's controller model — with the plant comparison's settings (every run starting at 0.8 ×
+the standing height, the QP's cone 10 % inside the paper's μ), so a reader sees whether the
+verdict survives a full-body plant.
+
 **Runs** go through :func:`vffasa.sweep.run_sweep` (local worker processes, one table written
-as runs finish, resumable: an interrupted map continues where it stopped). Outputs:
+as runs finish, resumable: an interrupted map continues where it stopped), or — inside
+``vffasa reproduce`` — through :func:`open_claim_map` / :func:`finish_claim_map`, whose session
+takes the runs from reproduce's own pool (shared with its other sections). Outputs:
 ``claim_map.png`` (claims × conditions), a Markdown table (:func:`render_markdown`) and the
 counts (:meth:`ClaimMapResult.as_dict`).
 """

@@ -10,7 +10,10 @@ Runs, on the paper's three-link crocodile (Table II) under both readings of its 
   diagonal of M, section IV) for the model-based controllers;
 * the fault-tolerance runs of section V.C with VF-FASA at low noise (``fault-nominal`` at W = I,
   ``fault-leg``, ``fault-torso``), with both allocators;
-* a timing pass: each controller with each allocator, serially, on the 4-s ``paper`` scenario;
+* the crawl (section V.C), the plant comparison on ``crocodile-full`` (rigid vs MuJoCo,
+  :mod:`vffasa.reproduce_mujoco`) and the claim map (:mod:`vffasa.claim_map`: its compact slice
+  and MuJoCo row, or with ``full`` the whole grid under each reading);
+* Table III, from the step times of the main grid's low-noise runs;
 
 and writes ``metrics.json``, ``report.md`` (the paper's value and ours side by side, under each
 reading, and whether each of the paper's claims holds and why), the figures ``fig4_*.png`` …
@@ -24,6 +27,10 @@ value alone. The top-level ``runs``, ``fault`` and ``claims*`` of ``metrics.json
 reading run (corrected, unless only the published one is); ``readings`` holds each reading's.
 The paper's claims are judged on the paper's setting (pseudoinverse, low noise) in ``claims`` and
 with the QP in ``claims_qp``.
+
+Every section's runs are one job list (:mod:`vffasa.reproduce_jobs`): a run two sections ask for
+runs once, the most expensive runs start first, and each figure is drawn in the pool as soon as
+its runs are done; ``metrics["schedule"]`` and the report's last section account for the time.
 """
 
 from __future__ import annotations
