@@ -274,3 +274,37 @@ def test_one_real_mujoco_cell(tmp_path) -> None:
     rows = [r for r in read_rows(tmp_path)]
     assert {r["plant"] for r in rows} == {"mujoco"} and all(r["mu"] == 1.0 for r in rows)
     assert all(r["status"] in ("ok", "fell") for r in rows), [r["message"] for r in rows]
+
+
+def test_a_session_keeps_its_rows_and_resumes_where_it_stopped(tmp_path) -> None:
+    """reproduce's way of running a map: rows handed to the session survive an interruption."""
+    grid = cm.ClaimGrid(mus=(0.6,), pushes_n=(50.0,), allocators=("qp",), models=("full",))
+    made = {run_id(s): flatten_metrics(m) for s, m in _hand_rows(grid)}
+
+    def row(spec):
+        return {**made[run_id(spec)], "attempts": 1, "wall_time_s": 0.0, "worker": "test"}
+
+    first = cm.open_claim_map(grid, tmp_path, progress=False)
+    assert len(first.tasks) == 5 * 7
+    for index, spec in first.tasks[:20]:
+        first.add(index, row(spec))
+    first.close(plots=False)  # an interruption: 20 rows kept
+    with pytest.raises(VFFASAError, match="holds a sweep"):  # the lock was released, the rows kept
+        cm.open_claim_map(replace(grid, seeds=(9,)), tmp_path, progress=False)
+    again = cm.open_claim_map(grid, tmp_path, progress=False)
+    assert again.skipped == 20 and len(again.tasks) == 5 * 7 - 20
+    for index, spec in again.tasks:
+        again.add(index, row(spec))
+    result = cm.finish_claim_map(grid, again, figure=False)
+    (cell,) = result.cells
+    assert cell.complete and result.executed == 15 and result.skipped == 20
+    assert cell.counts["faster_standing_than_mfpd_and_vfmpc"] == 4  # as run in one go
+    assert (tmp_path / "claim_map.md").is_file()
+
+
+def _hand_rows(grid: cm.ClaimGrid):
+    for cond in grid.conditions():
+        for seed in grid.seeds:
+            made = _metrics(seed)
+            for key, spec in cm.cell_specs(cond, seed, grid.robot).items():
+                yield spec, made[key.split("/")[0]]

@@ -23,8 +23,9 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--full",
         action="store_true",
-        help="the full claim map (6 μ × 3 pushes × 2 allocators × 2 models × 5 seeds; resumable)"
-        " instead of its compact slice",
+        help="the full claim map (6 μ × 3 pushes × 2 allocators × 2 models × 5 seeds, under each"
+        " Table II reading run, and the MuJoCo row with 5 seeds; resumable) instead of its compact"
+        " slice",
     )
     p.add_argument("--workers", type=ct.positive_int, default=None, help="worker processes")
     p.add_argument("--seed", type=ct.seed, default=0)
