@@ -30,15 +30,27 @@ implementation:
 * **Terminal cost (default).** The state cost of the last predicted step is replaced by the
   infinite-horizon cost-to-go ``ξ_Npᵀ P ξ_Np`` of the same model, weights and rate term, with
   ``ξ = [e, ė, Δ_prev]`` (the rate term makes the last applied move part of the state) and ``P``
-  the stabilizing solution of the discrete algebraic Riccati equation (scipy's
-  ``solve_discrete_are``, in Bryson-scaled units) of ``ξ⁺ = [A x + B Δ; Δ]`` with stage cost
+  the stabilizing solution of the discrete algebraic Riccati equation (in Bryson-scaled units)
+  of ``ξ⁺ = [A x + B Δ; Δ]`` with stage cost
   ``xᵀQx + ΔᵀRΔ + (Δ − Δ_prev)ᵀS(Δ − Δ_prev)``. With it the finite-horizon QP *is* the
   infinite-horizon LQ problem whenever no box constraint is active and Nc = Np (dynamic
   programming), so the paper's 16-ms horizon no longer makes the controller myopic. The
   weights are the Bryson weights above, unchanged: the terminal cost adds no tuning knob. The
   Riccati solution depends on the frozen inertia ``M_w``; it is solved again whenever ``M_w⁻¹``
-  has moved by more than ``terminal_update_tol`` (relative Frobenius norm) since the last solve
-  (a solve costs ~15 ms here, ``M_w`` changes slowly with the attitude and the torso angles).
+  has moved by more than ``terminal_update_tol`` (relative Frobenius norm) from the inertia of
+  the solution in use (``M_w`` changes slowly with the attitude and the torso angles: ~25
+  solves in the paper's 4-s run).
+* **Riccati solver, bounded per tick.** The equation is solved by the structure-preserving
+  doubling algorithm (:mod:`vffasa.controllers._riccati`), whose error falls like ``ρ^(2^k)``
+  after k sweeps (ρ ≈ 0.98, the optimal closed loop's spectral radius: 11 sweeps to a relative
+  residual ~1e-16, where scipy's ``solve_discrete_are`` reaches ~1e-15). A solve is spread over
+  ticks: at most ``riccati_sweeps_per_step`` sweeps (default 4, ~0.2 ms here) per call, the
+  previous solution staying in use until the new one has converged (3 ticks, 6 ms at 500 Hz, by
+  default). Every solution put in use is converged, its residual checked (< 1e-9) and kept in
+  ``terminal_residual``; it is the exact solution of the model of the tick its solve started.
+  The first call after construction or :meth:`VFMPC.reset` has no previous solution and solves
+  to convergence at once (≤ 40 sweeps). ``riccati_sweeps_per_step=None`` finishes every solve
+  in the tick it starts (each P then belongs to the model of its own tick).
   ``terminal_cost=False`` is the controller as the paper states it (its horizons, no terminal
   cost), registered as ``vf-mpc-paper``.
 * **Solver.** The problem is condensed to a dense QP in the scaled moves ``z = Δ / Δ_max``
@@ -55,10 +67,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.linalg import solve_discrete_are
 
 from vffasa._proxsuite import proxsuite
 from vffasa.controllers._common import PaperFrameController, torso_repeat, validate_gains
+from vffasa.controllers._riccati import DoublingRiccati
 from vffasa.controllers.base import Reference, VirtualForce
 from vffasa.errors import ControllerError
 from vffasa.paper import DT, FOOT_FORCE_MAX, MPC_CONTROL_HORIZON, MPC_HORIZON, TORSO_TORQUE_MAX
@@ -78,6 +90,10 @@ DEFAULT_ERROR_TIME = 0.1
 DEFAULT_SLEW_STEPS = 10.0
 #: Relative change of the model's M_w⁻¹ that triggers a new Riccati solve of the terminal cost.
 DEFAULT_TERMINAL_UPDATE_TOL = 0.02
+#: Doubling sweeps of the terminal cost's Riccati solve per control step (bounds a step's cost).
+DEFAULT_RICCATI_SWEEPS_PER_STEP = 4
+#: Largest relative Riccati residual of a solution put in use.
+RICCATI_RESIDUAL_MAX = 1e-9
 
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
@@ -142,6 +158,9 @@ class VFMPC(PaperFrameController):
             paper's statement of the controller (``vf-mpc-paper``).
         terminal_update_tol: Relative change of ``M_w⁻¹`` after which the Riccati equation is
             solved again (0: at every call).
+        riccati_sweeps_per_step: Doubling sweeps of a Riccati solve per call (the solve goes on
+            at the next calls, the previous solution in use until it converges); ``None``: every
+            solve completes in the call it starts.
         eps_abs: ProxSuite absolute tolerance on the scaled problem.
         max_iter: Cap on ProxSuite iterations per solve.
 
@@ -166,6 +185,7 @@ class VFMPC(PaperFrameController):
         diagonal_inertia: bool = False,
         terminal_cost: bool = True,
         terminal_update_tol: float = DEFAULT_TERMINAL_UPDATE_TOL,
+        riccati_sweeps_per_step: int | None = DEFAULT_RICCATI_SWEEPS_PER_STEP,
         eps_abs: float = 1e-6,
         max_iter: int = 200,
     ) -> None:
@@ -186,6 +206,13 @@ class VFMPC(PaperFrameController):
             raise ControllerError(
                 f"terminal_update_tol is {terminal_update_tol}; expected a finite value ≥ 0"
             )
+        if riccati_sweeps_per_step is not None and (
+            int(riccati_sweeps_per_step) != riccati_sweeps_per_step or riccati_sweeps_per_step < 1
+        ):
+            raise ControllerError(
+                f"riccati_sweeps_per_step is {riccati_sweeps_per_step}; expected a positive "
+                "integer or None (each solve completes in one call)"
+            )
         m = self._m
         names = self.coordinate_names
         self.horizon = int(horizon)
@@ -194,8 +221,15 @@ class VFMPC(PaperFrameController):
         self.diagonal_inertia = bool(diagonal_inertia)
         self.terminal_cost = bool(terminal_cost)
         self.terminal_update_tol = float(terminal_update_tol)
-        #: Riccati solves so far (diagnostics of the terminal cost's update rule).
+        self.riccati_sweeps_per_step = (
+            None if riccati_sweeps_per_step is None else int(riccati_sweeps_per_step)
+        )
+        #: Riccati solves put in use so far (diagnostics of the terminal cost's update rule),
+        #: the relative residual and sweeps of the last one, and the most sweeps of any call.
         self.terminal_solves = 0
+        self.terminal_residual = math.nan
+        self.terminal_sweeps = 0
+        self.riccati_sweeps_max = 0
         self.eps_abs = float(eps_abs)
         self.max_iter = int(max_iter)
 
@@ -270,12 +304,25 @@ class VFMPC(PaperFrameController):
         A = np.block([[eye, dt * eye], [np.zeros((m, m)), eye]])
         self._A_s = A * x_max[None, :] / x_max[:, None]
         self._P_s: np.ndarray | None = None
-        self._P_minv: np.ndarray | None = None
+        self._P_minv = np.zeros((m, m))
+        self._P_minv_norm = 0.0
+        self._pending: DoublingRiccati | None = None
+        self._pending_minv = self._P_minv
         # Input and rate weights in z = Δ / Δ_max: R_z = I, S_z = (Δ_max / δ_max)² I.
         counts = np.ones(Nc)
         counts[-1] = Np - Nc + 1
         s_w = (self.max_force / self.max_force_change) ** 2
         self._s_w = s_w
+        # The augmented model ξ̃ = [x̃, z_prev] (everything but B̃, which holds M_w⁻¹).
+        n2 = 2 * m
+        self._A_aug = np.zeros((3 * m, 3 * m))
+        self._A_aug[:n2, :n2] = self._A_s
+        S = np.diag(s_w)
+        self._Q_aug = np.zeros((3 * m, 3 * m))
+        self._Q_aug[:n2, :n2] = np.eye(n2)
+        self._Q_aug[n2:, n2:] = S
+        self._R_aug = np.eye(m) + S
+        self._N_aug = np.vstack([np.zeros((n2, m)), -S])
         tri = 2.0 * np.eye(Nc) - np.eye(Nc, k=1) - np.eye(Nc, k=-1)
         tri[-1, -1] = 1.0
         self._Hconst = np.kron(np.diag(counts), np.eye(m)) + np.kron(tri, np.diag(s_w))
@@ -288,53 +335,65 @@ class VFMPC(PaperFrameController):
         self._lb = np.empty(n)
         self._ub = np.empty(n)
 
-    def _riccati(self, minv: np.ndarray) -> np.ndarray:
-        """Scaled Riccati solution P̃ (3m, 3m) of the augmented model ``ξ̃ = [x̃, z_prev]``.
+    def _riccati(self, minv: np.ndarray) -> DoublingRiccati:
+        """A Riccati solve (not yet advanced) of the augmented model ``ξ̃ = [x̃, z_prev]``.
 
-        Stage cost in scaled units: ``x̃ᵀx̃ + zᵀz + (z − z_prev)ᵀ S̃ (z − z_prev)``, S̃ = diag(s_w).
-
-        Raises:
-            ControllerError: The Riccati equation has no stabilizing solution for this model.
+        Scaled units; stage cost ``x̃ᵀx̃ + zᵀz + (z − z_prev)ᵀ S̃ (z − z_prev)``, S̃ = diag(s_w).
         """
         m, dt = self._m, self.dt
         Bu = np.vstack([0.5 * dt * dt * minv, dt * minv]) * self.max_force[None, :]
         Bx = Bu / self._x_max[:, None]
-        n2 = 2 * m
-        A = np.zeros((3 * m, 3 * m))
-        A[:n2, :n2] = self._A_s
         B = np.vstack([Bx, np.eye(m)])
-        S = np.diag(self._s_w)
-        Q = np.zeros((3 * m, 3 * m))
-        Q[:n2, :n2] = np.eye(n2)
-        Q[n2:, n2:] = S
-        cross = np.vstack([np.zeros((n2, m)), -S])
-        try:
-            P = solve_discrete_are(A, B, Q, np.eye(m) + S, s=cross)
-        except (np.linalg.LinAlgError, ValueError) as exc:
+        return DoublingRiccati(self._A_aug, B, self._Q_aug, self._R_aug, self._N_aug)
+
+    def _adopt(self, solver: DoublingRiccati, minv: np.ndarray) -> np.ndarray:
+        """Put a finished solve in use.
+
+        Raises:
+            ControllerError: The Riccati equation has no stabilizing solution for this model.
+        """
+        sol = solver.solution()
+        if sol.status != "converged" or not sol.residual <= RICCATI_RESIDUAL_MAX:
             raise ControllerError(
                 f"vf-mpc: the terminal cost's Riccati equation has no stabilizing solution for "
-                f"this model ({exc}); expected a positive-definite inertia"
-            ) from exc
+                f"this model (doubling: {sol.status} after {sol.sweeps} sweeps, relative "
+                f"residual {sol.residual:.3g}); expected a positive-definite inertia"
+            )
+        self._P_s, self._P_minv = sol.P, minv
+        self._P_minv_norm = float(np.linalg.norm(minv))
         self.terminal_solves += 1
-        return 0.5 * (P + P.T)
+        self.terminal_residual = sol.residual
+        self.terminal_sweeps = sol.sweeps
+        return sol.P
 
     def _terminal(self, minv: np.ndarray) -> np.ndarray:
-        """The scaled terminal weight P̃, solved again when M_w⁻¹ moved by > tol."""
-        P, ref = self._P_s, self._P_minv
-        if (
-            P is None
-            or ref is None
-            or np.linalg.norm(minv - ref) > self.terminal_update_tol * np.linalg.norm(ref)
+        """The scaled terminal weight P̃ in use (module docstring: when it is solved again)."""
+        budget = self.riccati_sweeps_per_step
+        P, pending = self._P_s, self._pending
+        if P is None or (
+            pending is None
+            and float(np.linalg.norm(minv - self._P_minv))
+            > self.terminal_update_tol * self._P_minv_norm
         ):
-            P = self._riccati(minv)
-            self._P_s, self._P_minv = P, minv.copy()
-        return P
+            pending = self._pending = self._riccati(minv)
+            self._pending_minv = minv.copy()
+            if P is None:
+                budget = None  # nothing to use meanwhile: solve at once
+        if pending is not None:
+            before = pending.sweeps
+            pending.advance(pending.max_sweeps if budget is None else budget)
+            self.riccati_sweeps_max = max(self.riccati_sweeps_max, pending.sweeps - before)
+            if pending.status != "running" or budget is None:
+                self._pending = None
+                return self._adopt(pending, self._pending_minv)
+        return P  # type: ignore[return-value]  # not None: set at the first call
 
     @property
     def terminal_cost_matrix(self) -> np.ndarray | None:
         """The terminal weight P (3m, 3m) of ``ξ = [e, ė, Δ_prev]`` in physical units [SI].
 
-        As last solved; ``None`` before the first call or without a terminal cost.
+        The one in use (a solve in progress replaces it when it converges); ``None`` before the
+        first call or without a terminal cost.
         """
         if self._P_s is None:
             return None
@@ -358,7 +417,7 @@ class VFMPC(PaperFrameController):
         self._qp = None
         self._u_prev_w = None
         self._P_s = None
-        self._P_minv = None
+        self._pending = None
         self.last_status = "not run"
         self.solves = 0  # QP solves since reset, and those that did not converge
         self.unconverged = 0
@@ -488,6 +547,7 @@ class VFMPC(PaperFrameController):
             "diagonal_inertia": self.diagonal_inertia,
             "terminal_cost": self.terminal_cost,
             "terminal_update_tol": self.terminal_update_tol,
+            "riccati_sweeps_per_step": self.riccati_sweeps_per_step,
             "eps_abs": self.eps_abs,
             "max_iter": self.max_iter,
             "coordinates": list(self.coordinate_names),
