@@ -143,32 +143,34 @@ class DoublingRiccati:
         rhs = self._rhs
         Ak, Gk, Hk = self._Ak, self._Gk, self._Hk
         done = 0
-        while self.status == "running" and done < sweeps:
-            if self.sweeps >= self.max_sweeps:
-                self.status = "max_sweeps"
-                break
-            self.sweeps += 1
-            done += 1
-            rhs[:, :n] = Ak
-            rhs[:, n:] = Gk
-            # [W⁻¹A_k, W⁻¹G_k] by LAPACK's LU solve (numpy's wrapper costs a third more here).
-            _, _, X, info = dgesv(self._eye + Gk @ Hk, rhs)
-            if info != 0:
-                self.status = "breakdown"
-                break
-            WA, WG = X[:, :n], X[:, n:]
-            H_next = Hk + Ak.T @ (Hk @ WA)
-            Gk = Gk + (Ak @ WG) @ Ak.T
-            Ak = Ak @ WA
-            H_next = 0.5 * (H_next + H_next.T)
-            Gk = 0.5 * (Gk + Gk.T)
-            scale = float(np.abs(H_next).max())
-            change = float(np.abs(H_next - Hk).max())
-            Hk = H_next
-            if not (math.isfinite(scale) and math.isfinite(change)):
-                self.status = "breakdown"
-            elif change <= self.rtol * scale:
-                self.status = "converged"
+        # A problem without a stabilizing solution overflows: caught as "breakdown" below.
+        with np.errstate(over="ignore", invalid="ignore"):
+            while self.status == "running" and done < sweeps:
+                if self.sweeps >= self.max_sweeps:
+                    self.status = "max_sweeps"
+                    break
+                self.sweeps += 1
+                done += 1
+                rhs[:, :n] = Ak
+                rhs[:, n:] = Gk
+                # [W⁻¹A_k, W⁻¹G_k] by LAPACK's LU solve (numpy's wrapper costs a third more here).
+                _, _, X, info = dgesv(self._eye + Gk @ Hk, rhs)
+                if info != 0:
+                    self.status = "breakdown"
+                    break
+                WA, WG = X[:, :n], X[:, n:]
+                H_next = Hk + Ak.T @ (Hk @ WA)
+                Gk = Gk + (Ak @ WG) @ Ak.T
+                Ak = Ak @ WA
+                H_next = 0.5 * (H_next + H_next.T)
+                Gk = 0.5 * (Gk + Gk.T)
+                scale = float(np.abs(H_next).max())
+                change = float(np.abs(H_next - Hk).max())
+                Hk = H_next
+                if not (math.isfinite(scale) and math.isfinite(change)):
+                    self.status = "breakdown"
+                elif change <= self.rtol * scale:
+                    self.status = "converged"
         self._Ak, self._Gk, self._Hk = Ak, Gk, Hk
         return self.status
 

@@ -225,10 +225,12 @@ class VFMPC(PaperFrameController):
             None if riccati_sweeps_per_step is None else int(riccati_sweeps_per_step)
         )
         #: Riccati solves put in use so far (diagnostics of the terminal cost's update rule),
-        #: the relative residual and sweeps of the last one, and the most sweeps of any call.
+        #: the relative residual and sweeps of the last one, the sweeps of the last call and
+        #: the most sweeps of any call.
         self.terminal_solves = 0
         self.terminal_residual = math.nan
         self.terminal_sweeps = 0
+        self.riccati_sweeps_last = 0
         self.riccati_sweeps_max = 0
         self.eps_abs = float(eps_abs)
         self.max_iter = int(max_iter)
@@ -370,6 +372,7 @@ class VFMPC(PaperFrameController):
         """The scaled terminal weight P̃ in use (module docstring: when it is solved again)."""
         budget = self.riccati_sweeps_per_step
         P, pending = self._P_s, self._pending
+        self.riccati_sweeps_last = 0
         if P is None or (
             pending is None
             and float(np.linalg.norm(minv - self._P_minv))
@@ -382,11 +385,21 @@ class VFMPC(PaperFrameController):
         if pending is not None:
             before = pending.sweeps
             pending.advance(pending.max_sweeps if budget is None else budget)
-            self.riccati_sweeps_max = max(self.riccati_sweeps_max, pending.sweeps - before)
+            self.riccati_sweeps_last = pending.sweeps - before
+            self.riccati_sweeps_max = max(self.riccati_sweeps_max, self.riccati_sweeps_last)
             if pending.status != "running" or budget is None:
                 self._pending = None
                 return self._adopt(pending, self._pending_minv)
         return P  # type: ignore[return-value]  # not None: set at the first call
+
+    @property
+    def terminal_model_inverse(self) -> np.ndarray | None:
+        """``M_w⁻¹`` (m, m) of the model whose Riccati equation the terminal weight in use solves.
+
+        Paper coordinates [1/kg, 1/(kg m²)] (the diagonal one with ``diagonal_inertia``); ``None``
+        before the first call or without a terminal cost.
+        """
+        return None if self._P_s is None else self._P_minv.copy()
 
     @property
     def terminal_cost_matrix(self) -> np.ndarray | None:
