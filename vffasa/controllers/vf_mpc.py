@@ -336,6 +336,15 @@ class VFMPC(PaperFrameController):
         )
         self._lb = np.empty(n)
         self._ub = np.empty(n)
+        # Per-step buffers: the box as Nc blocks of m, x0 = [e, ė], the terminal state's map
+        # ξ̃_N = Xi z + xi0 (its last block row, the held move z_{Nc-1}, is constant).
+        self._lb_blocks = self._lb.reshape(Nc, m)
+        self._ub_blocks = self._ub.reshape(Nc, m)
+        self._x0 = np.empty(2 * m)
+        self._Xi = np.zeros((3 * m, n))
+        self._Xi[2 * m :, n - m :] = np.eye(m)
+        self._Xi_top = self._Xi[: 2 * m]
+        self._xi0 = np.zeros(3 * m)
 
     def _riccati(self, minv: np.ndarray) -> DoublingRiccati:
         """A Riccati solve (not yet advanced) of the augmented model ``ξ̃ = [x̃, z_prev]``.
@@ -472,7 +481,9 @@ class VFMPC(PaperFrameController):
         Gb = self._Gb
         H = Gb.T.dot(self._K).dot(Gb)
         H += self._Hconst
-        x0 = np.concatenate([e, ed])
+        x0 = self._x0
+        x0[:m] = e
+        x0[m:] = ed
         g = Gb.T.dot(self._L.dot(x0))
         z_prev = None
         if self._u_prev_w is not None:
@@ -481,27 +492,19 @@ class VFMPC(PaperFrameController):
         if self.terminal_cost and math.isfinite(float(Minv.sum())):
             # ξ̃_N = [Φ̃ x0 + Γ̃ Gb z; z_{Nc-1}]: add ξ̃_Nᵀ P̃ ξ̃_N to the cost.
             P = self._terminal(Minv)
-            n, n2 = self._n, 2 * m
-            Xi = np.zeros((n2 + m, n))
-            Xi[:n2] = self._Gam_s.dot(Gb)
-            Xi[n2:, n - m :] = np.eye(m)
-            xi0 = np.zeros(n2 + m)
-            xi0[:n2] = self._Phi_s.dot(x0)
+            Xi, xi0 = self._Xi, self._xi0
+            np.dot(self._Gam_s, Gb, out=self._Xi_top)
+            xi0[: 2 * m] = self._Phi_s.dot(x0)
             PXi = P.dot(Xi)
             H += Xi.T.dot(PXi)
             g += PXi.T.dot(xi0)
-        lb = (-self.force_limit - ff_w) / self.max_force
-        ub = (self.force_limit - ff_w) / self.max_force
-        self._lb[:] = np.tile(lb, self.control_horizon)
-        self._ub[:] = np.tile(ub, self.control_horizon)
-        scale = 1.0 / float(np.max(np.diag(H)))
+        self._lb_blocks[:] = (-self.force_limit - ff_w) / self.max_force
+        self._ub_blocks[:] = (self.force_limit - ff_w) / self.max_force
+        scale = 1.0 / float(H.diagonal().max())
         H *= scale
         g *= scale
-        if not (
-            math.isfinite(float(H.sum()))
-            and math.isfinite(float(g.sum()))
-            and math.isfinite(float(self._lb.sum() + self._ub.sum()))
-        ):
+        # One sum: a NaN or ±inf anywhere (or an overflow) makes it non-finite.
+        if not math.isfinite(float(H.sum() + g.sum() + self._lb.sum() + self._ub.sum())):
             reference.check(m)
             raise ControllerError(
                 "vf-mpc: the QP has non-finite data; expected finite dynamics terms (M, nle, "
@@ -523,7 +526,7 @@ class VFMPC(PaperFrameController):
             status = str(info.status.name)
             self._qp = None  # restart cold: warm starts through failures are slow
             z = np.where(np.isfinite(z), z, 0.0)
-        z = np.clip(z, self._lb, self._ub)
+        z = np.minimum(np.maximum(z, self._lb), self._ub)
         self.last_status = status
         self.solves += 1
         self.unconverged += status != "solved"
