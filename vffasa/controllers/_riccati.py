@@ -7,8 +7,9 @@ VF-MPC's terminal cost (:mod:`vffasa.controllers.vf_mpc`) is the stabilizing sol
 the infinite-horizon cost-to-go of ``x⁺ = A x + B u`` with stage cost
 ``xᵀQx + 2 xᵀN u + uᵀRu``. The cross term is removed first (``Ā = A − B R⁻¹ Nᵀ``,
 ``Q̄ = Q − N R⁻¹ Nᵀ``, ``G = B R⁻¹ Bᵀ``), which leaves ``P = ĀᵀP(I + G P)⁻¹Ā + Q̄``, and that is
-solved by the structure-preserving doubling algorithm (SDA; E. K.-W. Chu, H.-Y. Fan, W.-W. Lin,
-C.-S. Wang, Int. J. Control 77(8), 2004):
+solved by the structure-preserving doubling algorithm (SDA; B. D. O. Anderson, 1978; in this form
+E. K.-W. Chu, H.-Y. Fan, W.-W. Lin and C.-S. Wang, Int. J. Control 77(8), 2004; reviewed by
+F. Poloni, arXiv:2005.08903):
 
     W_k = I + G_k H_k,
     A_{k+1} = A_k W_k⁻¹ A_k,
