@@ -39,20 +39,20 @@ implementation:
   Riccati solution depends on the frozen inertia ``M_w``; it is solved again whenever ``M_w⁻¹``
   has moved by more than ``terminal_update_tol`` (relative Frobenius norm) from the inertia of
   the solution in use (``M_w`` changes slowly with the attitude and the torso angles: ~25
-  solves in the paper's 4-s run).
+  solves in the paper's 4-s run). ``terminal_cost=False`` is the controller as the paper states
+  it (its horizons, no terminal cost), registered as ``vf-mpc-paper``.
 * **Riccati solver, bounded per tick.** The equation is solved by the structure-preserving
   doubling algorithm (:mod:`vffasa.controllers._riccati`), whose error falls like ``ρ^(2^k)``
   after k sweeps (ρ ≈ 0.98, the optimal closed loop's spectral radius: 11 sweeps to a relative
   residual ~1e-16, where scipy's ``solve_discrete_are`` reaches ~1e-15). A solve is spread over
-  ticks: at most ``riccati_sweeps_per_step`` sweeps (default 4, ~0.2 ms here) per call, the
-  previous solution staying in use until the new one has converged (3 ticks, 6 ms at 500 Hz, by
-  default). Every solution put in use is converged, its residual checked (< 1e-9) and kept in
-  ``terminal_residual``; it is the exact solution of the model of the tick its solve started.
+  ticks: at most ``riccati_sweeps_per_step`` sweeps per call (default 4: ~0.2 ms of CPU on a
+  2-core Xeon), the previous solution staying in use until the new one has converged (3 ticks,
+  6 ms at 500 Hz, by default). Every solution put in use is converged, its residual checked
+  (< 1e-9) and kept in ``terminal_residual``; it is the exact solution of the model of the tick
+  its solve started.
   The first call after construction or :meth:`VFMPC.reset` has no previous solution and solves
   to convergence at once (≤ 40 sweeps). ``riccati_sweeps_per_step=None`` finishes every solve
   in the tick it starts (each P then belongs to the model of its own tick).
-  ``terminal_cost=False`` is the controller as the paper states it (its horizons, no terminal
-  cost), registered as ``vf-mpc-paper``.
 * **Solver.** The problem is condensed to a dense QP in the scaled moves ``z = Δ / Δ_max``
   (Nc m variables, box constraints only) and solved by ProxSuite's dense backend, one workspace
   kept and warm-started from the previous solution; inputs are checked for finiteness first, the
