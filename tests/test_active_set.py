@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import qpsolvers
+import scipy.sparse
 
 from vffasa.allocation.active_set import ActiveSet, active_set, solve_with_active_set
 
@@ -28,7 +29,8 @@ def _clarabel(H, g, E, e, C, lower, upper) -> tuple[np.ndarray, ActiveSet]:
     fin = np.flatnonzero(lower > -1e19)
     G = np.vstack([C, -C[fin]])
     h = np.concatenate([upper, -lower[fin]])
-    problem = qpsolvers.Problem(H, g, G, h, E, e)
+    sp = scipy.sparse.csc_matrix
+    problem = qpsolvers.Problem(sp(H), g, sp(G), h, None if E is None else sp(E), e)
     sol = qpsolvers.solve_problem(problem, solver="clarabel")
     assert sol.found
     z = np.asarray(sol.z)
@@ -105,3 +107,15 @@ def test_corrections_reach_the_optimum_from_an_empty_guess() -> None:
             found += 1
             np.testing.assert_allclose(hot[0], x_ref, atol=1e-6)
     assert found > 0  # 7 of these 20 with 10 corrections
+
+
+def test_grouped_corrections_find_only_the_optimum() -> None:
+    """With rows grouped (as the allocator groups a foot's rows), answers are still optima."""
+    for seed in range(20):
+        H, g, E, e, C, lower, upper = _problem(seed, 0)
+        x_ref, _ = _clarabel(H, g, E, e, C, lower, upper)
+        empty = ActiveSet(np.zeros(0, dtype=int), np.zeros(0, dtype=bool))
+        groups = np.arange(C.shape[0]) // 3
+        hot = solve_with_active_set(H, g, None, None, C, lower, upper, empty, 10, groups)
+        if hot is not None:
+            np.testing.assert_allclose(hot[0], x_ref, atol=1e-6)

@@ -29,11 +29,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
 
 __all__ = ["ActiveSet", "active_set", "solve_with_active_set"]
 
 #: Rounding allowance of the checks, relative to the size of the quantities compared.
 _ROUND = 1e-9
+_dgesv = lapack.dgesv
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,13 +74,16 @@ def solve_with_active_set(
     upper: np.ndarray,
     guess: ActiveSet,
     updates: int = 0,
+    groups: np.ndarray | None = None,
 ) -> tuple[np.ndarray, ActiveSet] | None:
     """The QP's optimum if ``guess`` (or one of ``updates`` corrections of it) is its active set.
 
-    A rejected guess is corrected as a primal–dual active-set method does (Hintermüller, Ito &
-    Kunisch, SIAM J. Optim. 13(3), 2002): rows whose multiplier has the wrong sign leave, rows the
-    answer violates enter at the bound they cross. The corrections are a heuristic — only the KKT
-    check decides — so a wrong turn costs a solve, never a wrong answer.
+    A rejected guess is corrected in the manner of active-set methods (Nocedal & Wright §16.5;
+    Hintermüller, Ito & Kunisch, SIAM J. Optim. 13(3), 2002): every row whose multiplier has the
+    wrong sign leaves, and the most violated row of each group enters at the bound it crosses
+    (one per group: a foot's cone facets and normal bounds span only three directions, so adding
+    all of a foot's violated rows at once makes the KKT matrix singular). The corrections are a
+    heuristic — only the KKT check decides — so a wrong turn costs a solve, never a wrong answer.
 
     Args:
         H: Hessian (n, n), positive definite on the null space of the equalities.
@@ -90,6 +95,8 @@ def solve_with_active_set(
         upper: Upper bounds (n_in,).
         guess: The rows assumed held at a bound, and which bound.
         updates: How many corrected guesses to try after the first.
+        groups: Group of each inequality row (n_in,), e.g. the foot it belongs to; at most one
+            row per group enters per correction. Default: one group (one row per correction).
 
     Returns:
         The optimum u (n,), proven by the KKT conditions, with the active set that proved it; or
@@ -98,7 +105,7 @@ def solve_with_active_set(
     n = H.shape[0]
     n_eq = 0 if E is None else E.shape[0]
     for _ in range(updates + 1):
-        verdict = _try(H, g, E, e, C, lower, upper, guess, n, n_eq)
+        verdict = _try(H, g, E, e, C, lower, upper, guess, n, n_eq, groups)
         if isinstance(verdict, np.ndarray):
             return verdict, guess
         if verdict is None:
@@ -118,6 +125,7 @@ def _try(
     guess: ActiveSet,
     n: int,
     n_eq: int,
+    groups: np.ndarray | None = None,
 ) -> np.ndarray | ActiveSet | None:
     """One KKT solve: the optimum, a corrected guess, or None (singular or not finite)."""
     rows = guess.rows
@@ -136,12 +144,13 @@ def _try(
     K[n + n_eq :, :n] = CA
     K[:n, n + n_eq :] = CA.T
     rhs[n + n_eq :] = bA
-    try:
-        x = np.linalg.solve(K, rhs)
-    except np.linalg.LinAlgError:
-        return None
-    if not np.isfinite(x).all():
-        return None
+    # LAPACK's LU solve directly (numpy's wrapper costs more than the solve at this size).
+    _, _, x, info = _dgesv(K, rhs)
+    if info != 0 or not np.isfinite(x).all():
+        return None  # an exactly singular KKT matrix (info > 0), or an overflow
+    residual = K @ x - rhs
+    if float(np.abs(residual).max()) > _ROUND * (1.0 + float(np.abs(rhs).max())) * size:
+        return None  # a nearly singular KKT matrix: the solve itself is not to be trusted
     u = x[:n]
     lam = x[n + n_eq :]
     scale = 1.0 + float(np.abs(lam).max(initial=0.0))
@@ -156,7 +165,18 @@ def _try(
     keep[rows[~wrong]] = True
     at_upper = np.zeros(C.shape[0], dtype=bool)
     at_upper[rows] = guess.upper
-    keep &= ~(above | below)
-    at_upper[above], at_upper[below] = True, False
-    new = np.flatnonzero(keep | above | below)
+    # Violated rows enter, the most violated of each group, while the KKT matrix can stay
+    # regular (at most n − n_eq rows held at a bound).
+    violation = np.maximum(Cu - upper, lower - Cu)
+    entering = np.flatnonzero(above | below)
+    entering = entering[np.argsort(-violation[entering])]
+    if groups is None:
+        entering = entering[:1]
+    else:
+        _, first = np.unique(groups[entering], return_index=True)
+        entering = entering[np.sort(first)]
+    entering = entering[: max(0, n - n_eq - int(keep.sum()))]
+    keep[entering] = True
+    at_upper[entering] = above[entering]
+    new = np.flatnonzero(keep)
     return ActiveSet(new, at_upper[new])
