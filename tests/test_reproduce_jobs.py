@@ -65,7 +65,7 @@ def test_specs_with_one_share_key_simulate_the_same_run() -> None:
 
 def test_cost_puts_mujoco_and_vf_mpc_before_rigid_pd_runs() -> None:
     rigid = estimate_cost(RunSpec("mf-pd", "qp", "paper"))
-    assert estimate_cost(RunSpec("vf-mpc", "qp", "paper")) > 2 * rigid
+    assert estimate_cost(RunSpec("vf-mpc", "qp", "paper")) > 1.5 * rigid
     assert estimate_cost(RunSpec("vf-fasa", "qp", "paper", plant="mujoco")) > 2 * rigid
     assert estimate_cost(RunSpec("vf-fasa", "qp", "paper", duration=1.0)) == pytest.approx(
         rigid / 4

@@ -14,10 +14,10 @@ section that asked for it:
 * :class:`Job` is one run (or the crawl section) with the sections that consume it;
   :func:`add_job` merges a request into the job of its key.
 * :func:`run_jobs` runs the jobs on one process pool, the most expensive first
-  (:func:`estimate_cost`: VF-MPC and MuJoCo runs are several times a rigid VF-FASA run), so both
-  cores stay busy to the end instead of waiting on one long run started last; each result goes
-  to ``on_result`` as it arrives, which may add jobs (``reproduce`` draws each figure in the pool
-  as soon as the runs it shows are done, instead of all of them in this process at the end).
+  (:func:`estimate_cost`: a VF-MPC run costs about two rigid VF-FASA runs, a MuJoCo run four),
+  so both cores stay busy to the end instead of waiting on one long run started last. Each
+  result goes to ``on_result`` as it arrives, which may add jobs: ``reproduce`` draws each
+  figure in the pool as soon as the runs it shows are done, not all of them here at the end.
 
 The timing table (Table III) is taken from the main grid's runs' step times (their
 ``step_time`` metrics), not from a second serial pass of the same runs.
@@ -44,8 +44,9 @@ __all__ = ["Job", "JobResult", "add_job", "estimate_cost", "run_jobs", "share_ke
 _DEFAULTS = {f.name: f.default for f in fields(RunSpec)}
 _CRAWL_ONLY = ("terrain", "slope_deg", "slope_direction", "cycles")
 #: Rough CPU cost of a run relative to a rigid VF-FASA run of the same simulated length,
-#: measured on the 2-core Xeon here (a 4-s rigid VF-FASA run: ~0.5 s of CPU).
-_CONTROLLER_COST = {"vf-mpc": 4.0, "vf-mpc-paper": 1.3}
+#: measured on the 2-core Xeon here (a 4-s rigid VF-FASA run: ~0.5 s of CPU; VF-MPC with the
+#: doubling Riccati solve 0.7–1.4 s; a MuJoCo run ~2.3 s).
+_CONTROLLER_COST = {"vf-mpc": 2.0, "vf-mpc-paper": 1.3}
 _MUJOCO_COST = 4.0
 _OBSERVER_COST = 1.3
 

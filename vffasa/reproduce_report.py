@@ -681,7 +681,8 @@ def render_schedule(schedule: Mapping[str, Any]) -> str:
         "## How long this took",
         "",
         f"One pool of {schedule.get('workers')} worker process(es) ran every section's runs, the"
-        " most expensive first (VF-MPC and MuJoCo runs cost several rigid VF-FASA runs); a run"
+        " most expensive first (a VF-MPC run costs about two rigid VF-FASA runs, a MuJoCo run"
+        " about four); a run"
         " two sections ask for ran once and serves both (the claim map's paper-setting cells are"
         " the main grid's runs, its MuJoCo μ = 0.5 cell the plant comparison's), and Table III"
         " takes its step times from the main grid's runs. "
