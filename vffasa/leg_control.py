@@ -42,11 +42,12 @@ import pinocchio as pin
 from vffasa.errors import ConfigurationError, URDFError
 from vffasa.legs import LegKinematics
 from vffasa.measurement import MeasuredState
-from vffasa.robot import Dynamics, Robot, point_jacobians
+from vffasa.robot import Dynamics, Robot
 
 __all__ = ["LegCommand", "LegController", "LegGains", "SwingTarget"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_WORLD = pin.Convention.WORLD
 
 
 @dataclass(frozen=True, slots=True)
@@ -188,32 +189,60 @@ class LegController:
         eff[~(eff > 0) | (eff > 1e300)] = np.inf
         #: Effort limit of every joint (nv − 6,) [N m].
         self.effort_limit = eff
-        # Precomputed index maps, so that one step is a handful of array operations.
-        nv = model.nv
+        # Everything below is fixed by the model, the gains and the posture, so one step is a
+        # handful of array operations on preallocated buffers (no per-leg Python loop).
+        nv, nq = model.nv, model.nq
+        k, nl = self.n_feet, self.n_leg
+        self._kn = k * nl
         frames = [model.frames[f] for f in self.frame_ids]
-        self._foot_anchor = [
-            (int(fr.parentJoint), np.asarray(fr.placement.translation, dtype=float).copy())
-            for fr in frames
-        ]
-        self._foot_mask = np.zeros((self.n_feet, 1, nv))
+        # Each foot's Jacobian on the joints that move it (its supports), for a swing foot's ṗ.
+        self._foot_mask = np.zeros((k, 1, nv))
         for i, fr in enumerate(frames):
             for s_ in model.supports[fr.parentJoint]:
                 if s_ > 0:
                     jm = model.joints[s_]
                     self._foot_mask[i, 0, jm.idx_v : jm.idx_v + jm.nv] = 1.0
-        k, nl = self.n_feet, self.n_leg
-        kk = np.arange(k)[:, None, None]
-        self._j_leg_index = (kk * 3 + np.arange(3)[None, :, None]) * nv + self.leg_v[:, None, :]
-        a, b = self.leg_v[:, :, None], self.leg_v[:, None, :]
-        self._m_leg_index = np.minimum(a, b) * nv + np.maximum(a, b)
-        self._eye_leg = np.eye(nl)
-        self._rhs = np.zeros((k, 3, 2))
-        self._zero_nv = np.zeros(nv)
+        # The "PD joints": every leg joint (foot-major, the rows of leg_v), then the head/tail.
+        # Their acceleration command ω² (q_ref − q) − 2 ζ ω q̇ is  Kq (q_ref − q) − Kv v  (each
+        # row has one gain), and the torque  M_sel a + h_sel  with M_sel the leg blocks M_ll and
+        # the head/tail diagonal entries of M, gathered from CRBA's upper triangle.
+        sel_v = np.r_[self.leg_v.ravel(), self.other_v].astype(int)
+        sel_q = np.r_[self.leg_q.ravel(), self.other_q].astype(int)
+        n_sel = sel_v.size
+        kp_p, kd_p = self.gains.pd("posture")
+        kp_j, kd_j = self.gains.pd("joint")
+        kp = np.r_[np.full(self._kn, kp_p), np.full(self.other_v.size, kp_j)]
+        kd = np.r_[np.full(self._kn, kd_p), np.full(self.other_v.size, kd_j)]
+        self._sel_v = sel_v
+        self._sel_out = sel_v - 6
+        self._kq = np.zeros((n_sel, nq))
+        self._kq[np.arange(n_sel), sel_q] = kp
+        self._kv = np.zeros((n_sel, nv))
+        self._kv[np.arange(n_sel), sel_v] = kd
+        a, b = sel_v[:, None], sel_v[None, :]
+        self._m_rows, self._m_cols = np.minimum(a, b), np.maximum(a, b)
+        block = np.zeros((n_sel, n_sel))
+        for i in range(k):
+            block[i * nl : (i + 1) * nl, i * nl : (i + 1) * nl] = 1.0
+        block[np.arange(self._kn, n_sel), np.arange(self._kn, n_sel)] = 1.0
+        self._m_block = block
+        # Leg Jacobians: the world-aligned point Jacobian  [I, −[p]×] J_world  of each foot on its
+        # leg's columns; _x holds [I, −[p]×] per foot (its identity block is constant).
+        # Index of each leg's columns of J (6, nv) in J.T's row-major entries: (k, 6, n_leg).
+        self._j_index = self.leg_v[:, None, :] * 6 + np.arange(6)[None, :, None]
+        self._x = np.zeros((k, 3, 6))
+        self._x[:, :, :3] = np.eye(3)
+        self._neg_skew = np.zeros((3, 9))  # p @ _neg_skew = −[p]×, row-major
+        self._neg_skew[2, 1], self._neg_skew[1, 2], self._neg_skew[2, 3] = 1.0, -1.0, -1.0
+        self._neg_skew[0, 5], self._neg_skew[1, 6], self._neg_skew[0, 7] = 1.0, 1.0, -1.0
         self._lam2_eye = self.gains.damping**2 * np.eye(3)
-        self._posture_kp, self._posture_kd = self.gains.pd("posture")
         self._swing_pd = self.gains.pd("swing")
-        self._joint_pd = self.gains.pd("joint")
-        self._q_ref_leg = self.q_ref[self.leg_q]
+        self._zero_nv = np.zeros(nv)
+        self._out_leg = self.leg_v - 6
+        self._out_torso = self._torso_order - 6
+        self._n_out = nv - 6
+        self._neg_limit = -self.effort_limit
+        self._views_of: pin.Data | None = None
         # For the LegMapping interface: the full model's 1-DoF joints in q/v order.
         self._joint_names = tuple(str(model.names[j]) for j in range(2, model.njoints))
         torso_set = set(self.torso_v.tolist())
@@ -300,41 +329,47 @@ class LegController:
         """
         t0 = time.perf_counter()
         model, data = self.model, self.data
+        k = self.n_feet
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
-        forces = np.asarray(forces, dtype=float).reshape(self.n_feet, 3)
+        forces = np.asarray(forces, dtype=float).reshape(k, 3)
         torso_torques = np.asarray(torso_torques, dtype=float)
-        # One scalar check: a NaN or ±inf anywhere makes the sum non-finite.
-        if not math.isfinite(float(q.sum() + v.sum() + forces.sum() + torso_torques.sum())):
-            for label, x in (("q", q), ("v", v), ("forces", forces), ("torso", torso_torques)):
-                if not np.all(np.isfinite(x)):
-                    raise ConfigurationError(f"leg layer input {label} is not finite: {x}")
+        # One scalar check before Pinocchio sees the state (a NaN or ±inf makes the sum
+        # non-finite); the forces and torso torques are checked on the output, which every one
+        # of them reaches (a swing foot's force too: it is multiplied by 0, and NaN · 0 = NaN).
+        if not math.isfinite(sum(q.tolist()) + sum(v.tolist())):
+            self._raise_non_finite(q, v, forces, torso_torques)
         mask = np.asarray(stance, dtype=bool)
-        pin.crba(model, data, q)  # upper triangle of M
-        nle = pin.nonLinearEffects(model, data, q, v)
-        pin.computeJointJacobians(model, data, q)
-        feet = np.array([data.oMi[j].act(p) for j, p in self._foot_anchor])
-        J = point_jacobians(data.J, feet, self._foot_mask)  # (k, 3, nv), world-aligned
-        J_leg = J.reshape(-1)[self._j_leg_index]  # (k, 3, n_leg)
-        M_ll = data.M.reshape(-1)[self._m_leg_index]  # (k, n_leg, n_leg), from the upper triangle
-        h_leg = nle[self.leg_v]  # (k, n_leg)
+        if data is not self._views_of:
+            self._views = (data.M, data.nle, data.J)  # live: Pinocchio writes them in place
+            self._views_of = data
+        M, nle, J6 = self._views
+        # CRBA in the WORLD convention also leaves data.oMi and data.J (the joint Jacobians in
+        # {w}), so two Pinocchio calls give M (upper triangle), C v + G and every Jacobian.
+        pin.crba(model, data, q, _WORLD)
+        pin.nonLinearEffects(model, data, q, v)
+        place = pin.updateFramePlacement
+        feet = np.array([place(model, data, fid).translation for fid in self.frame_ids])
+        x = self._x
+        x[:, :, 3:] = (feet @ self._neg_skew).reshape(k, 3, 3)
+        # (k, 3, n_leg), world-aligned: [I, −[p]×] times each leg's columns of J (k, 6, n_leg).
+        J_leg = x @ J6.T.reshape(-1)[self._j_index]
         J_t = J_leg.transpose(0, 2, 1)
-        A = J_leg @ J_t + self._lam2_eye  # (k, 3, 3): J⁺ = Jᵀ A⁻¹
-        # The null-space posture term N M_ll a = y − Jᵀ A⁻¹ J y with y = M_ll a, so neither J⁺
-        # nor N is formed: one batched solve of A against [J y | swing accelerations].
-        y = (
-            M_ll
-            @ (
-                self._posture_kp * (self._q_ref_leg - q[self.leg_q])
-                - self._posture_kd * v[self.leg_v]
-            )[:, :, None]
-        )
-        rhs = self._rhs
-        rhs[:, :, 0:1] = J_leg @ y
-        rhs[:, :, 1] = 0.0
+        A = J_leg @ J_t
+        A += self._lam2_eye  # (k, 3, 3): J⁺ = Jᵀ A⁻¹
+        # PD accelerations of every leg and head/tail joint, shaped by their inertia: y = M_sel a.
+        M_sel = M[self._m_rows, self._m_cols]
+        M_sel *= self._m_block
+        y = M_sel @ (self._kq @ (self.q_ref - q) - self._kv @ v)
+        y_leg = y[: self._kn].reshape(k, self.n_leg, 1)
+        # The null-space posture term N M_ll a = y − Jᵀ A⁻¹ J y, so neither J⁺ nor N is formed:
+        # one batched solve of A against [J y | swing accelerations].
+        jy = J_leg @ y_leg
         swing = swing or {}
         idx = [i for i in swing if not mask[i]]
         if idx:
+            rhs = np.zeros((k, 3, 2))
+            rhs[:, :, 0:1] = jy
             pin.forwardKinematics(model, data, q, v, self._zero_nv)
             kp, kd = self._swing_pd
             for i in idx:
@@ -344,33 +379,43 @@ class LegController:
                 acc = np.asarray(target.acceleration, dtype=float)
                 if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
                     raise ConfigurationError(f"swing target of foot {i} is not finite")
-                p_dot = J[i] @ v
+                p_dot = ((x[i] @ J6) * self._foot_mask[i]) @ v
                 drift = pin.getFrameClassicalAcceleration(
                     model, data, self.frame_ids[i], _LWA
                 ).linear
                 rhs[i, :, 1] = acc + kp * (pos - feet[i]) + kd * (vel - p_dot) - drift
-        sol = np.linalg.solve(A, rhs)  # (k, 3, 2)
-        f_stance = forces * mask[:, None]
-        # Stance: −Jᵀ f; posture: y − Jᵀ A⁻¹ J y; swing: M_ll J⁺ a_cmd = M_ll Jᵀ A⁻¹ a_cmd.
-        tau = h_leg + (y - J_t @ (sol[:, :, 0:1] + f_stance[:, :, None]))[:, :, 0]
-        if idx:
-            sw = M_ll[idx] @ (J_t[idx] @ sol[idx, :, 1:2])
-            tau[idx] += sw[:, :, 0]
-        full = np.zeros(model.nv - 6)
-        full[self.leg_v - 6] = tau
-        if self.other_v.size:
-            kp, kd = self._joint_pd
-            e = self.q_ref[self.other_q] - q[self.other_q]
-            m_jj = data.M[self.other_v, self.other_v]
-            full[self.other_v - 6] = m_jj * (kp * e - kd * v[self.other_v]) + nle[self.other_v]
-        full[self._torso_order - 6] = torso_torques
-        clipped = np.minimum(np.maximum(full, -self.effort_limit), self.effort_limit)
-        saturated = np.abs(full) > self.effort_limit
+            sol = np.linalg.solve(A, rhs)  # (k, 3, 2)
+            s = sol[:, :, 0:1]
+            # Swing: M_ll J⁺ a_cmd = M_ll Jᵀ A⁻¹ a_cmd (zero for the other legs).
+            y[: self._kn] += M_sel[: self._kn, : self._kn] @ (J_t @ sol[:, :, 1:2]).reshape(-1)
+        else:
+            s = np.linalg.solve(A, jy)  # (k, 3, 1)
+        # Stance: −Jᵀ f; posture: y − Jᵀ A⁻¹ J y; plus the bias rows h of every PD joint.
+        s += forces.reshape(k, 3, 1) * mask.reshape(k, 1, 1)
+        tau = y + nle[self._sel_v]
+        tau[: self._kn] -= (J_t @ s).reshape(-1)
+        full = np.zeros(self._n_out)
+        full[self._sel_out] = tau
+        full[self._out_torso] = torso_torques
+        if not math.isfinite(sum(full.tolist())):
+            self._raise_non_finite(q, v, forces, torso_torques)
+        clipped = np.minimum(np.maximum(full, self._neg_limit), self.effort_limit)
         return LegCommand(
             torques=clipped,
             unclipped=full,
-            saturated=saturated,
-            leg_torques=clipped[self.leg_v - 6],
+            saturated=np.abs(full) > self.effort_limit,
+            leg_torques=clipped[self._out_leg],
             foot_positions=feet,
             elapsed=time.perf_counter() - t0,
+        )
+
+    @staticmethod
+    def _raise_non_finite(*inputs: np.ndarray) -> None:
+        """Name the non-finite input of :meth:`command` (or say none was)."""
+        for label, x in zip(("q", "v", "forces", "torso"), inputs, strict=True):
+            if not np.all(np.isfinite(x)):
+                raise ConfigurationError(f"leg layer input {label} is not finite: {x}")
+        raise ConfigurationError(
+            "leg layer: finite inputs gave non-finite joint torques (a singular leg Jacobian "
+            "with LegGains.damping = 0?)"
         )
