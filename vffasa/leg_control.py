@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +47,13 @@ from vffasa.robot import Dynamics, Robot
 __all__ = ["LegCommand", "LegController", "LegGains", "SwingTarget"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+try:  # numpy's batched LAPACK solve itself, without np.linalg.solve's ~3 µs of Python checks
+    from numpy.linalg import _umath_linalg
+
+    _solve: Callable[[np.ndarray, np.ndarray], np.ndarray] = _umath_linalg.solve
+except (ImportError, AttributeError):  # pragma: no cover - a numpy without the private module
+    _solve = np.linalg.solve
 _WORLD = pin.Convention.WORLD
 
 
@@ -215,10 +222,13 @@ class LegController:
         kd = np.r_[np.full(self._kn, kd_p), np.full(self.other_v.size, kd_j)]
         self._sel_v = sel_v
         self._sel_out = sel_v - 6
-        self._kq = np.zeros((n_sel, nq))
-        self._kq[np.arange(n_sel), sel_q] = kp
-        self._kv = np.zeros((n_sel, nv))
-        self._kv[np.arange(n_sel), sel_v] = kd
+        # As one product: a = Kq q_ref − [Kq Kv] [q; v] (the quaternion's columns are zero).
+        kq = np.zeros((n_sel, nq))
+        kq[np.arange(n_sel), sel_q] = kp
+        kv = np.zeros((n_sel, nv))
+        kv[np.arange(n_sel), sel_v] = kd
+        self._kqv = np.hstack([kq, kv])
+        self._kq_ref = kq @ self.q_ref
         a, b = sel_v[:, None], sel_v[None, :]
         self._m_rows, self._m_cols = np.minimum(a, b), np.maximum(a, b)
         block = np.zeros((n_sel, n_sel))
@@ -360,7 +370,7 @@ class LegController:
         # PD accelerations of every leg and head/tail joint, shaped by their inertia: y = M_sel a.
         M_sel = M[self._m_rows, self._m_cols]
         M_sel *= self._m_block
-        y = M_sel @ (self._kq @ (self.q_ref - q) - self._kv @ v)
+        y = M_sel @ (self._kq_ref - self._kqv @ np.concatenate((q, v)))
         y_leg = y[: self._kn].reshape(k, self.n_leg, 1)
         # The null-space posture term N M_ll a = y − Jᵀ A⁻¹ J y, so neither J⁺ nor N is formed:
         # one batched solve of A against [J y | swing accelerations].
@@ -384,12 +394,12 @@ class LegController:
                     model, data, self.frame_ids[i], _LWA
                 ).linear
                 rhs[i, :, 1] = acc + kp * (pos - feet[i]) + kd * (vel - p_dot) - drift
-            sol = np.linalg.solve(A, rhs)  # (k, 3, 2)
+            sol = _solve(A, rhs)  # (k, 3, 2)
             s = sol[:, :, 0:1]
             # Swing: M_ll J⁺ a_cmd = M_ll Jᵀ A⁻¹ a_cmd (zero for the other legs).
             y[: self._kn] += M_sel[: self._kn, : self._kn] @ (J_t @ sol[:, :, 1:2]).reshape(-1)
         else:
-            s = np.linalg.solve(A, jy)  # (k, 3, 1)
+            s = _solve(A, jy)  # (k, 3, 1)
         # Stance: −Jᵀ f; posture: y − Jᵀ A⁻¹ J y; plus the bias rows h of every PD joint.
         s += forces.reshape(k, 3, 1) * mask.reshape(k, 1, 1)
         tau = y + nle[self._sel_v]
@@ -403,7 +413,7 @@ class LegController:
         return LegCommand(
             torques=clipped,
             unclipped=full,
-            saturated=np.abs(full) > self.effort_limit,
+            saturated=clipped != full,  # |τ| > limit (τ is finite)
             leg_torques=clipped[self._out_leg],
             foot_positions=feet,
             elapsed=time.perf_counter() - t0,

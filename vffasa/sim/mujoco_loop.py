@@ -182,13 +182,25 @@ def simulate_mujoco(
     command = (np.zeros(nv), np.zeros(6 + nj), np.zeros((n_feet, 3)), np.zeros(nj))
     end_status, message = "ok", ""
     report_every = max(1, n_steps // 100)
+    smap = plant.map
+    torso_out = torso_v_full - 6
+    log_step_time, log_leg_time, log_mj_time = (
+        logs[n] for n in ("step_time", "leg_time", "mj_time")
+    )
+    log_tau, log_sat, log_slip = (
+        logs[n] for n in ("joint_torques", "joint_saturated", "slip_distance")
+    )
+    log_contact, log_q, log_v, log_a = (
+        logs[n] for n in ("in_contact", "q_full", "v_full", "a_full")
+    )
 
     for k in range(n_steps):
         t = t_start + k * dt
         contacts = plant.contacts
-        last_contact[contacts.in_contact] = contacts.positions[contacts.in_contact]
+        np.copyto(last_contact, contacts.positions, where=contacts.in_contact[:, None])
         q_true, v_true = plant.state()
-        if not (math.isfinite(sum(q_true.tolist())) and math.isfinite(sum(v_true.tolist()))):
+        R_true = smap.rotation  # ^wR_b of (q_true, v_true)
+        if not math.isfinite(sum(q_true.tolist()) + sum(v_true.tolist())):
             end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
             break
         ref = reference(t)
@@ -217,13 +229,11 @@ def simulate_mujoco(
                     stance[i] = False
                 swing[i] = _swing_target(gait, i, t, liftoff[i])
         t0 = time.perf_counter()
-        _, meas, q_meas, v_meas = plant.map.measure(
-            plant.data, stance, contacts.normals, noise_model
+        meas, q_meas, v_meas = smap.measure_arrays(
+            plant.data, q_true, v_true, stance, contacts.normals, noise_model
         )
         state = MeasuredState.from_arrays(
-            plant.map.reduced_configuration(q_meas),
-            _reduced_velocity(v_meas, torso_v_full),
-            robot.torso_joints,
+            smap.reduced_configuration(q_meas), smap.reduced_velocity(v_meas), robot.torso_joints
         )
         try:
             if meas.stance:
@@ -256,8 +266,8 @@ def simulate_mujoco(
             end_status, message = "failed", f"t = {t:.3f} s: {exc}"
             break
         applied = plant.applied_torques()
-        q_red_true = plant.map.reduced_configuration(q_true)
-        v_red_true = _reduced_velocity(v_true, torso_v_full)
+        q_red_true = smap.reduced_configuration(q_true)
+        v_red_true = smap.reduced_velocity(v_true)
         R = recorder.record(
             k,
             t,
@@ -267,23 +277,24 @@ def simulate_mujoco(
             command,
             PlantStep(
                 contacts_next.forces,
-                applied[torso_v_full - 6],
+                applied[torso_out],
                 contacts_next.slipping,
-                cmd.saturated[torso_v_full - 6],
+                cmd.saturated[torso_out],
             ),
             _Feet(stance, contacts.positions),
             w,
         )
-        logs["step_time"][k] = t2 - t0
-        logs["leg_time"][k] = t2 - t1
-        logs["mj_time"][k] = plant.last_step_time
-        logs["joint_torques"][k] = applied
-        logs["joint_saturated"][k] = cmd.saturated
-        logs["slip_distance"][k] = plant.slip_distance
-        logs["in_contact"][k] = contacts_next.in_contact
-        logs["q_full"][k] = q_true
-        logs["v_full"][k] = v_true
-        logs["a_full"][k] = plant.map.acceleration_to_pinocchio(plant.data, v_true)
+        log_step_time[k] = t2 - t0
+        log_leg_time[k] = t2 - t1
+        log_mj_time[k] = plant.last_step_time
+        log_tau[k] = applied
+        log_sat[k] = cmd.saturated
+        log_slip[k] = plant.slip_distance
+        log_contact[k] = contacts_next.in_contact
+        log_q[k] = q_true
+        log_v[k] = v_true
+        # MuJoCo's qacc of this step, mapped at the state it was computed at (qpos has moved on).
+        log_a[k] = smap.acceleration_to_pinocchio(plant.data, v_true, R_true)
         if gait is not None:
             logs["com"][k] = pin.centerOfMass(full, com_data, q_true)
         message = falls.check(q_red_true, R, t)
@@ -319,11 +330,6 @@ class _Feet:
 
     stance: np.ndarray
     anchors: np.ndarray
-
-
-def _reduced_velocity(v_full: np.ndarray, torso_v_full: np.ndarray) -> np.ndarray:
-    """The reduced model's velocity: the base twist and the torso joints' rates."""
-    return np.concatenate([v_full[:6], v_full[torso_v_full]])
 
 
 def _metadata(

@@ -20,6 +20,7 @@ Touchdown and lift-off therefore come from MuJoCo, not from a plan; the closed l
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -54,6 +55,8 @@ class MuJoCoPush:
 
 #: Offsets of a contact's normal and two tangential rows in ``efc_force``.
 _EFC_OFFSETS = np.arange(3)
+#: The contact frame's normal row, in contact-frame coordinates.
+_E0 = np.array([1.0, 0.0, 0.0])
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,9 +123,31 @@ class MuJoCoPlant:
         self.n_feet = len(robot.feet)
         self.slip_distance = np.zeros(self.n_feet)
         self.last_step_time = float("nan")
-        self._geom_foot = self.mj.geom_foot
-        self._ground = self.mj.ground_geom
-        self._foot_rows = np.arange(self.n_feet)[:, None]
+        # Every geom pair (g1, g2) as one index g1 · ngeom + g2, and what a contact of that pair
+        # is: the foot it belongs to (n_feet: none), the sign that makes MuJoCo's force of g1 on
+        # g2 the ground's force on the foot (0: not a foot on the ground) and whether it is a
+        # ground contact of a geom that is not a foot (knees, torso).
+        ngeom = int(self.model.ngeom)
+        geom_foot = np.asarray(self.mj.geom_foot, dtype=int)
+        ground = int(self.mj.ground_geom)
+        self._ngeom = ngeom
+        self._pair_foot = np.full(ngeom * ngeom, self.n_feet, dtype=int)
+        self._pair_sign = np.zeros(ngeom * ngeom)
+        self._pair_other = np.zeros(ngeom * ngeom, dtype=int)
+        for g in range(ngeom):
+            if g == ground:
+                continue
+            for pair, sign in ((ground * ngeom + g, 1.0), (g * ngeom + ground, -1.0)):
+                if geom_foot[g] >= 0:
+                    self._pair_foot[pair] = geom_foot[g]
+                    self._pair_sign[pair] = sign
+                else:
+                    self._pair_other[pair] = 1
+        self._foot_rows = np.arange(self.n_feet + 1)[:, None]
+        self._inv_dt = 1.0 / self.dt
+        self._pair_stride = np.array([ngeom, 1])
+        self._tau_shape = (robot.full_model.nv - 6,)
+        self._push_body: dict[str | None, int] = {}
         self._sites = np.array(self.mj.foot_sites, dtype=int)
         self._up = np.array([0.0, 0.0, 1.0])
         self._last_positions = np.array(self.data.site_xpos[self._sites])
@@ -182,13 +207,10 @@ class MuJoCoPlant:
 
         ``body_of_joint`` names the Pinocchio joint whose child body is pushed (None: the root).
         """
-        if body_of_joint is None:
-            body = self.mj.root_body
-        else:
-            jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, body_of_joint)
-            if jid < 0:
-                raise ScenarioError(f"MuJoCo plant: no joint {body_of_joint!r} to push")
-            body = int(self.model.jnt_bodyid[jid])
+        body = self._push_body.get(body_of_joint)
+        if body is None:
+            body = self.mj.root_body if body_of_joint is None else self.body_of_joint(body_of_joint)
+            self._push_body[body_of_joint] = body
         d = self.data
         point = d.xpos[body] + d.xmat[body].reshape(3, 3) @ np.asarray(local_point, dtype=float)
         f = np.asarray(force, dtype=float)
@@ -204,73 +226,65 @@ class MuJoCoPlant:
             ConfigurationError: Torques of the wrong size or not finite (nothing is stepped).
         """
         tau = np.asarray(joint_torques, dtype=float)
-        if tau.shape != (self.robot.full_model.nv - 6,) or not np.all(np.isfinite(tau)):
+        if tau.shape != self._tau_shape or not math.isfinite(sum(tau.tolist())):
             raise ConfigurationError(
                 f"MuJoCo plant: joint torques of shape {tau.shape} "
                 f"(finite: {bool(np.all(np.isfinite(tau)))}); expected "
                 f"({self.robot.full_model.nv - 6},) finite [N m]"
             )
-        self.data.ctrl[:] = self.map.joint_vector_to_ctrl(tau)
+        d = self.data
+        d.ctrl[self.map.actuator] = tau
         t0 = time.perf_counter()
-        mujoco.mj_step(self.model, self.data)
+        mujoco.mj_step(self.model, d)
         #: Wall time of the last ``mj_step`` [s].
         self.last_step_time = time.perf_counter() - t0
-        self.data.xfrc_applied[:] = 0.0
+        d.xfrc_applied[:] = 0.0
         contacts = self._read_contacts()
-        self.slip_distance += np.where(contacts.in_contact, contacts.slip_speed * self.dt, 0.0)
+        self.slip_distance += contacts.slip_speed * self.dt  # 0 for feet not in contact
         self.contacts = contacts
         return contacts
 
     def applied_torques(self) -> np.ndarray:
         """The joint torques the motors applied in the last step (after clipping) [N m]."""
-        out = np.zeros(self.robot.full_model.nv - 6)
-        out[:] = self.data.actuator_force[self.map.actuator]
-        return out
+        return self.data.actuator_force[self.map.actuator]
 
     # ------------------------------------------------------------------ contacts
     def _read_contacts(self) -> FootContacts:
         d = self.data
         n = self.n_feet
         other = 0
-        ncon = int(d.ncon)
-        acc = None
-        if ncon:
+        if d.ncon:
             con = d.contact
-            g = con.geom[:ncon]  # (c, 2)
-            ground1 = g[:, 0] == self._ground
-            on_ground = ground1 | (g[:, 1] == self._ground)
-            foot = self._geom_foot[np.where(ground1, g[:, 1], g[:, 0])]
-            is_foot = on_ground & (foot >= 0)
-            other = int(np.count_nonzero(on_ground)) - int(np.count_nonzero(is_foot))
-            sel = np.flatnonzero(is_foot)
-            if sel.size:
-                # Elliptic cones: efc_force at a contact's address is its force in the contact
-                # frame (normal, then the two tangents) — what mj_contactForce copies out — the
-                # force of geom1 on geom2, with the frame's normal pointing from geom1 to geom2.
-                # One batched product gives each contact's world force (local force @ frame) and
-                # its normal ([1, 0, 0] @ frame), signed so both are the ground's on the foot.
-                sign = np.where(ground1[sel], 1.0, -1.0)
-                rows = np.zeros((sel.size, 2, 3))
-                rows[:, 0] = d.efc_force[con.efc_address[sel][:, None] + _EFC_OFFSETS]
-                rows[:, 0] *= sign[:, None]
-                rows[:, 1, 0] = sign
-                world = (rows @ con.frame[sel].reshape(-1, 3, 3)).reshape(-1, 6)
-                acc = (foot[sel][None, :] == self._foot_rows) @ world  # (n_feet, 6), per foot
-        if acc is None:
+            pair = con.geom @ self._pair_stride  # (c,): g1 · ngeom + g2
+            addr = con.efc_address
+            # A contact outside the constraint set (efc_address −1) transmits nothing.
+            sign = self._pair_sign[pair] * (addr >= 0)
+            other = int(self._pair_other[pair].sum())
+            # Elliptic cones: efc_force at a contact's address is its force in the contact frame
+            # (normal, then the two tangents) — what mj_contactForce copies out — the force of
+            # geom1 on geom2, with the frame's normal pointing from geom1 to geom2. One batched
+            # product gives each contact's world force (local force @ frame) and its normal
+            # ([1, 0, 0] @ frame), signed so both are the ground's on the foot (0: not a foot's).
+            rows = np.empty((sign.shape[0], 2, 3))
+            rows[:, 0] = d.efc_force[np.maximum(addr, 0)[:, None] + _EFC_OFFSETS]
+            rows[:, 1] = _E0
+            rows *= sign[:, None, None]
+            world = (rows @ con.frame.reshape(-1, 3, 3)).reshape(-1, 6)
+            acc = ((self._pair_foot[pair] == self._foot_rows) @ world)[:n]  # (n_feet, 6)
+        else:
             acc = np.zeros((n, 6))
         forces = acc[:, :3]
         normals = acc[:, 3:]
-        sq = (normals * normals).sum(axis=1)
-        none = sq == 0.0
-        sq[none] = 1.0
-        normals /= np.sqrt(sq)[:, None]
+        norm = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+        none = norm == 0.0
+        normals /= (norm + none)[:, None]
         normals[none] = self._up
-        in_contact = (forces * normals).sum(axis=1) > self.contact_threshold
+        in_contact = np.einsum("ij,ij->i", forces, normals) > self.contact_threshold
         positions = d.site_xpos[self._sites]
         # Slip: the foot frames' displacement over the step, tangential to the ground.
         step = positions - self._last_positions
-        step -= (step * normals).sum(axis=1)[:, None] * normals
-        speed = np.sqrt((step * step).sum(axis=1)) / self.dt * in_contact
+        step -= np.einsum("ij,ij->i", step, normals)[:, None] * normals
+        speed = np.sqrt(np.einsum("ij,ij->i", step, step)) * self._inv_dt * in_contact
         self._last_positions = positions
         return FootContacts(
             in_contact=in_contact,

@@ -29,6 +29,7 @@ noise) and normals from MuJoCo's contact frames.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import mujoco
@@ -95,22 +96,38 @@ class MuJoCoStateMap:
             [red.joints[red.getJointId(n)].idx_q for n in robot.torso_joints], dtype=int
         )
         self._foot_sites = np.array(mj.foot_sites, dtype=int)
+        # One gather each way: q[i] = qpos[_q_from[i]] (the quaternion reordered wxyz → xyzw) and
+        # v[i] = qvel[_v_from[i]] (the linear part still in {w}, rotated after).
+        self._q_from = np.empty(full.nq, dtype=int)
+        self._q_from[0:7] = (0, 1, 2, 4, 5, 6, 3)
+        self._q_from[self.pin_q] = self.mj_q
+        self._v_from = np.arange(full.nv)
+        self._v_from[self.pin_v] = self.mj_v
+        # The reduced model's q and v as gathers of the full model's.
+        self._red_q = np.empty(red.nq, dtype=int)
+        self._red_q[:7] = np.arange(7)
+        self._red_q[self._torso_red_q] = self._torso_full_q
+        torso_full_v = [full.joints[full.getJointId(n)].idx_v for n in robot.torso_joints]
+        torso_red_v = [red.joints[red.getJointId(n)].idx_v for n in robot.torso_joints]
+        self._red_v = np.empty(red.nv, dtype=int)
+        self._red_v[:6] = np.arange(6)
+        self._red_v[torso_red_v] = torso_full_v
+        #: ^wR_b of the state last read by :meth:`to_pinocchio`.
+        self.rotation = np.eye(3)
 
     # ------------------------------------------------------------------ states
     def to_pinocchio(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
-        """Pinocchio full-model ``(q, v)`` of MuJoCo's state."""
-        qpos, qvel = data.qpos, data.qvel
-        q = np.empty(self.full.nq)
-        v = np.empty(self.full.nv)
-        q[0:3] = qpos[0:3]
-        q[3:6] = qpos[4:7]
-        q[6] = qpos[3]
-        q[3:7] /= np.linalg.norm(q[3:7])
+        """Pinocchio full-model ``(q, v)`` of MuJoCo's state (new arrays).
+
+        Also leaves the base rotation ^wR_b of that state in :attr:`rotation`.
+        """
+        q = data.qpos[self._q_from]
+        v = data.qvel[self._v_from]
+        x, y, z, w = q[3:7].tolist()
+        q[3:7] *= 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
         R = pin.Quaternion(q[3:7]).toRotationMatrix()
-        v[0:3] = R.T @ qvel[0:3]
-        v[3:6] = qvel[3:6]
-        q[self.pin_q] = qpos[self.mj_q]
-        v[self.pin_v] = qvel[self.mj_v]
+        v[0:3] = R.T @ v[0:3]
+        self.rotation = R
         return q, v
 
     def to_mujoco(self, q: np.ndarray, v: np.ndarray, data: mujoco.MjData) -> None:
@@ -148,21 +165,30 @@ class MuJoCoStateMap:
         T[self.mj_v, self.pin_v] = 1.0
         return T
 
-    def acceleration_to_pinocchio(self, data: mujoco.MjData, v: np.ndarray) -> np.ndarray:
-        """Pinocchio's v̇ (nv,) from MuJoCo's ``qacc``: ``T⁻¹ (qacc − Ṫ v)``."""
-        qacc = data.qacc
-        w, x, y, z = data.qpos[3:7]
-        R = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
-        out = np.empty(self.full.nv)
+    def acceleration_to_pinocchio(
+        self, data: mujoco.MjData, v: np.ndarray, rotation: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Pinocchio's v̇ (nv,) from MuJoCo's ``qacc``: ``T⁻¹ (qacc − Ṫ v)``.
+
+        Args:
+            data: MuJoCo's data (its ``qacc``).
+            v: Pinocchio full-model velocity (nv,) of the state ``qacc`` was computed at.
+            rotation: ^wR_b of that state (default: from ``data.qpos``). After ``mj_step``,
+                ``qpos`` has moved on while ``qacc`` is still the step's: pass the rotation of
+                the state the step started from.
+        """
+        if rotation is None:
+            w, x, y, z = data.qpos[3:7]
+            rotation = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+        out = data.qacc[self._v_from]
         w_, v_ = v[3:6].tolist(), v[0:3].tolist()  # ω × v_b, without np.cross's overhead
         cross = (
             w_[1] * v_[2] - w_[2] * v_[1],
             w_[2] * v_[0] - w_[0] * v_[2],
             w_[0] * v_[1] - w_[1] * v_[0],
         )
-        out[0:3] = R.T @ qacc[0:3] - np.array(cross)
-        out[3:6] = qacc[3:6]
-        out[self.pin_v] = qacc[self.mj_v]
+        out[0:3] = rotation.T @ out[0:3]
+        out[0:3] -= cross
         return out
 
     def bias_to_pinocchio(self, data: mujoco.MjData, v: np.ndarray, M_mj: np.ndarray) -> np.ndarray:
@@ -196,10 +222,11 @@ class MuJoCoStateMap:
 
     def reduced_configuration(self, q_full: np.ndarray) -> np.ndarray:
         """The controller model's configuration (base and torso joints) of a full one."""
-        q = np.empty(self.mj.robot.nq)
-        q[:7] = q_full[:7]
-        q[self._torso_red_q] = q_full[self._torso_full_q]
-        return q
+        return q_full[self._red_q]
+
+    def reduced_velocity(self, v_full: np.ndarray) -> np.ndarray:
+        """The controller model's velocity (base twist and torso rates) of a full one."""
+        return v_full[self._red_v]
 
     def foot_positions(self, data: mujoco.MjData) -> np.ndarray:
         """World positions (n_feet, 3) [m] of the foot frames (after ``mj_kinematics``)."""
@@ -222,20 +249,40 @@ class MuJoCoStateMap:
             noise: Measurement noise (default none).
 
         Returns:
-            The measured state and contacts, and the measured full-model ``(q, v)``.
+            The measured state (every joint of the URDF) and contacts, and the measured
+            full-model ``(q, v)``.
         """
         q, v = self.to_pinocchio(data)
+        contacts, q, v = self.measure_arrays(data, q, v, stance, normals, noise)
+        return MeasuredState.from_arrays(q, v, self.joint_names), contacts, q, v
+
+    def measure_arrays(
+        self,
+        data: mujoco.MjData,
+        q: np.ndarray,
+        v: np.ndarray,
+        stance: Sequence[bool],
+        normals: np.ndarray,
+        noise: NoiseModel | None = None,
+    ) -> tuple[Contacts, np.ndarray, np.ndarray]:
+        """:meth:`measure` from the full-model ``(q, v)`` :meth:`to_pinocchio` returned.
+
+        The loop's path: it builds no :class:`MeasuredState` of every joint (the control step
+        takes the reduced one, the leg layer the arrays).
+
+        Returns:
+            The measured contacts and full-model ``(q, v)`` (``q`` a new array when noise is
+            drawn; the inputs are never written).
+        """
         if noise is not None and noise.active:
-            q_red = noise.measure_configuration(self.reduced_configuration(q))
+            q_red = noise.measure_configuration(q[self._red_q])
             q = q.copy()
-            q[:7] = q_red[:7]
-            q[self._torso_full_q] = q_red[self._torso_red_q]
-        feet = self.mj.robot.foot_names
+            q[self._red_q] = q_red
         mask = np.asarray(stance, dtype=bool)
-        positions = self.foot_positions(data)[mask]
+        positions = data.site_xpos[self._foot_sites[mask]]
         if noise is not None:
             positions = noise.measure_feet(positions)
-        state = MeasuredState.from_arrays(q, v, self.joint_names)
+        feet = self.mj.robot.foot_names
         names = tuple(f for f, s in zip(feet, mask.tolist(), strict=True) if s)
         contacts = Contacts(names, np.asarray(positions, dtype=float), np.asarray(normals)[mask])
-        return state, contacts, q, v
+        return contacts, q, v
