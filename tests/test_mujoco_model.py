@@ -16,6 +16,7 @@ from vffasa.sim.mujoco_model import (
     MuJoCoSettings,
     build_mujoco_model,
 )
+from vffasa.sim.mujoco_state import MuJoCoStateMap
 from vffasa.sim.terrain import Slope, rugged
 
 
@@ -44,6 +45,64 @@ def test_mass_and_actuators_are_the_urdfs(croc: vffasa.Robot) -> None:
     assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
     assert np.all(model.geom_friction[:, 0] == 0.5)
     assert model.opt.timestep == MuJoCoSettings().timestep
+
+
+@pytest.mark.parametrize("name", ["solo12", "go2"])
+def test_the_ground_is_where_the_foot_spheres_reach(name: str) -> None:
+    """MuJoCo's own collision says the lowered ground touches the feet at the reference pose.
+
+    The ground plane is moved down by the foot spheres' clearance below the foot frames, so
+    that the frames stand on the terrain as in the controller's model. The oracle is MuJoCo's
+    narrow phase: with the root lifted by h, every foot sphere is h above the ground (contact
+    distance), i.e. the plane really moved (a compiled geom_pos patched after compilation is
+    ignored by MuJoCo for a geom in its body's frame).
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        robot = vffasa.robots.load(name)
+    mj = build_mujoco_model(robot)
+    assert mj.ground_offset > 1e-3  # spheres centred at the foot frames, radius 10 mm
+    model = mj.model
+    model.geom_margin[mj.ground_geom] = 0.1  # report contacts up to 10 cm apart
+    data = mujoco.MjData(model)
+    q = robot.reference_configuration.copy()
+    pdata = robot.full_model.createData()
+    pin.framesForwardKinematics(robot.full_model, pdata, q)
+    frames = [robot.full_model.getFrameId(f.frame) for f in robot.feet]
+    q[2] = 0.004 - min(pdata.oMf[f].translation[2] for f in frames)  # lowest frame 4 mm up
+    pin.framesForwardKinematics(robot.full_model, pdata, q)
+    MuJoCoStateMap(mj).to_mujoco(q, np.zeros(robot.full_model.nv), data)
+    mujoco.mj_forward(model, data)
+    dist = {int(g): float(c.dist) for c in data.contact[: data.ncon] for g in c.geom}
+    for f, geoms in zip(frames, mj.foot_geoms, strict=True):
+        # The sphere's clearance below its frame is the ground's offset: dist = frame height.
+        assert min(dist[g] for g in geoms) == pytest.approx(pdata.oMf[f].translation[2], abs=1e-9)
+
+
+def test_contact_sensors_report_the_contact_lists_net_force(croc: vffasa.Robot) -> None:
+    """Each foot geom's contact sensor equals the sum of mj_contactForce over its contacts."""
+    mj = build_mujoco_model(croc, Slope(10.0, "up", 0.5))
+    model, data = mj.model, mujoco.MjData(mj.model)
+    data.qpos[2] = 0.19  # dropped on the slope: every foot touches, with friction
+    mujoco.mj_forward(model, data)
+    for _ in range(60):
+        mujoco.mj_step(model, data)
+    assert data.ncon >= 4
+    f6 = np.zeros(6)
+    for adr, foot in zip(mj.contact_sensor_adr, mj.contact_sensor_foot, strict=True):
+        want, n = np.zeros(3), 0
+        for i in range(data.ncon):
+            c = data.contact[i]
+            g = int(c.geom[1] if c.geom[0] == mj.ground_geom else c.geom[0])
+            if mj.geom_foot[g] != foot:
+                continue
+            mujoco.mj_contactForce(model, data, i, f6)
+            sign = 1.0 if c.geom[0] == mj.ground_geom else -1.0
+            want += sign * f6[:3] @ c.frame.reshape(3, 3)
+            n += 1
+        assert data.sensordata[adr] == n
+        np.testing.assert_allclose(data.sensordata[adr + 1 : adr + 4], want, atol=1e-9)
+        assert n == 0 or want @ mj.terrain.normal(0.0, 0.0) > 0.0  # the ground pushes
 
 
 def test_foot_frames_survive_and_sit_on_the_ground(croc: vffasa.Robot) -> None:

@@ -25,7 +25,15 @@ What the builder does to the URDF, and why:
   massless sphere of radius ``foot_radius`` centred at the foot frame. The ground is moved down
   (along its normal) by the mean distance from the foot frames to the lowest point of their
   geoms in the reference pose, so that foot *frames* stand on the terrain's surface as in the
-  rigid plant and the controller.
+  rigid plant and the controller. The move is made in the spec before the last compilation: a
+  ``geom_pos`` patched into the compiled model is ignored for a geom MuJoCo compiled as lying
+  in its body's frame (``geom_sameframe``), which left the ground 10 mm too high under solo12,
+  go2 and ANYmal until this was found (``tests/test_mujoco_model``).
+* **Contact sensors**: one MuJoCo ``contact`` sensor per foot geom against the ground
+  (``reduce = netforce``: the number of contacts and the ground's net force on the geom in {w},
+  i.e. Σ ``mj_contactForce`` rotated to {w}), computed by MuJoCo inside ``mj_step``; the plant
+  reads every foot's measured force from one slice of ``sensordata`` on planar ground. Sensors
+  are passive: they do not change the physics.
 * **Ground**: :class:`~vffasa.sim.terrain.Flat` → a plane, :class:`~vffasa.sim.terrain.Slope` → the
   plane tilted to the slope's normal, :class:`~vffasa.sim.terrain.HeightField` → an ``hfield`` on
   the same grid (rows along y, columns along x; MuJoCo stores elevations as float32, so its
@@ -39,7 +47,11 @@ What the builder does to the URDF, and why:
 
 Solver settings (:class:`MuJoCoSettings`, all overridable):
 
-* ``timestep`` 0.002 s — the paper's plant step, one ``mj_step`` per step of ``simulate``.
+* ``timestep`` 0.002 s — the paper's plant step and control period: one ``mj_step`` per
+  control tick, no sub-steps. A finer step is not needed at these settings: the contact's time
+  constant (``solref`` 20 ms) spans 10 steps (MuJoCo asks for ≥ 2), and ``implicitfast``
+  integrates the joint damping implicitly, so the light ankles are stable at 2 ms; sub-stepping
+  would multiply the physics' cost without changing what the controller sees at 500 Hz.
 * ``integrator`` ``implicitfast`` — implicit in the joint damping and actuator velocity terms,
   stable at 2 ms with the small leg inertias (the Euler integrator is not, for 0.15-kg ankles).
 * ``cone`` elliptic — the true circular Coulomb cone, the plant's friction law.
@@ -144,6 +156,10 @@ class MuJoCoModel:
         root_body: The free-floating root body.
         dropped_inertials: Links whose placeholder inertial (< ``PLACEHOLDER_MASS``, singular)
             was dropped, because MuJoCo refuses a singular inertia.
+        geom_foot: Foot index of each geom (−1: not a foot's).
+        contact_sensor_adr: ``sensordata`` address of each foot geom's contact sensor (number
+            of ground contacts, then their net force on the geom in {w} [N]).
+        contact_sensor_foot: The foot of each of those sensors.
     """
 
     model: mujoco.MjModel
@@ -164,6 +180,8 @@ class MuJoCoModel:
     root_body: int
     dropped_inertials: tuple[str, ...]
     geom_foot: np.ndarray = field(repr=False)
+    contact_sensor_adr: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, int))
+    contact_sensor_foot: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, int))
 
     @property
     def mass(self) -> float:
@@ -442,8 +460,9 @@ def build_mujoco_model(
         lowest = min(_lowest_point(model, data, g) for g in found)
         clearances.append(float(p[2] - lowest))
     offset = float(np.mean(clearances))
+    ground.pos = np.asarray(centre) - offset * normal
+    model = _add_contact_sensors(spec, robot, model, feet_geoms)
     gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "vffasa_ground")
-    model.geom_pos[gid] = np.asarray(centre) - offset * normal
     urdf_mass = float(pin.computeTotalMass(robot.full_model)) - sum(dropped.values())
     if abs(float(model.body_mass.sum()) - urdf_mass) > 1e-9 * max(1.0, urdf_mass):
         raise MuJoCoModelError(
@@ -453,6 +472,45 @@ def build_mujoco_model(
     return _index(
         model, robot, terrain, mu, settings, foot_links, feet_geoms, gid, offset, tuple(dropped)
     )
+
+
+#: The contact sensor's data fields and reduction (``mjtConDataField`` bits, MuJoCo's reduce
+#: codes): the number of contacts and their net force, in {w}.
+_CONTACT_FOUND_FORCE = (1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)) | (
+    1 << int(mujoco.mjtConDataField.mjCONDATA_FORCE)
+)
+_REDUCE_NETFORCE = 3
+
+
+def _add_contact_sensors(
+    spec: mujoco.MjSpec, robot: Robot, model: mujoco.MjModel, feet_geoms: list[tuple[int, ...]]
+) -> mujoco.MjModel:
+    """Recompile with a contact sensor on each foot geom against the ground.
+
+    Each sensor (``geom1`` = the ground, ``geom2`` = the foot geom, ``reduce = netforce``)
+    reports the number of their contacts and the net force of the ground on the geom in {w} —
+    the sum over those contacts of ``mj_contactForce`` rotated to {w} — computed by MuJoCo in
+    the step, so the plant reads every foot's force with one slice of ``sensordata``. Sensors
+    are passive: the physics is unchanged. Unnamed foot geoms get a name (``vffasa_geom_<id>``).
+    """
+    by_id = {int(g.id): g for g in spec.geoms}
+    for ids in feet_geoms:
+        for g in ids:
+            if not by_id[g].name:
+                by_id[g].name = f"vffasa_geom_{g}"
+            spec.add_sensor(
+                name=f"vffasa_contact_{by_id[g].name}",
+                type=mujoco.mjtSensor.mjSENS_CONTACT,
+                objtype=mujoco.mjtObj.mjOBJ_GEOM,
+                objname="vffasa_ground",
+                reftype=mujoco.mjtObj.mjOBJ_GEOM,
+                refname=by_id[g].name,
+                intprm=[_CONTACT_FOUND_FORCE, _REDUCE_NETFORCE, 1],
+            )
+    sensed = _compile(spec, robot)
+    if sensed.ngeom != model.ngeom or not np.array_equal(sensed.geom_bodyid, model.geom_bodyid):
+        raise MuJoCoModelError(f"MuJoCo's geoms of {robot.urdf_path.name} moved when sensed")
+    return sensed
 
 
 def _add_actuators(spec: mujoco.MjSpec, robot: Robot) -> None:
@@ -557,6 +615,12 @@ def _index(
     geom_foot = np.full(model.ngeom, -1, dtype=int)
     for i, ids in enumerate(foot_geoms):
         geom_foot[list(ids)] = i
+    # The foot geoms' contact sensors, in foot order (:func:`_add_contact_sensors`).
+    sensed = [(i, g) for i, ids in enumerate(foot_geoms) for g in ids]
+    adr = [
+        int(model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)])
+        for name in (f"vffasa_contact_{model.geom(g).name}" for _, g in sensed)
+    ]
     return MuJoCoModel(
         model=model,
         robot=robot,
@@ -581,4 +645,6 @@ def _index(
         root_body=1,
         dropped_inertials=dropped,
         geom_foot=geom_foot,
+        contact_sensor_adr=np.array(adr, dtype=int),
+        contact_sensor_foot=np.array([i for i, _ in sensed], dtype=int),
     )

@@ -8,7 +8,9 @@ effort limits), applies pushes through ``xfrc_applied`` and decides contact itse
 * a foot is **in contact** when one of its geoms touches the ground with a normal force above
   ``contact_threshold`` [N] (MuJoCo's soft contacts report micro-forces at first touch);
 * its **measured force** is the sum over its contacts of ``mj_contactForce`` rotated to {w} —
-  the ground's force on the foot, the quantity the allocator commands;
+  the ground's force on the foot, the quantity the allocator commands (on planar ground read
+  from the foot geoms' MuJoCo contact sensors, which compute exactly that sum inside the step;
+  on a height field from the contact list);
 * it **slips** when its foot frame moves tangentially to the ground faster than
   ``slip_speed`` [m/s] while in contact (its displacement over the step, tangential to the
   contact normal, over dt); the tangential path length while in contact is accumulated as its
@@ -144,6 +146,18 @@ class MuJoCoPlant:
                 else:
                     self._pair_other[pair] = 1
         self._foot_rows = np.arange(self.n_feet + 1)[:, None]
+        # On a plane (flat or sloped ground) every contact's normal is the plane's, so the feet's
+        # forces come from MuJoCo's contact sensors (one per foot geom: its number of ground
+        # contacts and their net force in {w}), summed per foot by one product, and the contact
+        # list is not read at all. A height field's normals vary: it reads the contacts.
+        self._sensed = bool(
+            self.model.geom_type[ground] == mujoco.mjtGeom.mjGEOM_PLANE
+            and self.mj.contact_sensor_adr.size
+        )
+        adr = self.mj.contact_sensor_adr
+        self._sensor_rows = (adr[:, None] + np.arange(4)).ravel()
+        self._sensor_sum = (self.mj.contact_sensor_foot[None, :] == self._foot_rows[:-1]) * 1.0
+        self._no_contact = np.zeros(self.n_feet, dtype=bool)
         self._inv_dt = 1.0 / self.dt
         self._pair_stride = np.array([ngeom, 1])
         self._tau_shape = (robot.full_model.nv - 6,)
@@ -151,6 +165,9 @@ class MuJoCoPlant:
         self._sites = np.array(self.mj.foot_sites, dtype=int)
         self._up = np.array([0.0, 0.0, 1.0])
         self._last_positions = np.array(self.data.site_xpos[self._sites])
+        mujoco.mj_kinematics(self.model, self.data)
+        #: The ground plane's unit normal in {w} (its z axis; +z on flat ground).
+        self._plane_normal = np.array(self.data.geom_xmat[ground].reshape(3, 3)[:, 2])
         self.kinematics = LegKinematics(robot)
         self.contacts = self._read_contacts()
 
@@ -250,6 +267,8 @@ class MuJoCoPlant:
 
     # ------------------------------------------------------------------ contacts
     def _read_contacts(self) -> FootContacts:
+        if self._sensed:
+            return self._sensed_contacts()
         d = self.data
         n = self.n_feet
         other = 0
@@ -280,6 +299,35 @@ class MuJoCoPlant:
         normals /= (norm + none)[:, None]
         normals[none] = self._up
         in_contact = np.einsum("ij,ij->i", forces, normals) > self.contact_threshold
+        positions = d.site_xpos[self._sites]
+        # Slip: the foot frames' displacement over the step, tangential to the ground.
+        step = positions - self._last_positions
+        step -= np.einsum("ij,ij->i", step, normals)[:, None] * normals
+        speed = np.sqrt(np.einsum("ij,ij->i", step, step)) * self._inv_dt * in_contact
+        self._last_positions = positions
+        return FootContacts(
+            in_contact=in_contact,
+            forces=forces,
+            normals=normals,
+            positions=positions,
+            slip_speed=speed,
+            slipping=in_contact & (speed > self.slip_speed),
+            other_contacts=other,
+        )
+
+    def _sensed_contacts(self) -> FootContacts:
+        """:meth:`_read_contacts` on a plane, from the foot geoms' contact sensors."""
+        d = self.data
+        # (n_feet, 4): each foot's number of ground contacts and the ground's net force on it.
+        acc = self._sensor_sum @ d.sensordata[self._sensor_rows].reshape(-1, 4)
+        found = acc[:, 0]
+        forces = acc[:, 1:]
+        # Robot geoms collide with the ground only (contype/conaffinity), so every contact
+        # that is not a foot's is another body part on the ground.
+        other = int(d.ncon) - int(found.sum())
+        touching = found > 0.0
+        normals = np.where(touching[:, None], self._plane_normal, self._up)
+        in_contact = forces @ self._plane_normal > self.contact_threshold
         positions = d.site_xpos[self._sites]
         # Slip: the foot frames' displacement over the step, tangential to the ground.
         step = positions - self._last_positions
