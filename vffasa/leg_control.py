@@ -229,8 +229,9 @@ class LegController:
         kv[np.arange(n_sel), sel_v] = kd
         self._kqv = np.hstack([kq, kv])
         self._kq_ref = kq @ self.q_ref
+        # M[r, c] with r ≤ c (CRBA fills the upper triangle) is entry c · nv + r of M.T's rows.
         a, b = sel_v[:, None], sel_v[None, :]
-        self._m_rows, self._m_cols = np.minimum(a, b), np.maximum(a, b)
+        self._m_index = np.maximum(a, b) * nv + np.minimum(a, b)
         block = np.zeros((n_sel, n_sel))
         for i in range(k):
             block[i * nl : (i + 1) * nl, i * nl : (i + 1) * nl] = 1.0
@@ -245,12 +246,19 @@ class LegController:
         self._neg_skew = np.zeros((3, 9))  # p @ _neg_skew = −[p]×, row-major
         self._neg_skew[2, 1], self._neg_skew[1, 2], self._neg_skew[2, 3] = 1.0, -1.0, -1.0
         self._neg_skew[0, 5], self._neg_skew[1, 6], self._neg_skew[0, 7] = 1.0, 1.0, -1.0
-        self._lam2_eye = self.gains.damping**2 * np.eye(3)
+        self._j_aug = np.zeros((k, 3, nl + 3))
+        self._j_aug[:, :, nl:] = self.gains.damping * np.eye(3)
         self._swing_pd = self.gains.pd("swing")
         self._zero_nv = np.zeros(nv)
         self._out_leg = self.leg_v - 6
-        self._out_torso = self._torso_order - 6
-        self._n_out = nv - 6
+        covered = np.r_[sel_v, self._torso_order] - 6
+        if sorted(covered.tolist()) != list(range(nv - 6)):
+            raise URDFError(
+                f"the leg layer needs 1-DoF joints below the free flyer; {robot.name} has "
+                f"{nv - 6} joint velocities and {covered.size} leg, head/tail and torso joints"
+            )
+        self._out_order = np.empty(nv - 6, dtype=int)
+        self._out_order[covered] = np.arange(nv - 6)
         self._neg_limit = -self.effort_limit
         self._views_of: pin.Data | None = None
         # For the LegMapping interface: the full model's 1-DoF joints in q/v order.
@@ -363,12 +371,13 @@ class LegController:
         x = self._x
         x[:, :, 3:] = (feet @ self._neg_skew).reshape(k, 3, 3)
         # (k, 3, n_leg), world-aligned: [I, −[p]×] times each leg's columns of J (k, 6, n_leg).
-        J_leg = x @ J6.T.reshape(-1)[self._j_index]
+        # Written into [J | λ I] (k, 3, n_leg + 3), so that one product is A = J Jᵀ + λ² I.
+        j_aug = self._j_aug
+        J_leg = np.matmul(x, J6.T.reshape(-1)[self._j_index], out=j_aug[:, :, : self.n_leg])
         J_t = J_leg.transpose(0, 2, 1)
-        A = J_leg @ J_t
-        A += self._lam2_eye  # (k, 3, 3): J⁺ = Jᵀ A⁻¹
+        A = j_aug @ j_aug.transpose(0, 2, 1)  # (k, 3, 3): J⁺ = Jᵀ A⁻¹
         # PD accelerations of every leg and head/tail joint, shaped by their inertia: y = M_sel a.
-        M_sel = M[self._m_rows, self._m_cols]
+        M_sel = M.T.reshape(-1)[self._m_index]  # upper-triangle entries (column-major M)
         M_sel *= self._m_block
         y = M_sel @ (self._kq_ref - self._kqv @ np.concatenate((q, v)))
         y_leg = y[: self._kn].reshape(k, self.n_leg, 1)
@@ -404,9 +413,8 @@ class LegController:
         s += forces.reshape(k, 3, 1) * mask.reshape(k, 1, 1)
         tau = y + nle[self._sel_v]
         tau[: self._kn] -= (J_t @ s).reshape(-1)
-        full = np.zeros(self._n_out)
-        full[self._sel_out] = tau
-        full[self._out_torso] = torso_torques
+        # Every joint is a PD joint or a torso joint: one gather puts them in velocity order.
+        full = np.concatenate((tau, torso_torques))[self._out_order]
         if not math.isfinite(sum(full.tolist())):
             self._raise_non_finite(q, v, forces, torso_torques)
         clipped = np.minimum(np.maximum(full, self._neg_limit), self.effort_limit)

@@ -162,6 +162,7 @@ class MuJoCoPlant:
         self._pair_stride = np.array([ngeom, 1])
         self._tau_shape = (robot.full_model.nv - 6,)
         self._push_body: dict[str | None, int] = {}
+        self._pushed = False
         self._sites = np.array(self.mj.foot_sites, dtype=int)
         self._up = np.array([0.0, 0.0, 1.0])
         self._last_positions = np.array(self.data.site_xpos[self._sites])
@@ -233,6 +234,7 @@ class MuJoCoPlant:
         f = np.asarray(force, dtype=float)
         d.xfrc_applied[body, 0:3] += f
         d.xfrc_applied[body, 3:6] += np.cross(point - d.xipos[body], f)
+        self._pushed = True
 
     def step(self, joint_torques: np.ndarray) -> FootContacts:
         """One MuJoCo step under joint torques (Pinocchio's velocity order without the base).
@@ -255,7 +257,9 @@ class MuJoCoPlant:
         mujoco.mj_step(self.model, d)
         #: Wall time of the last ``mj_step`` [s].
         self.last_step_time = time.perf_counter() - t0
-        d.xfrc_applied[:] = 0.0
+        if self._pushed:
+            d.xfrc_applied[:] = 0.0
+            self._pushed = False
         contacts = self._read_contacts()
         self.slip_distance += contacts.slip_speed * self.dt  # 0 for feet not in contact
         self.contacts = contacts

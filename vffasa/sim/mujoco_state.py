@@ -114,6 +114,7 @@ class MuJoCoStateMap:
         self._red_v[torso_red_v] = torso_full_v
         #: ^wR_b of the state last read by :meth:`to_pinocchio`.
         self.rotation = np.eye(3)
+        self._stance_sets: dict[bytes, tuple[tuple[str, ...], np.ndarray]] = {}
 
     # ------------------------------------------------------------------ states
     def to_pinocchio(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
@@ -279,10 +280,14 @@ class MuJoCoStateMap:
             q = q.copy()
             q[self._red_q] = q_red
         mask = np.asarray(stance, dtype=bool)
-        positions = data.site_xpos[self._foot_sites[mask]]
+        key = mask.tobytes()
+        entry = self._stance_sets.get(key)
+        if entry is None:  # names and sites of this stance set, once
+            feet = self.mj.robot.foot_names
+            names = tuple(f for f, s in zip(feet, mask.tolist(), strict=True) if s)
+            entry = self._stance_sets[key] = (names, self._foot_sites[mask])
+        names, sites = entry
+        positions = data.site_xpos[sites]
         if noise is not None:
             positions = noise.measure_feet(positions)
-        feet = self.mj.robot.foot_names
-        names = tuple(f for f, s in zip(feet, mask.tolist(), strict=True) if s)
-        contacts = Contacts(names, np.asarray(positions, dtype=float), np.asarray(normals)[mask])
-        return contacts, q, v
+        return Contacts(names, positions, np.asarray(normals, dtype=float)[mask]), q, v
