@@ -128,3 +128,7 @@ def test_acceleration_map_against_finite_differences() -> None:
     tau_total = np.r_[np.zeros(6), tau] - np.asarray(full.damping) * v
     a_pin = pin.aba(full, full.createData(), q, v, tau_total)
     np.testing.assert_allclose(smap.acceleration_to_pinocchio(data, v), a_pin, rtol=1e-8, atol=1e-8)
+    # The batched map (the loop's, after a run) on the same state, given its orientation.
+    R = pin.Quaternion(q[3:7]).normalized().toRotationMatrix()
+    batch = smap.accelerations_to_pinocchio(np.tile(data.qacc, (2, 1)), np.tile(v, (2, 1)), [R, R])
+    np.testing.assert_allclose(batch, [a_pin, a_pin], rtol=1e-8, atol=1e-8)

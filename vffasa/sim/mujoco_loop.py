@@ -24,7 +24,8 @@ forces, ``anchors`` the measured foot positions, ``slip`` MuJoCo's slipping feet
 ``joint_torques`` (N, nv_full − 6) [N m] (after clipping), ``joint_saturated`` (N, nv_full − 6),
 ``slip_distance`` (N, n_feet) [m] (cumulative), ``in_contact`` (N, n_feet), ``q_full``
 (N, nq_full), ``v_full`` and ``a_full`` (N, nv_full) (the full model's state at the start of each
-step and the acceleration MuJoCo integrated over it, in Pinocchio's coordinates), ``leg_time``
+step and the acceleration MuJoCo integrated over it, in Pinocchio's coordinates; ``a_full`` is
+filled when the run ends, so live observers see zeros), ``leg_time``
 (N,) [s] (the leg layer's share of ``step_time``) and ``mj_time`` (N,) [s] (one ``mj_step``);
 ``metadata["plant"] = "mujoco"``.
 
@@ -190,6 +191,7 @@ def simulate_mujoco(
     log_tau, log_sat, log_slip = (
         logs[n] for n in ("joint_torques", "joint_saturated", "slip_distance")
     )
+    log_rot = np.zeros((n_steps, 3, 3))
     log_contact, log_q, log_v, log_a = (
         logs[n] for n in ("in_contact", "q_full", "v_full", "a_full")
     )
@@ -293,8 +295,10 @@ def simulate_mujoco(
         log_contact[k] = contacts_next.in_contact
         log_q[k] = q_true
         log_v[k] = v_true
-        # MuJoCo's qacc of this step, mapped at the state it was computed at (qpos has moved on).
-        log_a[k] = smap.acceleration_to_pinocchio(plant.data, v_true, R_true)
+        # MuJoCo's qacc of this step and the orientation it was computed at (qpos has moved
+        # on): mapped to Pinocchio's v̇ for every step at once after the loop.
+        log_a[k] = plant.data.qacc
+        log_rot[k] = R_true
         if gait is not None:
             logs["com"][k] = pin.centerOfMass(full, com_data, q_true)
         message = falls.check(q_red_true, R, t)
@@ -308,6 +312,8 @@ def simulate_mujoco(
                 obs(k, recorder.run())
     if progress is not None:
         progress(1.0)
+    done = recorder.steps
+    log_a[:done] = smap.accelerations_to_pinocchio(log_a[:done], log_v[:done], log_rot[:done])
     return recorder.run(
         _metadata(robot, step, scenario, plant, legs, noise, seed, dt, mu, end_status, message)
     )

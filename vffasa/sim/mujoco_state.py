@@ -192,6 +192,25 @@ class MuJoCoStateMap:
         out[0:3] -= cross
         return out
 
+    def accelerations_to_pinocchio(
+        self, qacc: np.ndarray, v: np.ndarray, rotations: np.ndarray
+    ) -> np.ndarray:
+        """:meth:`acceleration_to_pinocchio` of many states at once.
+
+        Args:
+            qacc: MuJoCo's ``qacc`` of each state (n, nv).
+            v: Pinocchio full-model velocities (n, nv).
+            rotations: ^wR_b of each state (n, 3, 3).
+
+        Returns:
+            Pinocchio's v̇ of each state (n, nv).
+        """
+        out = np.asarray(qacc, dtype=float)[:, self._v_from]
+        v = np.asarray(v, dtype=float)
+        lin = np.einsum("kji,kj->ki", rotations, out[:, 0:3])  # Rᵀ qacc_lin, row by row
+        out[:, 0:3] = lin - np.cross(v[:, 3:6], v[:, 0:3])
+        return out
+
     def bias_to_pinocchio(self, data: mujoco.MjData, v: np.ndarray, M_mj: np.ndarray) -> np.ndarray:
         """Pinocchio's ``C v + G`` from MuJoCo's ``qfrc_bias``: ``Tᵀ (qfrc_bias + M_mj Ṫ v)``.
 
