@@ -167,3 +167,28 @@ def test_as_a_control_steps_leg_layer_on_mujoco() -> None:
     assert contacts.in_contact.all()
     assert abs(contacts.forces[:, 2].sum() - weight) < 0.01 * weight
     assert abs(plant.state()[0][2] - robot.standing_height) < 1e-3
+
+
+def test_every_non_finite_input_entry_is_refused_by_name() -> None:
+    """NaN or inf in any entry of q, v, a force (a swing foot's too) or a torso torque raises."""
+    robot = vffasa.robots.load("crocodile-full")
+    lc = LegController(robot)
+    model = robot.full_model
+    q0 = robot.reference_configuration.copy()
+    q0[2] = 0.2
+    v0, f0, t0 = np.zeros(model.nv), np.tile([0.0, 0.0, 70.0], (4, 1)), np.zeros(2)
+    swing = [False, True, True, True]
+    cases = []
+    for bad in (np.nan, np.inf):
+        for i in range(model.nq):
+            cases.append(("q", (np.where(np.arange(model.nq) == i, bad, q0), v0, f0, t0)))
+        for i in range(model.nv):
+            cases.append(("v", (q0, np.where(np.arange(model.nv) == i, bad, v0), f0, t0)))
+        for i in range(12):
+            f = f0.copy()
+            f.ravel()[i] = bad
+            cases.append(("forces", (q0, v0, f, t0)))
+        cases.append(("torso", (q0, v0, f0, np.array([0.0, bad]))))
+    for label, (q, v, f, t) in cases:
+        with pytest.raises(ConfigurationError, match=f"input {label} is not finite"):
+            lc.command(q, v, swing, f, t)

@@ -352,10 +352,14 @@ class LegController:
         v = np.asarray(v, dtype=float)
         forces = np.asarray(forces, dtype=float).reshape(k, 3)
         torso_torques = np.asarray(torso_torques, dtype=float)
-        # One scalar check before Pinocchio sees the state (a NaN or ±inf makes the sum
-        # non-finite); the forces and torso torques are checked on the output, which every one
-        # of them reaches (a swing foot's force too: it is multiplied by 0, and NaN · 0 = NaN).
-        if not math.isfinite(sum(q.tolist()) + sum(v.tolist())):
+        # One scalar test of every input before any arithmetic (a NaN or ±inf anywhere makes the
+        # sum non-finite), so a bad input raises without numpy's warnings on the way.
+        if not math.isfinite(
+            sum(q.tolist())
+            + sum(v.tolist())
+            + sum(forces.ravel().tolist())
+            + sum(torso_torques.tolist())
+        ):
             self._raise_non_finite(q, v, forces, torso_torques)
         mask = np.asarray(stance, dtype=bool)
         if data is not self._views_of:
@@ -415,7 +419,7 @@ class LegController:
         tau[: self._kn] -= (J_t @ s).reshape(-1)
         # Every joint is a PD joint or a torso joint: one gather puts them in velocity order.
         full = np.concatenate((tau, torso_torques))[self._out_order]
-        if not math.isfinite(sum(full.tolist())):
+        if not math.isfinite(sum(full.tolist())):  # finite inputs: a singular leg Jacobian
             self._raise_non_finite(q, v, forces, torso_torques)
         clipped = np.minimum(np.maximum(full, self._neg_limit), self.effort_limit)
         return LegCommand(
