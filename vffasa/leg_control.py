@@ -35,6 +35,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 import pinocchio as pin
@@ -55,6 +56,7 @@ try:  # numpy's batched LAPACK solve itself, without np.linalg.solve's ~3 µs of
 except (ImportError, AttributeError):  # pragma: no cover - a numpy without the private module
     _solve = np.linalg.solve
 _WORLD = pin.Convention.WORLD
+_NO_SWING: Mapping[int, SwingTarget] = MappingProxyType({})
 
 
 @dataclass(frozen=True, slots=True)
@@ -388,8 +390,8 @@ class LegController:
         # The null-space posture term N M_ll a = y − Jᵀ A⁻¹ J y, so neither J⁺ nor N is formed:
         # one batched solve of A against [J y | swing accelerations].
         jy = J_leg @ y_leg
-        swing = swing or {}
-        idx = [i for i in swing if not mask[i]]
+        swing = swing or _NO_SWING
+        idx = [i for i in swing if not mask[i]] if swing else ()
         if idx:
             rhs = np.zeros((k, 3, 2))
             rhs[:, :, 0:1] = jy
