@@ -23,10 +23,14 @@ allocation to every joint of Pinocchio's *full* model, so the same code drives M
 * **Torso joints**: the allocator's torques, unchanged.
 
 Every joint torque is then clipped at the URDF's effort limit; :attr:`LegCommand.saturated` says
-which were (the plant only ever sees what an actuator can give). Jacobians, M and h come from one
-``pin.computeAllTerms`` call; the legs are stacked (legs of equal joint count are one batch of
-small matrix products), so the cost of the layer is a few Pinocchio calls and ~20 numpy
-operations, independent of the number of legs.
+which were (the plant only ever sees what an actuator can give).
+
+Cost: everything fixed by the model, the gains and the posture is built once in the constructor
+(index maps, the gains as one (n_pd, nq + nv) matrix, the block mask of the legs' inertia, the
+[J | λI] buffer), so a step is two Pinocchio calls — CRBA in the WORLD convention, which also
+leaves the joint placements and Jacobians in {w}, and the bias forces — four frame placements,
+and ~20 numpy operations on stacked (n_feet, ...) arrays (one batched LAPACK solve), the same
+count for any number of legs. The legs must have equal joint counts.
 """
 
 from __future__ import annotations
