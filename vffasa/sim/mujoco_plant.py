@@ -59,6 +59,7 @@ class MuJoCoPush:
 _EFC_OFFSETS = np.arange(3)
 #: The contact frame's normal row, in contact-frame coordinates.
 _E0 = np.array([1.0, 0.0, 0.0])
+_ONES3 = np.ones(3)
 
 
 @dataclass(frozen=True, slots=True)
@@ -169,6 +170,8 @@ class MuJoCoPlant:
         mujoco.mj_kinematics(self.model, self.data)
         #: The ground plane's unit normal in {w} (its z axis; +z on flat ground).
         self._plane_normal = np.array(self.data.geom_xmat[ground].reshape(3, 3)[:, 2])
+        self._normal_rows = np.array([self._up, self._plane_normal])
+        self._normals_of: dict[bytes, np.ndarray] = {}
         self.kinematics = LegKinematics(robot)
         self.contacts = self._read_contacts()
 
@@ -328,15 +331,22 @@ class MuJoCoPlant:
         forces = acc[:, 1:]
         # Robot geoms collide with the ground only (contype/conaffinity), so every contact
         # that is not a foot's is another body part on the ground.
-        other = int(d.ncon) - int(found.sum())
+        other = int(d.ncon) - int(sum(found.tolist()))
         touching = found > 0.0
-        normals = np.where(touching[:, None], self._plane_normal, self._up)
-        in_contact = forces @ self._plane_normal > self.contact_threshold
+        n = self._plane_normal
+        key = touching.tobytes()
+        normals = self._normals_of.get(key)
+        if normals is None:  # each foot: the plane's normal, or +z without contact (read-only)
+            normals = self._normal_rows[touching.view(np.uint8)]
+            normals.flags.writeable = False
+            self._normals_of[key] = normals
+        in_contact = forces @ n > self.contact_threshold
         positions = d.site_xpos[self._sites]
-        # Slip: the foot frames' displacement over the step, tangential to the ground.
+        # Slip: the foot frames' displacement over the step, tangential to the plane (feet out
+        # of contact have speed 0 whatever their normal).
         step = positions - self._last_positions
-        step -= np.einsum("ij,ij->i", step, normals)[:, None] * normals
-        speed = np.sqrt(np.einsum("ij,ij->i", step, step)) * self._inv_dt * in_contact
+        step -= (step @ n)[:, None] * n
+        speed = np.sqrt(np.square(step) @ _ONES3) * self._inv_dt * in_contact
         self._last_positions = positions
         return FootContacts(
             in_contact=in_contact,
