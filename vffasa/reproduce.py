@@ -13,7 +13,8 @@ Runs, on the paper's three-link crocodile (Table II) under both readings of its 
 * the crawl (section V.C), the plant comparison on ``crocodile-full`` (rigid vs MuJoCo,
   :mod:`vffasa.reproduce_mujoco`) and the claim map (:mod:`vffasa.claim_map`: its compact slice
   and MuJoCo row, or with ``full`` the whole grid under each reading);
-* Table III, from the step times of the main grid's low-noise runs;
+* a timing pass (Table III): each controller with each allocator on the 4-s ``paper`` scenario,
+  serially, after every other run (a step timed beside another run includes its preemptions);
 
 and writes ``metrics.json``, ``report.md`` (the paper's value and ours side by side, under each
 reading, and whether each of the paper's claims holds and why), the figures ``fig4_*.png`` …
@@ -70,7 +71,7 @@ from vffasa.errors import (
 )
 from vffasa.experiment import RunSpec, build_robot, execute
 from vffasa.limits import check_seed
-from vffasa.metrics import fault_reduction
+from vffasa.metrics import fault_reduction, step_time_stats
 from vffasa.progress import ProgressBar
 from vffasa.reproduce_crawl import crawl_reproduction
 from vffasa.reproduce_jobs import Job, JobResult, add_job, estimate_cost, run_jobs, share_key
@@ -331,20 +332,47 @@ class _SectionLedger:
         } | {"shared_runs": self.shared}
 
 
-def _timing(runs: Mapping[str, Mapping[str, Any]], quick: bool) -> dict[str, Any]:
-    """Table III: each controller × allocator's step times, from the main grid's low-noise runs.
+def _timing_pass(
+    quick: bool, seed: int, progress: ProgressBar | None, robot: str = "crocodile"
+) -> tuple[dict[str, Any], dict[str, float]]:
+    """Table III: each controller × allocator on the 4-s ``paper`` run, serially, in this process.
 
-    The main grid's runs already measure every control step (``step_time`` of
-    :func:`vffasa.metrics.run_metrics`, after 10 warm-up steps); running them a second time,
-    serially, for the table cost a tenth of the job with one core idle.
+    Not shared with the main grid's identical runs on purpose: a step time measured while
+    another run computes beside it includes the other run's preemptions (on the shared 2-core
+    Xeon here the main grid's own VF-FASA + QP run had a mean step of 358 µs and a p99 of 8.7 ms,
+    the same run alone 100 µs and 0.77 ms; the medians agree). So this pass runs after the pool
+    has finished, with nothing else of the job beside it.
+
+    Returns:
+        The step-time statistics by "controller/allocator", and the pass's ``wall_s``,
+        ``cpu_s`` and ``runs``.
     """
     out: dict[str, Any] = {}
-    for c in ("vf-fasa", "mf-pd") if quick else CONTROLLERS:
+    c0, t0 = time.process_time(), time.perf_counter()
+    controllers = ("vf-fasa", "mf-pd") if quick else CONTROLLERS
+    for c in controllers:
         for a in ALLOCATORS:
-            m = runs.get(f"{c}/{a}/low") or {}
-            if m.get("step_time"):
-                out[f"{c}/{a}"] = dict(m["step_time"])
-    return out
+            spec = RunSpec(
+                c,
+                a,
+                "paper",
+                "low",
+                seed,
+                robot=robot,
+                controller_params=_controller_params(c),
+                cone_margin=PAPER_CONE_MARGIN,
+                push_force=PAPER_PUSH,
+            )
+            run, _ = execute(spec)
+            out[f"{c}/{a}"] = step_time_stats(run["step_time"])
+            if progress is not None:
+                progress.update(1, f"timing {c}/{a}")
+    cost = {
+        "wall_s": time.perf_counter() - t0,
+        "cpu_s": time.process_time() - c0,
+        "runs": float(len(controllers) * len(ALLOCATORS)),
+    }
+    return out, cost
 
 
 def _fault_summary(results: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
@@ -500,6 +528,7 @@ def reproduce(
         (str(out), quick),
         _cost(crawl_spec),
     )
+    n_timing = (2 if quick else len(CONTROLLERS)) * len(ALLOCATORS)
     maps: dict[str, tuple[ClaimGrid, Path]] = {}
     if not quick:  # the compact slice on the first reading; --full: the whole grid on each
         for r in readings if full else readings[:1]:
@@ -524,7 +553,7 @@ def reproduce(
         figure_files: list[Path] = []
         figure_errors: list[str] = []
         bar = ProgressBar(
-            sum(len(j.consumers) for j in jobs.values()) + len(waiting),
+            sum(len(j.consumers) for j in jobs.values()) + len(waiting) + n_timing,
             "reproduce",
             enabled=progress,
         )
@@ -583,7 +612,8 @@ def reproduce(
         )
         if png is not None:
             claim_maps[primary].files.append(png)
-    timing = _timing(results[primary], quick)
+    # Table III alone, after the pool: a step time is only clean with nothing beside it.
+    timing, timing_cost = _timing_pass(quick, seed, bar, READINGS[primary])
 
     by_reading = {r: _reading_metrics(r, results[r]) for r in readings}
     main = by_reading[primary]
@@ -626,7 +656,12 @@ def reproduce(
         "readings": by_reading,
         "claim_map": {r: cm.as_dict() for r, cm in claim_maps.items()},
         "mujoco": plant_metrics(plant_results, quick),
-        "schedule": {**schedule, "workers": workers, "sections": sections.as_dict()},
+        "schedule": {
+            **schedule,
+            "workers": workers,
+            "sections": sections.as_dict(),
+            "timing_pass": timing_cost,
+        },
         "model_coupling": coupling,
         "paper": {"values": PAPER, "fault": PAPER_FAULT, "push_forces": PAPER_PUSH_FORCES},
         "claim_criteria": CLAIMS,

@@ -19,8 +19,9 @@ section that asked for it:
   result goes to ``on_result`` as it arrives, which may add jobs: ``reproduce`` draws each
   figure in the pool as soon as the runs it shows are done, not all of them here at the end.
 
-The timing table (Table III) is taken from the main grid's runs' step times (their
-``step_time`` metrics), not from a second serial pass of the same runs.
+The one duplicate kept on purpose is ``reproduce``'s timing pass (Table III): its ten runs are
+main-grid runs, run again serially once the pool is done, because a step timed while another
+run computes beside it includes that run's preemptions.
 """
 
 from __future__ import annotations

@@ -441,10 +441,10 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         "## Computation time (Table III)",
         "",
         "Full control step (measured state in → foot forces and torso torques out) over the 4-s "
-        f"`paper` scenario (low noise, {primary} reading) after 10 warm-up steps, measured in the "
-        "main grid's runs themselves (one run on each core of the job's pool, so another run "
-        "shares the machine with it; compare the controllers with each other, not across "
-        "machines). "
+        f"`paper` scenario (low noise, {primary} reading) after 10 warm-up steps, run serially "
+        "after every other run of the job has finished, so that no run of the job computes "
+        "beside it (the machine's other load still can; compare the controllers with each other, "
+        "not across machines). "
         "The paper's figures are MATLAB on an i7-9700.",
         "",
         row(
@@ -677,6 +677,7 @@ _SECTION_NAMES = {
 def render_schedule(schedule: Mapping[str, Any]) -> str:
     """The job's cost: runs per section, those shared with an earlier section, CPU time."""
     sections = schedule.get("sections") or {}
+    tp = schedule.get("timing_pass") or {}
     lines = [
         "## How long this took",
         "",
@@ -684,14 +685,14 @@ def render_schedule(schedule: Mapping[str, Any]) -> str:
         " most expensive first (a VF-MPC run costs about two rigid VF-FASA runs, a MuJoCo run"
         " about four); a run"
         " two sections ask for ran once and serves both (the claim map's paper-setting cells are"
-        " the main grid's runs, its MuJoCo μ = 0.5 cell the plant comparison's), and Table III"
-        " takes its step times from the main grid's runs. "
+        " the main grid's runs, its MuJoCo μ = 0.5 cell the plant comparison's). "
         f"{int(schedule.get('jobs', 0))} runs in {_fmt(schedule.get('wall_s'))} s of wall time,"
         f" {_fmt(schedule.get('cpu_s'))} s of CPU in the workers; the workers were running a job"
         f" {100 * float(schedule.get('busy_fraction', 0.0)):.0f} % of that time, and the last"
         f" {_fmt(schedule.get('tail_s'))} s had a worker with nothing left to start. The whole"
-        f" job took {_fmt(schedule.get('total_wall_s'))} s (setup, report and the claim-map"
-        " figure in this process).",
+        f" job took {_fmt(schedule.get('total_wall_s'))} s: after the pool, the Table III timing"
+        f" pass ({int(tp.get('runs', 0))} runs, serial, alone:"
+        f" {_fmt(tp.get('wall_s'))} s), the claim-map figure and the report in this process.",
         "",
         "| section | runs asked for | run by this section | shared with an earlier one | CPU [s] |",
         "| --- | --- | --- | --- | --- |",
