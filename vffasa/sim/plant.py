@@ -66,7 +66,7 @@ class ExternalForce:
     force: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class PlantStep:
     """What the plant applied during one step.
 
@@ -270,6 +270,22 @@ class RigidPlant:
         external: Sequence[ExternalForce],
     ) -> tuple[np.ndarray, np.ndarray]:
         """τ = E_τ τ + Σ J_iᵀ f_i + Σ J_pushᵀ f_push − c q̇, and the feet's link-point Jacobians."""
+        tau, jac, _ = self._forces(q, v, forces, torques, external)
+        return tau, jac
+
+    def _forces(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        forces: np.ndarray,
+        torques: np.ndarray,
+        external: Sequence[ExternalForce],
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """:meth:`_generalized_force`, and the generalized force of the feet and torso alone.
+
+        Without pushes that is E_τ τ + Σ J_iᵀ f_i, a copy of τ taken before damping (one product
+        for both); with pushes None (the caller forms it).
+        """
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)  # also the forward kinematics
         if external:
@@ -283,8 +299,9 @@ class RigidPlant:
         all_forces = np.vstack([forces, *ext_forces]) if ext_forces else forces
         tau = np.einsum("kin,ki->n", jac, all_forces)
         tau[6:] += torques
+        generalized = None if ext_forces else tau.copy()  # B̂ u of the feet and torso alone
         tau -= self.damping * v
-        return tau, jac[: self.n_feet]
+        return tau, jac[: self.n_feet], generalized
 
     def _acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         return np.array(pin.aba(self.model, self.data, q, v, tau), dtype=float)  # a copy
@@ -311,7 +328,7 @@ class RigidPlant:
         saturated = np.abs(tq) > limit
         tq = _clip(tq, -limit, limit)  # np.clip's ufunc, without its Python dispatch
         q, v, dt = self.q, self.v, self.dt
-        tau, jac = self._generalized_force(q, v, applied, tq, external)
+        tau, jac, generalized = self._forces(q, v, applied, tq, external)
         if self.integrator is Integrator.SEMI_IMPLICIT:
             a = self._acceleration(q, v, tau)
             v_next = v + a * dt
@@ -330,8 +347,9 @@ class RigidPlant:
                     self.anchors[i] = self.terrain.on_surface(self.anchors[i][:2])
                     self.normals[i] = self.terrain.normal(*self.anchors[i][:2])
         self.q, self.v = q_next, v_next
-        generalized = np.einsum("kin,ki->n", jac, applied)
-        generalized[6:] += tq
+        if generalized is None:  # with pushes: the feet's and torso's part on its own
+            generalized = np.einsum("kin,ki->n", jac, applied)
+            generalized[6:] += tq
         return PlantStep(applied, tq, slipping, saturated, generalized)
 
     def _rk4(
