@@ -90,6 +90,30 @@ def test_foot_point_jacobians_match_finite_differences(robot_name, request):
                 np.testing.assert_allclose(dyn.foot_jacobians[i] @ dv, fd, atol=1e-6)
 
 
+
+def test_point_jacobians_workspace_matches_finite_differences_and_is_fresh(croc):
+    """PointJacobians (the plant's kept buffers) against the manifold finite difference, and
+    each call's result its own array (a caller may keep it while the next call runs)."""
+    rng = np.random.default_rng(5)
+    joints = tuple(f.joint_id for f in croc.feet)
+    workspace = vffasa.robot.PointJacobians(croc.support_mask(joints))
+    data = croc.model.createData()
+    previous = None
+    for _ in range(3):
+        q, _ = random_state(croc, rng)
+        points = croc.nominal_foot_positions() + rng.normal(scale=0.02, size=(len(joints), 3))
+        pin.computeJointJacobians(croc.model, data, q)
+        jac = workspace(data.J, points)
+        assert jac.shape == (len(joints), 3, croc.nv)
+        for i, joint in enumerate(joints):
+            dv = rng.normal(size=croc.nv)
+            fd = _point_velocity_fd(croc, q, joint, points[i], dv)
+            np.testing.assert_allclose(jac[i] @ dv, fd, atol=1e-6)
+        if previous is not None:  # the last call's result is untouched by this one
+            assert not np.shares_memory(jac, previous[0])
+            np.testing.assert_array_equal(previous[0], previous[1])
+        previous = (jac, jac.copy())
+
 def test_rotation_and_stance_subset(croc):
     rng = np.random.default_rng(3)
     q, v = random_state(croc, rng)

@@ -39,7 +39,7 @@ from vffasa.native_stderr import captured_stderr
 from vffasa.urdf_checks import check_urdf
 from vffasa.urdf_reader import link_inertials
 
-__all__ = ["Dynamics", "Foot", "Robot", "point_jacobians"]
+__all__ = ["Dynamics", "Foot", "PointJacobians", "Robot", "point_jacobians"]
 
 #: Largest base distance from the world origin [m] a configuration may have (far beyond any
 #: run; beyond ~1e150 m Pinocchio's inertia products overflow into NaN).
@@ -141,6 +141,38 @@ def point_jacobians(J: np.ndarray, points: np.ndarray, mask: np.ndarray) -> np.n
     jac = (x @ (_POINT_MAP @ J[:6]).reshape(4, 3 * nv)).reshape(k, 3, nv)
     jac *= mask
     return jac
+
+
+class PointJacobians:
+    """:func:`point_jacobians` for a fixed set of bodies, its buffers kept between calls.
+
+    The same products as :func:`point_jacobians` (bit for bit), without its per-call allocation
+    of the ``[1, p]`` rows and with the mask stored flat, like the product it masks.
+
+    Args:
+        mask: 0/1 mask (k, 1, nv) of the velocity entries that move each body
+            (:meth:`Robot.support_mask`).
+    """
+
+    def __init__(self, mask: np.ndarray) -> None:
+        k, _, nv = mask.shape
+        self._x = np.ones((k, 4))
+        self._mask = np.repeat(mask, 3, axis=1).reshape(k, 3 * nv)
+        self._shape = (k, 3, nv)
+
+    def __call__(self, J: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Fresh world-aligned linear Jacobians (k, 3, nv) of the bodies' points at ``points``.
+
+        Args:
+            J: Pinocchio's WORLD joint Jacobians (6, nv) (``data.J``).
+            points: World positions (k, 3) [m].
+        """
+        x = self._x
+        x[:, 1:] = points
+        jac = x @ (_POINT_MAP @ J).reshape(4, -1)
+        jac *= self._mask
+        jac.shape = self._shape
+        return jac
 
 
 @dataclass

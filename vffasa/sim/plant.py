@@ -39,7 +39,7 @@ import pinocchio as pin
 from vffasa.errors import ScenarioError
 from vffasa.measurement import Contacts, MeasuredState
 from vffasa.option import OptionError
-from vffasa.robot import Robot, point_jacobians
+from vffasa.robot import PointJacobians, Robot, point_jacobians
 from vffasa.sim.integrator import Integrator
 from vffasa.sim.terrain import Terrain
 
@@ -154,6 +154,7 @@ class RigidPlant:
         self.v = np.zeros(robot.nv)
         self.anchors = robot.nominal_foot_positions()
         self.stance = np.ones(self.n_feet, dtype=bool)
+        self._foot_jacobians = PointJacobians(robot.support_mask(self._foot_joints))
 
     # ------------------------------------------------------------------ state
     def reset(
@@ -187,6 +188,8 @@ class RigidPlant:
         if names is None:
             names = tuple(f for f, s in zip(self._foot_names, flags, strict=True) if s)
             self._stance_names[flags] = names
+        if len(names) == self.n_feet:  # every foot down: copies, cheaper than a mask's gather
+            return Contacts(names, self.anchors.copy(), self.normals.copy(), self.terrain is None)
         return Contacts(names, self.anchors[mask], self.normals[mask], self.terrain is None)
 
     # ------------------------------------------------------------------ contact changes
@@ -295,7 +298,10 @@ class RigidPlant:
             ext_forces = [e.force for e in external]
         else:
             joints, points, ext_forces = self._foot_joints, self.anchors, []
-        jac = point_jacobians(data.J, points, self.robot.support_mask(joints))
+        if external:
+            jac = point_jacobians(data.J, points, self.robot.support_mask(joints))
+        else:  # the feet alone: their buffers are kept between steps
+            jac = self._foot_jacobians(data.J, points)
         all_forces = np.vstack([forces, *ext_forces]) if ext_forces else forces
         tau = np.einsum("kin,ki->n", jac, all_forces)
         tau[6:] += torques
