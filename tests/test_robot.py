@@ -90,7 +90,6 @@ def test_foot_point_jacobians_match_finite_differences(robot_name, request):
                 np.testing.assert_allclose(dyn.foot_jacobians[i] @ dv, fd, atol=1e-6)
 
 
-
 def test_point_jacobians_workspace_matches_finite_differences_and_is_fresh(croc):
     """PointJacobians (the plant's kept buffers) against the manifold finite difference, and
     each call's result its own array (a caller may keep it while the next call runs)."""
@@ -113,6 +112,7 @@ def test_point_jacobians_workspace_matches_finite_differences_and_is_fresh(croc)
             assert not np.shares_memory(jac, previous[0])
             np.testing.assert_array_equal(previous[0], previous[1])
         previous = (jac, jac.copy())
+
 
 def test_rotation_and_stance_subset(croc):
     rng = np.random.default_rng(3)
