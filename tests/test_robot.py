@@ -342,3 +342,23 @@ def test_cli_reports_inertia_problems_in_its_summary_not_as_python_warnings():
     assert res.returncode == 0, res.stderr
     assert "link 'b_f1'" in res.stdout
     assert "PhysicalInertiaWarning" not in res.stderr and "Warning" not in res.stderr
+
+
+def test_dynamics_speed_bound_is_per_entry(croc):
+    """Every entry below MAX_SPEED passes even when their magnitudes sum past it; one beyond it,
+    or a NaN, is refused with the reason (the fast path's one-pass bound must not change that)."""
+    from vffasa.robot import MAX_SPEED
+
+    q = croc.standing_configuration()
+    v = np.zeros(croc.nv)
+    v[0] = v[1] = 0.9 * MAX_SPEED
+    dyn = croc.dynamics(q, v)
+    np.testing.assert_array_equal(dyn.v, v)
+    full = croc.check_velocity(v)
+    np.testing.assert_array_equal(full, v)
+    v[1] = 2.0 * MAX_SPEED
+    with pytest.raises(ConfigurationError, match="beyond"):
+        croc.dynamics(q, v)
+    v[1] = np.nan
+    with pytest.raises(ConfigurationError, match="non-finite"):
+        croc.dynamics(q, v)

@@ -692,12 +692,13 @@ class Robot:
         ):
             return self.check_configuration(q), self.check_velocity(v)
         ql, vl = q.tolist(), v.tolist()
-        if not (math.isfinite(sum(ql)) and math.isfinite(sum(vl))):
-            return self.check_configuration(q), self.check_velocity(v)  # raises, names the cause
+        # One pass per vector: a sum of magnitudes within the bound proves every entry finite
+        # and within it (NaN fails the comparison); anything else takes the full checks, which
+        # raise and name the cause (or pass: several entries each below the bound).
+        if not math.isfinite(sum(ql)) or not sum(map(abs, vl)) <= MAX_SPEED:
+            return self.check_configuration(q), self.check_velocity(v)
         if max(abs(ql[0]), abs(ql[1]), abs(ql[2])) > MAX_BASE_POSITION:
             self.check_configuration(q)  # raises
-        if max(map(abs, vl), default=0.0) > MAX_SPEED:
-            self.check_velocity(v)  # raises
         qx, qy, qz, qw = ql[3:7]
         norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
         if norm != 1.0:
