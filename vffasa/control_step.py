@@ -94,6 +94,8 @@ class StepResult:
 
     def force_map(self, foot_names: Sequence[str]) -> np.ndarray:
         """Forces (len(foot_names), 3) [N] of the named feet, zero for feet not in stance."""
+        if self.stance == tuple(foot_names):  # every foot in stance, in order: a copy
+            return self.forces.copy()
         out = np.zeros((len(foot_names), 3))
         index = {name: i for i, name in enumerate(foot_names)}
         for row, name in enumerate(self.stance):
