@@ -98,12 +98,15 @@ class NoiseModel:
             return q
         # One draw for the three signals: the stream and the values of three normal() calls
         # (position, attitude, torso), each loc + scale z with loc = 0.
-        d = 0.0 + self._configuration_std(q.shape[0] - 1) * self.rng.standard_normal(q.shape[0] - 1)
-        qm = q.copy()
-        qm[0:3] += d[0:3]
-        qm[3:7] = perturbed_quaternion(q[3:7].tolist(), d[3:6].tolist())
-        qm[7:] += d[6:]
-        return qm
+        n = q.shape[0] - 1
+        z = self.rng.standard_normal(n).tolist()
+        # Python floats are IEEE doubles: these scalar sums and products are numpy's float64
+        # ones, bit for bit, for one array built at the end instead of a dozen small-array ops.
+        d = [0.0 + s * x for s, x in zip(self._configuration_std(n).tolist(), z, strict=True)]
+        ql = q.tolist()
+        x, y, z_, w = perturbed_quaternion(ql[3:7], d[3:6])
+        torso = [a + b for a, b in zip(ql[7:], d[6:], strict=True)]
+        return np.array([ql[0] + d[0], ql[1] + d[1], ql[2] + d[2], x, y, z_, w, *torso])
 
     def measure(self, state: MeasuredState) -> MeasuredState:
         """A noisy measurement of ``state``: base position and attitude, joint angles.
