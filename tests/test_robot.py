@@ -362,3 +362,16 @@ def test_dynamics_speed_bound_is_per_entry(croc):
     v[1] = np.nan
     with pytest.raises(ConfigurationError, match="non-finite"):
         croc.dynamics(q, v)
+
+
+def test_paper_maps_write_into_out_exactly_as_they_return(croc):
+    """The ``out=`` form (the recorder's log rows) gives the returned form's values, bit for bit."""
+    rng = np.random.default_rng(6)
+    q, v = random_state(croc, rng)
+    R = state.base_rotation(q)
+    x_buf, xd_buf = np.full(croc.nq - 1, np.nan), np.full(croc.nv, np.nan)
+    assert state.paper_configuration(q, R, out=x_buf) is x_buf
+    assert state.paper_from_pinocchio(R, v, out=xd_buf) is xd_buf
+    np.testing.assert_array_equal(x_buf, state.paper_configuration(q))
+    np.testing.assert_array_equal(xd_buf, state.paper_from_pinocchio(R, v))
+    np.testing.assert_allclose(state.pinocchio_from_paper(R, xd_buf), v, atol=1e-12)

@@ -59,18 +59,23 @@ def base_rotation(q: np.ndarray) -> np.ndarray:
     )
 
 
-def paper_from_pinocchio(rotation: np.ndarray, x: np.ndarray) -> np.ndarray:
+def paper_from_pinocchio(
+    rotation: np.ndarray, x: np.ndarray, out: np.ndarray | None = None
+) -> np.ndarray:
     """Map a Pinocchio velocity, acceleration or generalized force to paper coordinates.
 
     Args:
         rotation: ^wR_b (3, 3).
         x: Vector in Pinocchio's order ``[lin (LOCAL), ang (LOCAL), torso]`` (nv,), or a matrix
             whose rows are such vectors' coordinates (nv, n).
+        out: Optional array of ``x``'s shape to write the result into (not ``x`` itself).
 
     Returns:
-        ``[R ang, R lin, torso]`` in paper order, world-aligned (same shape as ``x``).
+        ``[R ang, R lin, torso]`` in paper order, world-aligned (same shape as ``x``; ``out``
+        when given).
     """
-    out = np.empty_like(x, dtype=float)
+    if out is None:
+        out = np.empty_like(x, dtype=float)
     out[0:3] = rotation @ x[3:6]
     out[3:6] = rotation @ x[0:3]
     out[6:] = x[6:]
@@ -87,7 +92,9 @@ def pinocchio_from_paper(rotation: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
-def paper_configuration(q: np.ndarray, rotation: np.ndarray | None = None) -> np.ndarray:
+def paper_configuration(
+    q: np.ndarray, rotation: np.ndarray | None = None, out: np.ndarray | None = None
+) -> np.ndarray:
     """The paper's state ``[roll, pitch, yaw, px, py, pz, torso...]`` [rad, m] from a Pinocchio q.
 
     Roll, pitch and yaw are the ZYX Euler angles of ^wR_b (R = Rz(yaw) Ry(pitch) Rx(roll)).
@@ -95,8 +102,10 @@ def paper_configuration(q: np.ndarray, rotation: np.ndarray | None = None) -> np
     Args:
         q: Pinocchio configuration (nq,).
         rotation: ^wR_b at q, if already computed (:func:`base_rotation`); default: from q.
+        out: Optional (nq - 1,) array to write the state into (returned).
     """
-    out = np.empty(q.shape[0] - 1)
+    if out is None:
+        out = np.empty(q.shape[0] - 1)
     out[0:3] = pin.rpy.matrixToRpy(base_rotation(q) if rotation is None else rotation)
     out[3:6] = q[0:3]
     out[6:] = q[7:]

@@ -125,8 +125,8 @@ class RunRecorder:
         a["t"][k] = t
         a["q"][k] = q
         a["v"][k] = v
-        a["x"][k] = paper_configuration(q, R)
-        a["xd"][k] = paper_from_pinocchio(R, v)
+        paper_configuration(q, R, out=a["x"][k])  # written into the log's rows
+        paper_from_pinocchio(R, v, out=a["xd"][k])
         a["x_ref"][k] = reference.q_d
         a["xd_ref"][k] = reference.v_d
         a["u_hat"][k], a["u_hat_paper"][k], a["forces_cmd"][k], a["torques_cmd"][k] = command
