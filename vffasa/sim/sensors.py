@@ -42,16 +42,22 @@ class Sensors:
         self.velocity = velocity
         self.filter = VelocityFilter(robot.model, period, cutoff)
         self._joints = robot.torso_joints
+        self._fits = False  # whether the plant's q, v fit the robot (set by start)
 
     def start(self, plant: RigidPlant) -> None:
         """Start the velocity filter from the plant's state."""
         self.filter.reset(plant.q, plant.v)
+        n = len(self._joints)
+        self._fits = plant.q.shape == (7 + n,) and plant.v.shape == (6 + n,)
 
     def measure(self, plant: RigidPlant) -> tuple[MeasuredState, Contacts]:
         """The measured joint state and the stance feet at their measured world points."""
         q = self.noise.measure_configuration(plant.q)
         v = self.filter.update(q) if self.velocity is VelocitySource.FILTERED else plant.v
-        state = MeasuredState.from_arrays(q, v, self._joints)
+        if self._fits:  # sizes checked once in start(): the fields directly
+            state = MeasuredState(q[0:3], q[3:7], v[0:3], v[3:6], self._joints, q[7:], v[6:])
+        else:
+            state = MeasuredState.from_arrays(q, v, self._joints)  # raises, names the sizes
         true = plant.contacts()
         feet = self.noise.measure_feet(true.positions)
         return state, Contacts(true.stance, feet, true.normals, true.level)
