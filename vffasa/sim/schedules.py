@@ -37,7 +37,10 @@ class PushSchedule:
 
     def at(self, t: float) -> Sequence[ExternalForce]:
         """The forces acting at ``t`` [s] (none outside every push window)."""
-        if not any(start <= t < end for start, end in self.windows):
+        for start, end in self.windows:  # a plain loop: no generator per step
+            if start <= t < end:
+                break
+        else:
             return ()
         out = []
         for p in self.scenario.pushes_at(t):
