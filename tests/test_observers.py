@@ -488,3 +488,110 @@ def test_mujoco_plant_runs_the_observer():
     assert params["name"] == "momentum"
     assert params["period"] == pytest.approx(float(run["t"][1] - run["t"][0]))
     assert np.abs(d_hat).max() > 0.0
+
+
+# ---------------------------------------------------------------- the local-coordinate update
+def _reference_full_update(robot, dyns, delivered, dt, k=DEFAULT_BANDWIDTH):
+    """The previous release's full-model update, kept as the oracle of the faster one.
+
+    World-aligned momentum π = T M v with Pinocchio's Coriolis matrix in its rate,
+    σ = T (f_r − G + Cᵀ v + Ŝ p), trapezoid over the period, filter r_k = a r + (1 − a)/Δt Δ.
+    """
+    model, data = robot.model, robot.model.createData()
+    a = math.exp(-k * dt)
+
+    def terms(dyn):
+        R, v, M = dyn.rotation, dyn.v, dyn.M
+        T = np.zeros((robot.nv, robot.nv))
+        T[0:3, 3:6], T[3:6, 0:3], T[6:, 6:] = R, R, np.eye(robot.n_torso)
+        C = pin.computeCoriolisMatrix(model, data, dyn.q, v)
+        p = M @ v
+        w = v[3:6]
+        rate = dyn.damping_force - dyn.gravity + C.T @ v
+        rate[0:3] += np.cross(w, p[0:3])
+        rate[3:6] += np.cross(w, p[3:6])
+        return T @ p, T @ rate, T
+
+    r = np.zeros(robot.nv)
+    out = [r]
+    prev = terms(dyns[0])
+    for dyn, u in zip(dyns[1:], delivered, strict=True):
+        cur = terms(dyn)
+        inc = cur[0] - prev[0] - dt * (0.5 * (prev[1] + cur[1]) + prev[2] @ u)
+        r = a * r + (1 - a) / dt * inc
+        out.append(r)
+        prev = cur
+    return np.array(out)
+
+
+def _logged_ticks(robot, run):
+    a = run.arrays
+    from vffasa.allocation import mapping_matrix
+
+    dyns, delivered = [], []
+    for k in range(a["t"].shape[0]):
+        m = a["stance"][k]
+        dyn = robot.dynamics(
+            a["q"][k],
+            a["v"][k],
+            stance=[f for f, s in zip(robot.foot_names, m, strict=True) if s],
+            foot_positions=a["anchors"][k][m],
+        )
+        dyns.append(dyn)
+        u = np.concatenate([a["forces_cmd"][k][m].ravel(), a["torques_cmd"][k]])
+        delivered.append(mapping_matrix(dyn) @ u)
+    return dyns, delivered[:-1]
+
+
+def test_local_update_matches_the_world_momentum_form(croc):
+    """The update in Pinocchio's local coordinates (½ ΣM Δv for ∫Ṁv, measured ω for the frame,
+    no Coriolis matrix) against the world-aligned momentum form with Pinocchio's C, on the
+    stand-up, the push and the sine of a noiseless run on the 28.6-kg plant (so d is large):
+    the two discretisations of ṙ = K (T d − r) agree to 0.5 % of the estimate's range after the
+    stand-up's first 0.1 s (its kilonewton-per-second force ramps: up to 2.6 % there), and their
+    largest difference halves when the period halves (they converge to the same observer)."""
+    plant = _load("crocodile-full")
+    errs = []
+    for dt in (0.002, 0.001):
+        scenario = vffasa.sim.make_scenario("paper", croc, 2.6)
+        run = simulate(
+            croc,
+            VFFASA(croc, observer=MomentumObserver(croc)),
+            QPAllocator(croc, mu=0.45),
+            scenario,
+            noise="none",
+            plant_robot=plant,
+            dt=dt,
+            control_rate=1.0 / dt,
+        )
+        assert run.status == "ok"
+        dyns, delivered = _logged_ticks(croc, run)
+        ref = _reference_full_update(croc, dyns, delivered, dt)
+        obs = MomentumObserver(croc)
+        new = [obs.update(dyns[0], None, dt).paper]
+        new += [obs.update(d, u, dt).paper for d, u in zip(dyns[1:], delivered, strict=True)]
+        new = np.array(new)
+        span = np.ptp(ref, axis=0)
+        late = run["t"] > 0.1
+        diff = np.abs(new - ref)
+        assert np.all(diff[late].max(axis=0) <= 5e-3 * span), (diff[late].max(axis=0), span)
+        errs.append(diff.max())
+    assert errs[1] <= 0.55 * errs[0], errs
+
+
+def test_per_coordinate_bandwidth_within_a_block(croc):
+    """K that differs within the force block (F_x, F_y, F_z: 20, 50, 80 1/s): a constant force
+    shortfall at the level standing pose reaches d (1 − a_i^n) per coordinate exactly."""
+    q = croc.standing_configuration()
+    dyn = croc.dynamics(q, np.zeros(croc.nv), foot_positions=croc.nominal_foot_positions())
+    k = np.full(croc.nv, 50.0)
+    k[3:6] = (20.0, 50.0, 80.0)
+    obs = MomentumObserver(croc, bandwidth=k)
+    obs.update(dyn, None, DT)
+    short = np.zeros(croc.nv)
+    short[0:3] = (-3.0, -4.0, -5.0)  # local = world at the level pose: d = (3, 4, 5) N
+    for n in range(1, 6):
+        est = obs.update(dyn, dyn.gravity + short, DT)
+        expect = np.array([3.0, 4.0, 5.0]) * (1 - np.exp(-k[3:6] * DT) ** n)
+        assert np.allclose(est.paper[3:6], expect, rtol=1e-9, atol=1e-12)
+        assert np.allclose(est.paper[[0, 1, 2, 6, 7]], 0.0, atol=1e-9)

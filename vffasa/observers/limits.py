@@ -98,11 +98,13 @@ class ForceLimits:
         """
         jac = foot_jacobians
         b = np.zeros(T.shape[0]) if out is None else out
-        if jac.shape[0]:
-            # (T J_iᵀ)_{a,c} for every foot i, axis c; weighted by ū_c and summed over i and c.
-            tj = np.abs(np.einsum("ab,kcb->akc", T, jac))
-            lim = np.array([self.mu * self.f_max, self.mu * self.f_max, self.f_max])
-            b[:] = tj.dot(lim).sum(axis=1)
+        k = jac.shape[0]
+        if k:
+            # (T J_iᵀ)_{a,c} for every foot i and axis c as one product, weighted by ū_c, summed.
+            tj = jac.reshape(3 * k, -1).dot(T.T)  # row 3 i + c: (T J_iᵀ)_{:, c}
+            np.abs(tj, out=tj)
+            lim = np.array([self.mu * self.f_max, self.mu * self.f_max, self.f_max] * k)
+            b[:] = lim.dot(tj)
         else:
             b[:] = 0.0
         if n_torso:

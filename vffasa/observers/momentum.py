@@ -45,18 +45,38 @@ continuous observer
 gives the world-aligned estimate r ≈ T d, and d̂ = Tᵀ r in Pinocchio's coordinates, which the
 controller subtracts from û.
 
-Discrete time. The controller samples at Δt; the momentum is differenced (no velocity is
-differentiated: a velocity difference enters, times the gain), the model rate σ is averaged over
-the period (trapezoid), and the filter's pole is the exact ``a = exp(−K Δt)``:
+Discrete time. The controller samples at Δt; the filter's pole is the exact ``a = exp(−K Δt)``,
+so a constant d is reached with time constant exactly 1/K.
+
+*Full model* — in Pinocchio's local coordinates, where the momentum balance needs no Coriolis
+matrix: ∫ Ṁ v dt over a period is ½ (M_k − M_{k−1})(v_{k−1} + v_k) (trapezoid), so
+p_k − p_{k−1} − ∫ Ṁ v = ½ (M_{k−1} + M_k)(v_k − v_{k−1}), and with ν = f_r − nle (C v + G,
+the RNEA term the controller's :class:`Dynamics` already holds) the local estimate ρ = Tᵀ r is
+
+    ρ_k = a (ρ_{k−1} − Δt Ŝ_k ρ_{k−1}) + (1 − a) (½ (M_{k−1} + M_k)(v_k − v_{k−1}) / Δt
+          − B̂u_{k−1} − ½ (ν_{k−1} + ν_k)).
+
+The −Ŝρ term (measured ω) turns the world-aligned filter ṙ = K (T d − r) into local
+coordinates: with K equal within each 3-block (the default, one K) T commutes with diag(K) and
+r = T ρ obeys it exactly; a K that differs inside a block applies (1 − a) world-aligned,
+ρ_k = ρ' + Tᵀ (1 − a) T (δ − ρ'). No attitude is differenced (M in local coordinates depends on
+the torso angles only; T appears only to report r = T ρ and to clip), and the update is one
+product of six stacked rows: its cost is a few NumPy calls and no Pinocchio call. This is the
+same observer as the world-aligned form of the previous release, π = T M v with
+σ = T (f_r − G + Cᵀ v + Ŝ p) and Pinocchio's C; the tests keep that form as the oracle (the two
+agree to 0.5 % of the estimate's range, their difference halving with Δt).
+
+*Diagonal model* — world-aligned, with the momentum differenced (no velocity is differentiated:
+a velocity difference enters, times the gain), the model rate σ averaged over the period
+(trapezoid):
 
     Δ_k = π_k − π_{k−1} − Δt (½ (σ_{k−1} + σ_k) + T_{k−1} B̂u_{k−1}),
-    r_k = a r_{k−1} + (1 − a)/Δt · Δ_k,
+    r_k = r_{k−1} + (1 − a) M_w D⁻¹ (Δ_k/Δt − r_{k−1}).
 
-so a constant d is reached with time constant exactly 1/K. The Ṫ and Ṁ terms use the measured
-angular velocity ω (through Ŝ and Pinocchio's C), not a difference of measured attitudes: the
-trapezoid form M̄ (ẋ_k − ẋ_{k−1}), which needs no C, differences the attitude noise: measured
-here, it gave 2.8× the estimate's noise on the yaw moment and 1.7× on the torso torques at the
-paper's high noise.
+The Ṫ and Ḋ terms use the measured angular velocity ω (through Ŝ and Pinocchio's C), not a
+difference of measured attitudes: the trapezoid form D̄ (ẋ_k − ẋ_{k−1}), which needs no C,
+differences the attitude noise: measured here, it gave 2.8× the estimate's noise on the yaw
+moment and 1.7× on the torso torques at the paper's high noise.
 
 Bandwidth. K (1/s), one value or one per paper coordinate; default :data:`DEFAULT_BANDWIDTH`
 = 50 1/s (time constant 20 ms, Δt K = 0.1 at 500 Hz): faster than the paper's slowest closed-loop
@@ -100,7 +120,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -116,24 +135,48 @@ __all__ = ["DEFAULT_BANDWIDTH", "DisturbanceEstimate", "MomentumObserver"]
 DEFAULT_BANDWIDTH = 50.0
 
 
-@dataclass(frozen=True)
 class DisturbanceEstimate:
     """The observer's output after one update.
 
     Attributes:
         d_hat: d̂ (nv,) in Pinocchio's coordinates [N, N m] — what the controller subtracts.
         paper: The same, world-aligned in paper order ``[n_x, n_y, n_z, F_x, F_y, F_z, τ...]``
-            [N m, N].
+            [N m, N] (computed on first access: a real-time loop needs only ``d_hat``).
         bound: The box bound it was clipped into (paper order), from the allocator's limits.
         clipped: Whether any coordinate was clipped this update.
         status: "initialized" (first sample, no estimate yet) or "updated".
     """
 
-    d_hat: np.ndarray
-    paper: np.ndarray
-    bound: np.ndarray
-    clipped: bool
-    status: str
+    __slots__ = ("_paper", "_rotation", "bound", "clipped", "d_hat", "status")
+
+    def __init__(
+        self,
+        d_hat: np.ndarray,
+        rotation: np.ndarray,
+        bound: np.ndarray,
+        clipped: bool,
+        status: str,
+        paper: np.ndarray | None = None,
+    ) -> None:
+        self.d_hat = d_hat
+        self._rotation = rotation
+        self.bound = bound
+        self.clipped = clipped
+        self.status = status
+        self._paper = paper
+
+    @property
+    def paper(self) -> np.ndarray:
+        """d̂ world-aligned, paper order [N m, N]."""
+        if self._paper is None:
+            self._paper = _to_paper(self._rotation, self.d_hat)
+        return self._paper
+
+    def __repr__(self) -> str:
+        return (
+            f"DisturbanceEstimate(paper={self.paper.tolist()}, clipped={self.clipped}, "
+            f"status={self.status!r})"
+        )
 
 
 class MomentumObserver:
@@ -206,6 +249,11 @@ class MomentumObserver:
         self.n_torso = robot.n_torso
         self._m = m
         self._shape = (m,)
+        # Paper order [angular, linear, torso] <-> Pinocchio's [linear, angular, torso].
+        self._perm = np.array([3, 4, 5, 0, 1, 2, *range(6, m)])
+        self._k_pin = k[self._perm]
+        # The full model's local filter commutes with T when K is equal within each 3-block.
+        self._block_uniform = bool(np.all(k[0:3] == k[0]) and np.all(k[3:6] == k[3]))
         T = np.zeros((m, m))
         T[6:, 6:] = np.eye(m - 6)
         self._T = T
@@ -220,6 +268,13 @@ class MomentumObserver:
         self._a = np.zeros(m)
         self._g = np.zeros(m)
         self._ga = np.zeros(m)
+        # Full model, rows: Σ M Δv, B̂u, (f_r − nle) at the last two ticks, ρ, Ŝρ (see _update_full).
+        self._rows = np.zeros((6, m))
+        rows = self._rows
+        # Row views (indexing a 2-D array costs as much as a small product): Ŝρ's torso part is 0.
+        self._views = (rows[0], rows[1], rows[2], rows[3], rows[4], rows[5, :6])
+        self._coef: np.ndarray = np.zeros(6)
+        self._coef_vector = bool(np.all(k == k[0]))
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -233,22 +288,31 @@ class MomentumObserver:
         Raises:
             ObserverError: An estimate of the wrong size or with non-finite entries.
         """
-        self._r = np.zeros(self._m)
+        r = np.zeros(self._m)
         if estimate is not None:
             r = np.array(estimate, dtype=float).ravel()
             if r.shape != (self._m,) or not np.all(np.isfinite(r)):
                 raise ObserverError(
                     f"estimate {r.tolist()}: expected {self._m} finite values in paper order"
                 )
-            self._r = r
+        self._r = r  # diagonal model: the world-aligned state
         self._prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._last: tuple[np.ndarray, np.ndarray] | None = None  # full model: (M, v) at k − 1
+        self._parity = 0
         self._bound = np.full(self._m, np.inf)
+        self._bmin2 = math.inf
         self._bound_key: tuple[str, ...] | None = None
         self._bound_age = 0
-        self._d_hat = np.zeros(self._m)
+        self._R = np.eye(3)
+        self._d_hat = _to_pinocchio(self._R, r)  # full model: the local state ρ itself
+        self._rows[:] = 0.0
         if dynamics is not None:
-            self._prev = self._terms(dynamics)
-            self._d_hat = self._prev[2].T.dot(self._r)
+            self._R = dynamics.rotation
+            self._d_hat = _to_pinocchio(self._R, r)
+            if self.diagonal_inertia:
+                self._prev = self._terms(dynamics)
+            else:
+                self._start_full(dynamics)
 
     @property
     def d_hat(self) -> np.ndarray:
@@ -258,7 +322,9 @@ class MomentumObserver:
     @property
     def paper(self) -> np.ndarray:
         """The current estimate in paper order, world-aligned [N m, N] (a copy)."""
-        return self._r.copy()
+        if self.diagonal_inertia:
+            return self._r.copy()
+        return _to_paper(self._R, self._d_hat)
 
     @property
     def bound(self) -> np.ndarray:
@@ -288,41 +354,145 @@ class MomentumObserver:
         Raises:
             ObserverError: A bad ``dt`` or ``delivered``, or dynamics of another robot.
         """
-        if dynamics.v.shape != self._shape:
+        v = dynamics.v
+        if v.shape != self._shape:
             raise ObserverError(
-                f"dynamics has nv = {dynamics.v.shape[0]}; expected {self._m} for robot "
-                f"{self.robot.name!r}"
+                f"dynamics has nv = {v.shape[0]}; expected {self._m} for robot {self.robot.name!r}"
             )
-        prev = self._prev
-        cur = self._terms(dynamics)
-        self._prev = cur
-        if (
-            dynamics.stance != self._bound_key
-            or self._bound_age >= self.BOUND_EVERY
-            or prev is None
-        ):
-            self._bound = self.limits.bound(cur[2], dynamics.foot_jacobians, self.n_torso)
-            self._bound_key = dynamics.stance
-            self._bound_age = 0
-        self._bound_age += 1
-        b = self._bound
-        if prev is None or delivered is None:
-            return self._estimate(cur[2], False, "initialized")
         if dt != self._dt_key:
             if not (math.isfinite(dt) and dt > 0.0):
                 raise ObserverError(f"dt = {dt} s; expected the control period, finite and > 0")
-            self._a = np.exp(-self.bandwidth * dt)
-            self._g = (1.0 - self._a) / dt
-            self._ga = 1.0 - self._a
-            self._dt_key = dt
+            self._set_period(dt)
         u = delivered
-        if type(u) is not np.ndarray or u.shape != self._shape or not math.isfinite(u.dot(u)):
+        if u is not None and (type(u) is not np.ndarray or u.shape != self._shape):
             u = np.asarray(u, dtype=float)
-            if u.shape != self._shape or not math.isfinite(float(u.sum())):
-                raise ObserverError(
-                    f"delivered B̂u has shape {u.shape} or non-finite entries; expected "
-                    f"{self._m} finite values (the previous tick's Allocation.generalized_force)"
-                )
+            if u.shape != self._shape:
+                raise ObserverError(self._bad_input(u))
+        if self.diagonal_inertia:
+            return self._update_diagonal(dynamics, u, dt)
+        # Full model, in Pinocchio's local coordinates (module: "Discrete time"), one product:
+        # ρ_k = a (ρ_{k−1} − Δt Ŝ ρ_{k−1}) + (1 − a) (½ (M_{k−1} + M_k)(v_k − v_{k−1}) / Δt
+        #       − B̂u_{k−1} − ½ (ν_{k−1} + ν_k)),  ν = f_r − nle.
+        stance = dynamics.stance
+        key = self._bound_key
+        if (stance is not key and stance != key) or self._bound_age >= self.BOUND_EVERY:
+            self._refresh_bound(dynamics, None)
+        self._bound_age += 1
+        last = self._last
+        if last is None or u is None:
+            self._R = dynamics.rotation
+            self._start_full(dynamics)
+            return DisturbanceEstimate(self._d_hat, self._R, self._bound, False, "initialized")
+        views = self._views
+        M = dynamics.M
+        par = self._parity
+        np.subtract(dynamics.damping_force, dynamics.nle, out=views[2 + par])
+        np.dot(last[0] + M, v - last[1], out=views[0])
+        views[1][:] = u
+        _, _, _, w0, w1, w2, *_ = v.tolist()
+        x0, x1, x2, y0, y1, y2, *_ = views[4].tolist()
+        views[5][:] = (
+            w1 * x2 - w2 * x1,
+            w2 * x0 - w0 * x2,
+            w0 * x1 - w1 * x0,
+            w1 * y2 - w2 * y1,
+            w2 * y0 - w0 * y2,
+            w0 * y1 - w1 * y0,
+        )
+        coef = self._coef
+        rows = self._rows
+        rho = coef.dot(rows) if coef.ndim == 1 else (coef * rows).sum(axis=0)
+        R = dynamics.rotation
+        if not self._block_uniform:
+            rho = self._rotated_gain(R, rows)
+        n2 = rho.dot(rho)
+        clipped = False
+        if not n2 <= self._bmin2:  # else inside the ball of radius min(b): inside the box
+            if not math.isfinite(n2):
+                raise ObserverError(self._bad_input(u))
+            r = _to_paper(R, rho)
+            b = self._bound
+            if not (abs(r) <= b).all():
+                np.clip(r, -b, b, out=r)
+                rho = _to_pinocchio(R, r)
+                clipped = True
+        views[4][:] = rho
+        self._parity = 1 - par
+        self._last = (M, v)
+        self._R = R
+        self._d_hat = rho
+        return DisturbanceEstimate(rho, R, self._bound, clipped, "updated")
+
+    def _bad_input(self, u: np.ndarray) -> str:
+        return (
+            f"delivered B̂u has shape {u.shape} or non-finite entries; expected {self._m} "
+            "finite values (the previous tick's Allocation.generalized_force)"
+        )
+
+    def _set_period(self, dt: float) -> None:
+        k = self.bandwidth
+        self._a = np.exp(-k * dt)
+        self._g = (1.0 - self._a) / dt
+        self._ga = 1.0 - self._a
+        self._dt_key = dt
+        # Full model (Pinocchio order): ρ_k = a ρ' + (1 − a) (Σ M Δv / (2Δt) − B̂u − ν̄),
+        # ν̄ = ½ (ν_{k−1} + ν_k), ρ' = ρ − Δt Ŝ ρ.
+        a = self._a[self._perm]
+        ga = 1.0 - a
+        coef = np.stack([ga / (2.0 * dt), -ga, -0.5 * ga, -0.5 * ga, a, -dt * a])
+        self._coef = coef[:, 0].copy() if self._coef_vector else coef
+
+    def _refresh_bound(self, dynamics: Dynamics, T: np.ndarray | None) -> None:
+        if T is None:
+            T = self._T
+            self._Tblocks[...] = dynamics.rotation
+        self._bound = self.limits.bound(T, dynamics.foot_jacobians, self.n_torso)
+        self._bmin2 = float(self._bound.min()) ** 2
+        self._bound_key = dynamics.stance
+        self._bound_age = 0
+
+    # ------------------------------------------------------------------ full model
+    def _start_full(self, dyn: Dynamics) -> None:
+        rows = self._rows
+        np.subtract(dyn.damping_force, dyn.nle, out=rows[2])
+        rows[3] = rows[2]
+        rows[4] = self._d_hat
+        self._parity = 0
+        self._last = (dyn.M, dyn.v)
+
+    def _rotated_gain(self, R: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """ρ_k for a K that differs within a 3-block: the gain diag(1 − a) acts world-aligned.
+
+        ρ_k = ρ' + Tᵀ (1 − a) T (δ − ρ') with the residual δ and ρ' = ρ − Δt Ŝ ρ.
+        """
+        dt = self._dt_key
+        delta = rows[0] * (0.5 / dt) - rows[1] - 0.5 * (rows[2] + rows[3])
+        rho_p = rows[4] - dt * rows[5]
+        w = _to_paper(R, delta - rho_p)
+        w *= self._ga
+        return rho_p + _to_pinocchio(R, w)
+
+    # ------------------------------------------------------------------ diagonal model
+    def _update_diagonal(
+        self, dynamics: Dynamics, u: np.ndarray | None, dt: float
+    ) -> DisturbanceEstimate:
+        prev = self._prev
+        cur = self._terms(dynamics)
+        self._prev = cur
+        stance = dynamics.stance
+        if (
+            prev is None
+            or (stance is not self._bound_key and stance != self._bound_key)
+            or self._bound_age >= self.BOUND_EVERY
+        ):
+            self._refresh_bound(dynamics, cur[2])
+        self._bound_age += 1
+        b = self._bound
+        self._R = dynamics.rotation
+        if prev is None or u is None:
+            return self._estimate(cur[2], False, "initialized")
+        if not math.isfinite(u.dot(u)):
+            raise ObserverError(self._bad_input(u))
         pi0, s0, T0 = prev
         pi1, s1, T1 = cur
         # Δ = π_k − π_{k−1} − Δt (½ (σ_{k−1} + σ_k) + T_{k−1} B̂u).
@@ -331,17 +501,12 @@ class MomentumObserver:
         s += 2.0 * T0.dot(u)
         s *= 0.5 * dt
         inc -= s
-        if self.diagonal_inertia:
-            # r += (I − A) M_w D⁻¹ (Δ/Δt − r).
-            inc *= 1.0 / dt
-            inc -= self._r
-            r = self._gain_map.dot(inc)
-            r *= self._ga
-            r += self._r
-        else:
-            r = self._a * self._r
-            inc *= self._g
-            r += inc
+        # r += (I − A) M_w D⁻¹ (Δ/Δt − r).
+        inc *= 1.0 / dt
+        inc -= self._r
+        r = self._gain_map.dot(inc)
+        r *= self._ga
+        r += self._r
         clipped = False
         if not (abs(r) <= b).all():
             np.clip(r, -b, b, out=r)
@@ -351,47 +516,37 @@ class MomentumObserver:
 
     def _estimate(self, T: np.ndarray, clipped: bool, status: str) -> DisturbanceEstimate:
         self._d_hat = T.T.dot(self._r)
-        out = DisturbanceEstimate.__new__(DisturbanceEstimate)
-        # Frozen dataclass: fill its fields directly (its __init__ costs microseconds per step).
-        out.__dict__.update(
-            d_hat=self._d_hat, paper=self._r, bound=self._bound, clipped=clipped, status=status
+        return DisturbanceEstimate(
+            self._d_hat, self._R, self._bound, clipped, status, paper=self._r
         )
-        return out
 
     def _terms(self, dyn: Dynamics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(π, σ, T) at one tick, paper order.
+        """(π, σ, T) at one tick for the diagonal model, paper order.
 
-        π = M̂_w ẋ, its model rate σ = T (f_r − nle + M c) + Ṁ̂_w ẋ, and T; with the diagonal
-        model also ``M_w D⁻¹`` (the gain correction).
+        π = D ẋ, its model rate σ = T (f_r − nle + M c) + Ḋ ẋ, and T; also ``M_w D⁻¹`` (the
+        gain correction).
         """
         self._Tblocks[...] = dyn.rotation
         T = self._T.copy()
         M, v = dyn.M, dyn.v
         C = pin.computeCoriolisMatrix(self._model, self._data, dyn.q, v)
         W = _skew(v[3:6])
-        if self.diagonal_inertia:
-            # Ŝ M with Ŝ = blockdiag([ω]×, [ω]×, 0) (Ṫ = T Ŝ).
-            SM = np.zeros_like(M)
-            SM[0:3] = W.dot(M[0:3])
-            SM[3:6] = W.dot(M[3:6])
-            Mw = T.dot(M).dot(T.T)
-            dw = Mw.diagonal().copy()  # D = diag(T M Tᵀ)
-            self._gain_map = Mw / dw  # M_w D⁻¹ (columns scaled)
-            xd = T.dot(v)
-            A = SM + C  # Ṁ_w = T (A + Aᵀ) Tᵀ, so diag(Ṁ_w) = 2 diag(T A Tᵀ)
-            ddw = 2.0 * (T.dot(A) * T).sum(axis=1)
-            h = dyn.damping_force - dyn.nle
-            v0, v1, v2, w0, w1, w2 = v[:6].tolist()
-            h += M[:, :3].dot((w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0))
-            sigma = T.dot(h)
-            sigma += ddw * xd
-            return dw * xd, sigma, T
-        # Full model: π = T p, π̇ = Ṫ p + T (τ + f_r − G + Cᵀ v + d) (De Luca's balance, rotated).
-        p = M.dot(v)
-        rate = dyn.damping_force - dyn.gravity
-        rate += C.T.dot(v)
-        rate[:6] += W.dot(p[:6].reshape(2, 3).T).T.reshape(6)  # Ŝ p = [ω × p_lin, ω × p_ang]
-        return T.dot(p), T.dot(rate), T
+        # Ŝ M with Ŝ = blockdiag([ω]×, [ω]×, 0) (Ṫ = T Ŝ).
+        SM = np.zeros_like(M)
+        SM[0:3] = W.dot(M[0:3])
+        SM[3:6] = W.dot(M[3:6])
+        Mw = T.dot(M).dot(T.T)
+        dw = Mw.diagonal().copy()  # D = diag(T M Tᵀ)
+        self._gain_map = Mw / dw  # M_w D⁻¹ (columns scaled)
+        xd = T.dot(v)
+        A = SM + C  # Ṁ_w = T (A + Aᵀ) Tᵀ, so diag(Ṁ_w) = 2 diag(T A Tᵀ)
+        ddw = 2.0 * (T.dot(A) * T).sum(axis=1)
+        h = dyn.damping_force - dyn.nle
+        v0, v1, v2, w0, w1, w2 = v[:6].tolist()
+        h += M[:, :3].dot((w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0))
+        sigma = T.dot(h)
+        sigma += ddw * xd
+        return dw * xd, sigma, T
 
     def parameters(self) -> dict[str, object]:
         """Name, bandwidth [1/s], period [s], model and limits, JSON-serializable."""
@@ -402,6 +557,24 @@ class MomentumObserver:
             "diagonal_inertia": self.diagonal_inertia,
             "limits": self.limits.as_dict(),
         }
+
+
+def _to_paper(R: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """T x: Pinocchio's [linear, angular, torso] (local) to paper order, world-aligned."""
+    out = np.empty_like(x)
+    out[0:3] = R.dot(x[3:6])
+    out[3:6] = R.dot(x[0:3])
+    out[6:] = x[6:]
+    return out
+
+
+def _to_pinocchio(R: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Tᵀ w: paper order, world-aligned, to Pinocchio's local coordinates."""
+    out = np.empty_like(w)
+    out[0:3] = w[3:6].dot(R)
+    out[3:6] = w[0:3].dot(R)
+    out[6:] = w[6:]
+    return out
 
 
 def _skew(w: np.ndarray) -> np.ndarray:
