@@ -544,8 +544,8 @@ def _logged_ticks(robot, run):
 
 
 def test_local_update_matches_the_world_momentum_form(croc):
-    """The update in Pinocchio's local coordinates (½ ΣM Δv for ∫Ṁv, measured ω for the frame,
-    no Coriolis matrix) against the world-aligned momentum form with Pinocchio's C, on the
+    """The update in Pinocchio's local coordinates (M_k Δv: ∫Ṁv to first order, measured ω for the
+    frame, no Coriolis matrix) against the world-aligned momentum form with Pinocchio's C, on the
     stand-up, the push and the sine of a noiseless run on the 28.6-kg plant (so d is large):
     the two discretisations of ṙ = K (T d − r) agree to 0.5 % of the estimate's range after the
     stand-up's first 0.1 s (its kilonewton-per-second force ramps: up to 2.6 % there), and their

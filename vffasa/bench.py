@@ -22,6 +22,12 @@ Also measured in the same process:
   processes' preemption (``replay_cpu_max_us`` per controller; ``replay`` in full for VF-FASA).
 * **real-time factor** — simulated time over wall time of the whole VF-FASA + QP run (plant,
   noise, logging included), and where that wall time goes.
+* **observer** (``observer="momentum"``, ``vffasa bench --observer momentum``) — VF-FASA and
+  DC-PD run with the disturbance observer (their step times include its update), and the
+  observer's ``update`` alone is timed on every logged tick of the VF-FASA + QP run, in the same
+  loop as the floor (so both see the same machine load): ``observer.update_median_us`` and
+  ``observer.ratio_to_floor`` = that median over the floor's median (issue 17's target: < 0.2),
+  for the bench's full controller model and, beside it, the paper's diagonal model.
 * **scaling** — the VF-FASA + QP step on :func:`vffasa.segmented.segmented` robots with
   n_torso ∈ {2, 4, 8, 16, 32}, and the exponent of a log-log least-squares fit.
 
@@ -48,9 +54,16 @@ from vffasa._proxsuite import proxsuite
 from vffasa.allocation import make_allocator, mapping_matrix
 from vffasa.control_step import ControlStep
 from vffasa.controllers import make_controller
-from vffasa.errors import PhysicalInertiaWarning
+from vffasa.errors import ObserverError, PhysicalInertiaWarning, UnknownNameError
 from vffasa.measurement import Contacts, MeasuredState
 from vffasa.metrics import step_time_stats
+from vffasa.observers import (
+    DEFAULT_BANDWIDTH,
+    OBSERVERS,
+    ForceLimits,
+    MomentumObserver,
+    make_observer,
+)
 from vffasa.paper import STEP_MEAN_MS, VFFASA_WITHIN_4MS_PCT
 from vffasa.segmented import segmented
 from vffasa.sim import make_scenario, simulate
@@ -63,6 +76,11 @@ __all__ = [
     "machine_info",
     "run_bench",
 ]
+
+#: The controllers that take a disturbance observer (``observer=``).
+OBSERVED = ("vf-fasa", "dc-pd")
+#: Issue 17's target: the observer's update under this share of the floor's median.
+OBSERVER_TARGET_RATIO = 0.2
 
 #: Table III (:mod:`vffasa.paper`): mean step time [ms] (MATLAB, i7-9700), and the share of
 #: VF-FASA's cycles within 250 Hz (4 ms) [%].
@@ -116,15 +134,37 @@ def _stats(step_time: np.ndarray) -> dict[str, float]:
     return step_time_stats(step_time, warmup=WARMUP)
 
 
-def _run(robot: Any, controller: str, allocator: str, scenario: Any, noise: str, seed: int):
-    ctrl = make_controller(controller, robot)
+def _controller_params(controller: str, observer: str, bandwidth: float | None) -> dict[str, Any]:
+    if observer == "none" or controller not in OBSERVED:
+        return {}
+    params: dict[str, Any] = {"observer": observer}
+    if bandwidth is not None:
+        params["observer_bandwidth"] = bandwidth
+    return params
+
+
+def _run(
+    robot: Any,
+    controller: str,
+    allocator: str,
+    scenario: Any,
+    noise: str,
+    seed: int,
+    observer: str = "none",
+    bandwidth: float | None = None,
+):
+    ctrl = make_controller(controller, robot, **_controller_params(controller, observer, bandwidth))
     alloc = make_allocator(allocator, robot)
+    if ctrl.observer is not None:  # bounded by what this allocator can produce
+        ctrl.observer.limits = ForceLimits.of(alloc, mu=0.5)
     t0 = time.perf_counter()
     run = simulate(robot, ctrl, alloc, scenario, noise=noise, seed=seed)
     return run, time.perf_counter() - t0, alloc
 
 
-def _floor(robot: Any, run: Any, alloc: Any) -> dict[str, float]:
+def _floor(
+    robot: Any, run: Any, alloc: Any, observers: dict[str, MomentumObserver] | None = None
+) -> dict[str, Any]:
     """Bare library time of the run's control steps (medians, µs).
 
     On every full-stance control step whose allocation was SOLVED (feasible: the QP's answer is
@@ -136,19 +176,29 @@ def _floor(robot: Any, run: Any, alloc: Any) -> dict[str, float]:
     """
     a = run.arrays
     solved = run.metadata["status_codes"].index("solved")
-    ticks = np.flatnonzero(np.isfinite(a["step_time"]) & (a["status"] == solved))[WARMUP:]
+    finite = np.flatnonzero(np.isfinite(a["step_time"]))
+    eligible = set(np.flatnonzero(np.isfinite(a["step_time"]) & (a["status"] == solved))[WARMUP:])
     stance_all = a["stance"]
     feet = robot.foot_names
     model, data = robot.model, robot.data
     clock = time.perf_counter
-    states = []
-    for k in ticks:
-        if not stance_all[k].all():
-            continue  # the bare QP workspace below is for the full stance
+    states: list[tuple[np.ndarray, ...]] = []
+    observed: list[tuple[Any, np.ndarray]] = []  # (dynamics, B̂u commanded) for the observers
+    for k in finite:
+        floor_tick = k in eligible and stance_all[k].all()  # the bare QP is for the full stance
+        if not (floor_tick or observers):
+            continue
         q, v = a["q"][k], a["v"][k]
-        dyn = robot.dynamics(q, v, foot_positions=a["anchors"][k])
+        mask = stance_all[k]
+        dyn = robot.dynamics(
+            q, v, [f for f, s in zip(feet, mask, strict=True) if s], a["anchors"][k][mask]
+        )
         B = mapping_matrix(dyn)
-        states.append((q, v, dyn.rotation, B, np.ascontiguousarray(B.T), a["u_hat"][k]))
+        if observers:
+            u = np.concatenate([a["forces_cmd"][k][mask].ravel(), a["torques_cmd"][k]])
+            observed.append((dyn, B @ u))
+        if floor_tick:
+            states.append((q, v, dyn.rotation, B, np.ascontiguousarray(B.T), a["u_hat"][k]))
     nan = {"floor_us": math.nan, "pinocchio_us": math.nan, "proxsuite_us": math.nan}
     if not states:
         return {**nan, "lapack_us": math.nan, "floor_closed_form_us": math.nan, "steps": 0}
@@ -190,8 +240,19 @@ def _floor(robot: Any, run: Any, alloc: Any) -> dict[str, float]:
         t_pin[i], t_la[i], t_qp[i] = t1 - t0, t2 - t1, t3 - t2
         if qp.results.info.status != ok:
             qp = fresh()  # as the allocator does: never warm-start through a failure
+    # Right after the floor, on the run's ticks in order (the floor's own loop is left as it was).
+    obs_list = list((observers or {}).items())
+    t_obs = np.full((len(obs_list), len(observed)), np.nan)
+    for c, (_, o) in enumerate(obs_list):
+        o.reset()
+        prev: np.ndarray | None = None
+        for tick, (dyn, delivered) in enumerate(observed):
+            t0 = clock()
+            o.update(dyn, prev, 0.002)
+            t_obs[c, tick] = clock() - t0
+            prev = delivered
     us = 1e6
-    return {
+    out: dict[str, Any] = {
         "floor_us": float(np.median(t_pin + t_qp) * us),
         "pinocchio_us": float(np.median(t_pin) * us),
         "proxsuite_us": float(np.median(t_qp) * us),
@@ -199,9 +260,21 @@ def _floor(robot: Any, run: Any, alloc: Any) -> dict[str, float]:
         "floor_closed_form_us": float(np.median(t_pin + t_la) * us),
         "steps": len(states),
     }
+    if observers:
+        # The first update of each pass only initializes: leave it and the warm-up out.
+        out["observer_us"] = {
+            label: t_obs[c, 1 + WARMUP :] * us for c, (label, _) in enumerate(obs_list)
+        }
+    return out
 
 
-def _replay(robot: Any, run: Any, scenario: Any, controller: str = "vf-fasa") -> dict[str, float]:
+def _replay(
+    robot: Any,
+    run: Any,
+    scenario: Any,
+    controller: str = "vf-fasa",
+    params: dict[str, Any] | None = None,
+) -> dict[str, float]:
     """The control step (``controller`` + QP) replayed on a run's logged states, wall and CPU time.
 
     Each logged control tick is fed to a fresh :class:`vffasa.ControlStep` as a driver would
@@ -211,7 +284,11 @@ def _replay(robot: Any, run: Any, scenario: Any, controller: str = "vf-fasa") ->
     tail is what this code costs; the wall-time tail includes the machine's other load.
     """
     a = run.arrays
-    step = ControlStep(robot, make_controller(controller, robot), make_allocator("qp", robot))
+    alloc = make_allocator("qp", robot)
+    ctrl = make_controller(controller, robot, **(params or {}))
+    if ctrl.observer is not None:
+        ctrl.observer.limits = ForceLimits.of(alloc, mu=0.5)
+    step = ControlStep(robot, ctrl, alloc)
     feet = robot.foot_names
     ticks = np.flatnonzero(np.isfinite(a["step_time"]))
     wall = np.empty(ticks.size)
@@ -250,6 +327,8 @@ def run_bench(
     sizes: tuple[int, ...] = SCALING_SIZES,
     *,
     robot_name: str = "crocodile",
+    observer: str = "none",
+    observer_bandwidth: float | None = None,
 ) -> dict[str, Any]:
     """Measure everything ``vffasa bench`` reports.
 
@@ -261,6 +340,14 @@ def run_bench(
         sizes: Torso sizes of the scaling runs.
         robot_name: The built-in robot of the Table III runs (default the paper's model,
             ``crocodile``; ``crocodile-published`` is Table II as printed).
+        observer: "none" (default) or "momentum": VF-FASA and DC-PD run with the disturbance
+            observer, and its update is timed against the floor (``results["observer"]``).
+        observer_bandwidth: The observer's K [1/s] (default
+            :data:`vffasa.observers.DEFAULT_BANDWIDTH`).
+
+    Raises:
+        UnknownNameError: An unknown observer name.
+        ObserverError: A bad bandwidth, or a bandwidth without an observer.
 
     Returns:
         A JSON-serializable dict (see the module docstring and ``vffasa bench --json``).
@@ -269,18 +356,26 @@ def run_bench(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalInertiaWarning)
         robot = robots.load(robot_name)
+    if observer not in OBSERVERS:
+        raise UnknownNameError("observer", observer, OBSERVERS)
+    if observer == "none" and observer_bandwidth is not None:
+        raise ObserverError("an observer bandwidth needs an observer (observer='momentum')")
+    make_observer(observer, robot, observer_bandwidth)  # a bad bandwidth fails before any run
     duration = 0.5 if quick else None
     scenario = make_scenario("paper", robot, duration)
     table: dict[str, dict[str, Any]] = {}
     results: dict[str, Any] = {"controllers": {}, "pinv": {}}
     realtime: dict[str, float] = {}
-    floor: dict[str, float] = {}
+    floor: dict[str, Any] = {}
     for name in CONTROLLER_ORDER:
         for allocator in ("qp", "pinv"):
-            run, wall, alloc = _run(robot, name, allocator, scenario, noise, seed)
+            run, wall, alloc = _run(
+                robot, name, allocator, scenario, noise, seed, observer, observer_bandwidth
+            )
             st = run.arrays["step_time"]
             row: dict[str, Any] = dict(_stats(st))
             row["status"] = run.status
+            row["observer"] = _controller_params(name, observer, None).get("observer", "none")
             row["paper_mean_ms"] = PAPER_MEAN_MS[name]
             mean = row.get("mean_us", math.nan)
             row["speedup_vs_paper"] = PAPER_MEAN_MS[name] * 1e3 / mean if mean else math.nan
@@ -294,7 +389,8 @@ def run_bench(
                 row["solved_median_us"] = (
                     float(np.median(solved[WARMUP:]) * 1e6) if solved.size else None
                 )
-                replay = _replay(robot, run, scenario, name)
+                params = _controller_params(name, observer, observer_bandwidth)
+                replay = _replay(robot, run, scenario, name, params)
                 row["replay_cpu_max_us"] = replay["cpu_max_us"]
                 if name == "vf-fasa":
                     results["replay"] = replay
@@ -310,11 +406,20 @@ def run_bench(
                     "control_share_pct": 100.0 * control / wall,
                     "plant_and_loop_share_pct": 100.0 * (wall - control) / wall,
                 }
-                floor = _floor(robot, run, alloc)
+                observers: dict[str, MomentumObserver] = {}
+                for model in ("full", "diagonal") if observer != "none" else ():
+                    o = make_observer(observer, robot, observer_bandwidth, ForceLimits.of(alloc))
+                    assert o is not None  # observer != "none"
+                    o.diagonal_inertia = model == "diagonal"
+                    observers[model] = o
+                floor = _floor(robot, run, alloc, observers or None)
             note(f"{name}/{allocator}")
     vf = results["controllers"]["vf-fasa"]
+    times = floor.pop("observer_us", None)
     results["floor_us"] = floor["floor_us"]
     results["floor"] = floor
+    if times is not None:
+        results["observer"] = _observer_cost(observer, observer_bandwidth, times, floor)
     results["ratio_to_floor"] = vf["median_us"] / floor["floor_us"]
     results["ratio_solved_to_floor"] = (vf["solved_median_us"] or math.nan) / floor["floor_us"]
     results["ratio_p99_to_floor"] = vf["p99_us"] / floor["floor_us"]
@@ -334,9 +439,31 @@ def run_bench(
         "warmup_steps": WARMUP,
         "quick": quick,
         "control_rate_hz": 500.0,
+        "observer": observer,
     }
     results["machine"] = machine_info()
     return results
+
+
+def _observer_cost(
+    name: str, bandwidth: float | None, times: dict[str, np.ndarray], floor: dict[str, Any]
+) -> dict[str, Any]:
+    """The observer's update [µs] (full model: the bench's VF-FASA; diagonal: the paper's)."""
+    full, diag = times["full"], times["diagonal"]
+    median = float(np.median(full))
+    return {
+        "name": name,
+        "bandwidth": DEFAULT_BANDWIDTH if bandwidth is None else bandwidth,
+        "model": "full",
+        "update_median_us": median,
+        "update_mean_us": float(np.mean(full)),
+        "update_p99_us": float(np.percentile(full, 99)),
+        "ratio_to_floor": median / floor["floor_us"],
+        "target_ratio": OBSERVER_TARGET_RATIO,
+        "diagonal_update_median_us": float(np.median(diag)),
+        "diagonal_ratio_to_floor": float(np.median(diag)) / floor["floor_us"],
+        "steps": int(full.size),
+    }
 
 
 def scaling(
@@ -411,6 +538,18 @@ def format_table(res: dict[str, Any]) -> str:
         f"CPU median {res['replay']['cpu_median_us']:.1f} / p99 {res['replay']['cpu_p99_us']:.1f}"
         f" / max {res['replay']['cpu_max_us']:.1f} µs, {res['replay']['preempted_pct']:.2f} % of "
         "steps preempted by other processes",
+    ]
+    if "observer" in res:
+        o = res["observer"]
+        lines += [
+            f"observer ({o['name']}, K {o['bandwidth']:g} 1/s; VF-FASA and DC-PD above include "
+            f"it): update median {o['update_median_us']:.1f} µs = {100 * o['ratio_to_floor']:.1f} "
+            f"% of the floor (target < {100 * o['target_ratio']:.0f} %), p99 "
+            f"{o['update_p99_us']:.1f} µs; with the paper's diagonal model "
+            f"{o['diagonal_update_median_us']:.1f} µs = {100 * o['diagonal_ratio_to_floor']:.1f} %"
+            f" ({o['steps']} ticks, same loop as the floor)",
+        ]
+    lines += [
         "",
         "scaling (VF-FASA + QP, segmented robot):",
     ]

@@ -11,7 +11,7 @@ from typing import Any
 from vffasa.bench import CONTROLLER_ORDER, SCALING_SIZES, format_table, run_bench
 from vffasa.bench_mujoco import format_mujoco_table, run_mujoco_bench
 from vffasa.cli import _types as ct
-from vffasa.cli._common import run_standalone
+from vffasa.cli._common import add_observer_arguments, run_standalone
 from vffasa.errors import VFFASAError
 from vffasa.progress import ProgressBar
 
@@ -42,6 +42,7 @@ def register(subparsers: Any) -> None:
         help="with --plant rigid: the model of the Table III runs (default crocodile, Table II "
         "with its front-link I_zz read as a misprint; crocodile-published: as printed)",
     )
+    add_observer_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench)
 
@@ -49,6 +50,10 @@ def register(subparsers: Any) -> None:
 def cmd_bench(args: argparse.Namespace) -> int:
     """``vffasa bench [--quick] [--json]``: time every controller, print the table."""
     mujoco = args.plant == "mujoco"
+    if args.observer == "none" and args.observer_bandwidth is not None:
+        raise VFFASAError("--observer-bandwidth needs --observer momentum")
+    if mujoco and args.observer != "none":
+        raise VFFASAError("--observer is timed with --plant rigid (the floor is the rigid bench's)")
     if mujoco:
         total = (1 if args.quick else 2 * len(CONTROLLER_ORDER)) + 1
     else:
@@ -59,7 +64,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if mujoco:
             res = run_mujoco_bench(**kw, progress=lambda s: bar.update(1, s))
         else:
-            res = run_bench(**kw, progress=lambda s: bar.update(1, s), robot_name=args.robot)
+            res = run_bench(
+                **kw,
+                progress=lambda s: bar.update(1, s),
+                robot_name=args.robot,
+                observer=args.observer,
+                observer_bandwidth=args.observer_bandwidth,
+            )
     except KeyError as exc:  # a run that produced no step times
         raise VFFASAError(f"bench: a run produced no control steps ({exc})") from None
     if args.json:

@@ -49,12 +49,16 @@ Discrete time. The controller samples at Δt; the filter's pole is the exact ``a
 so a constant d is reached with time constant exactly 1/K.
 
 *Full model* — in Pinocchio's local coordinates, where the momentum balance needs no Coriolis
-matrix: ∫ Ṁ v dt over a period is ½ (M_k − M_{k−1})(v_{k−1} + v_k) (trapezoid), so
-p_k − p_{k−1} − ∫ Ṁ v = ½ (M_{k−1} + M_k)(v_k − v_{k−1}), and with ν = f_r − nle (C v + G,
-the RNEA term the controller's :class:`Dynamics` already holds) the local estimate ρ = Tᵀ r is
+matrix: M in local coordinates depends on the torso angles only, ∫ Ṁ v dt over a period is
+(M_k − M_{k−1}) v_{k−1} to first order, so p_k − p_{k−1} − ∫ Ṁ v = M_k (v_k − v_{k−1}), and with
+ν = f_r − nle (C v + G, the RNEA term the controller's :class:`Dynamics` already holds) the
+local estimate ρ = Tᵀ r is
 
-    ρ_k = a (ρ_{k−1} − Δt Ŝ_k ρ_{k−1}) + (1 − a) (½ (M_{k−1} + M_k)(v_k − v_{k−1}) / Δt
-          − B̂u_{k−1} − ½ (ν_{k−1} + ν_k)).
+    ρ_k = a (ρ_{k−1} − Δt Ŝ_k ρ_{k−1}) + (1 − a) (M_k (v_k − v_{k−1}) / Δt − B̂u_{k−1}
+          − ½ (ν_{k−1} + ν_k)).
+
+(The trapezoid ½ (M_{k−1} + M_k) in place of M_k costs one more product per tick and changed
+the estimate by less than 2e-4 N on the paper's timeline.)
 
 The −Ŝρ term (measured ω) turns the world-aligned filter ṙ = K (T d − r) into local
 coordinates: with K equal within each 3-block (the default, one K) T commutes with diag(K) and
@@ -95,7 +99,8 @@ what its contact can transmit (f_n ≥ 0, the friction cone of μ, f_n ≤ f_max
 shortfall is again not a disturbance. The state r is clipped each tick into the box of what the
 allocator's limits can produce with the current stance (:class:`ForceLimits`, μ, f_max, τ_max
 through B̂; recomputed when the stance changes and every 25 updates): a larger estimate could not
-be cancelled anyway.
+be cancelled anyway. (The full model's update tests |ρ| ≤ min b first — T is a rotation, so
+inside that ball the box cannot be left — and rotates to the paper's coordinates only beyond it.)
 
 Stance changes. The momentum balance does not depend on which feet are down (their forces are the
 input B̂ u), so the observer's state carries over a stance change unchanged; only the bound changes
@@ -119,6 +124,7 @@ front-link I_zz as printed (``crocodile-published``) the diagonal law alone is u
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Sequence
 
 import numpy as np
@@ -133,6 +139,7 @@ __all__ = ["DEFAULT_BANDWIDTH", "DisturbanceEstimate", "MomentumObserver"]
 
 #: Default observer bandwidth K [1/s] (time constant 20 ms).
 DEFAULT_BANDWIDTH = 50.0
+_SIX = struct.Struct("6d")
 
 
 class DisturbanceEstimate:
@@ -268,11 +275,13 @@ class MomentumObserver:
         self._a = np.zeros(m)
         self._g = np.zeros(m)
         self._ga = np.zeros(m)
-        # Full model, rows: Σ M Δv, B̂u, (f_r − nle) at the last two ticks, ρ, Ŝρ (see _update_full).
+        # Full model, rows: M Δv, B̂u, (f_r − nle) at the last two ticks, ρ, Ŝρ (see update).
         self._rows = np.zeros((6, m))
         rows = self._rows
         # Row views (indexing a 2-D array costs as much as a small product): Ŝρ's torso part is 0.
         self._views = (rows[0], rows[1], rows[2], rows[3], rows[4], rows[5, :6])
+        self._rows_mem = rows.data
+        self._srho_offset = 5 * m * rows.itemsize
         self._coef: np.ndarray = np.zeros(6)
         self._coef_vector = bool(np.all(k == k[0]))
         self.reset()
@@ -355,58 +364,66 @@ class MomentumObserver:
             ObserverError: A bad ``dt`` or ``delivered``, or dynamics of another robot.
         """
         v = dynamics.v
-        if v.shape != self._shape:
+        shape = self._shape
+        if v.shape != shape:
             raise ObserverError(
-                f"dynamics has nv = {v.shape[0]}; expected {self._m} for robot {self.robot.name!r}"
+                f"dynamics has nv = {v.shape[0]}; expected {self._m} for robot "
+                f"{self.robot.name!r}"
             )
         if dt != self._dt_key:
             if not (math.isfinite(dt) and dt > 0.0):
                 raise ObserverError(f"dt = {dt} s; expected the control period, finite and > 0")
             self._set_period(dt)
         u = delivered
-        if u is not None and (type(u) is not np.ndarray or u.shape != self._shape):
+        if u is not None and (type(u) is not np.ndarray or u.shape != shape):
             u = np.asarray(u, dtype=float)
-            if u.shape != self._shape:
+            if u.shape != shape:
                 raise ObserverError(self._bad_input(u))
         if self.diagonal_inertia:
             return self._update_diagonal(dynamics, u, dt)
         # Full model, in Pinocchio's local coordinates (module: "Discrete time"), one product:
-        # ρ_k = a (ρ_{k−1} − Δt Ŝ ρ_{k−1}) + (1 − a) (½ (M_{k−1} + M_k)(v_k − v_{k−1}) / Δt
-        #       − B̂u_{k−1} − ½ (ν_{k−1} + ν_k)),  ν = f_r − nle.
+        # ρ_k = a (ρ_{k−1} − Δt Ŝ ρ_{k−1}) + (1 − a) (M_k (v_k − v_{k−1}) / Δt − B̂u_{k−1}
+        #       − ½ (ν_{k−1} + ν_k)),  ν = f_r − nle.
         stance = dynamics.stance
         key = self._bound_key
-        if (stance is not key and stance != key) or self._bound_age >= self.BOUND_EVERY:
+        age = self._bound_age
+        if (stance is not key and stance != key) or age >= self.BOUND_EVERY:
             self._refresh_bound(dynamics, None)
-        self._bound_age += 1
+            age = 0
+        self._bound_age = age + 1
         last = self._last
         if last is None or u is None:
             self._R = dynamics.rotation
             self._start_full(dynamics)
             return DisturbanceEstimate(self._d_hat, self._R, self._bound, False, "initialized")
-        views = self._views
+        x_row, u_row, c_even, c_odd, rho_row, _ = self._views
         M = dynamics.M
         par = self._parity
-        np.subtract(dynamics.damping_force, dynamics.nle, out=views[2 + par])
-        np.dot(last[0] + M, v - last[1], out=views[0])
-        views[1][:] = u
+        np.subtract(dynamics.damping_force, dynamics.nle, out=c_odd if par else c_even)
+        np.dot(M, v - last[1], out=x_row)
+        u_row[...] = u
         _, _, _, w0, w1, w2, *_ = v.tolist()
-        x0, x1, x2, y0, y1, y2, *_ = views[4].tolist()
-        views[5][:] = (
+        x0, x1, x2, y0, y1, y2, *_ = rho_row.tolist()
+        _SIX.pack_into(
+            self._rows_mem,
+            self._srho_offset,
             w1 * x2 - w2 * x1,
             w2 * x0 - w0 * x2,
             w0 * x1 - w1 * x0,
             w1 * y2 - w2 * y1,
             w2 * y0 - w0 * y2,
             w0 * y1 - w1 * y0,
-        )
+        )  # row 5 = Ŝρ, written as six doubles (a slice assignment costs twice as much)
         coef = self._coef
-        rows = self._rows
-        rho = coef.dot(rows) if coef.ndim == 1 else (coef * rows).sum(axis=0)
-        R = dynamics.rotation
-        if not self._block_uniform:
-            rho = self._rotated_gain(R, rows)
+        if self._coef_vector:
+            rho = coef.dot(self._rows)
+        elif self._block_uniform:
+            rho = (coef * self._rows).sum(axis=0)
+        else:
+            rho = self._rotated_gain(dynamics.rotation, self._rows)
         n2 = rho.dot(rho)
         clipped = False
+        R = dynamics.rotation
         if not n2 <= self._bmin2:  # else inside the ball of radius min(b): inside the box
             if not math.isfinite(n2):
                 raise ObserverError(self._bad_input(u))
@@ -416,7 +433,7 @@ class MomentumObserver:
                 np.clip(r, -b, b, out=r)
                 rho = _to_pinocchio(R, r)
                 clipped = True
-        views[4][:] = rho
+        rho_row[...] = rho
         self._parity = 1 - par
         self._last = (M, v)
         self._R = R
@@ -435,11 +452,11 @@ class MomentumObserver:
         self._g = (1.0 - self._a) / dt
         self._ga = 1.0 - self._a
         self._dt_key = dt
-        # Full model (Pinocchio order): ρ_k = a ρ' + (1 − a) (Σ M Δv / (2Δt) − B̂u − ν̄),
+        # Full model (Pinocchio order): ρ_k = a ρ' + (1 − a) (M Δv / Δt − B̂u − ν̄),
         # ν̄ = ½ (ν_{k−1} + ν_k), ρ' = ρ − Δt Ŝ ρ.
         a = self._a[self._perm]
         ga = 1.0 - a
-        coef = np.stack([ga / (2.0 * dt), -ga, -0.5 * ga, -0.5 * ga, a, -dt * a])
+        coef = np.stack([ga / dt, -ga, -0.5 * ga, -0.5 * ga, a, -dt * a])
         self._coef = coef[:, 0].copy() if self._coef_vector else coef
 
     def _refresh_bound(self, dynamics: Dynamics, T: np.ndarray | None) -> None:
@@ -466,7 +483,7 @@ class MomentumObserver:
         ρ_k = ρ' + Tᵀ (1 − a) T (δ − ρ') with the residual δ and ρ' = ρ − Δt Ŝ ρ.
         """
         dt = self._dt_key
-        delta = rows[0] * (0.5 / dt) - rows[1] - 0.5 * (rows[2] + rows[3])
+        delta = rows[0] * (1.0 / dt) - rows[1] - 0.5 * (rows[2] + rows[3])
         rho_p = rows[4] - dt * rows[5]
         w = _to_paper(R, delta - rho_p)
         w *= self._ga
