@@ -192,3 +192,54 @@ def test_bench_plant_mujoco_quick_runs_and_its_parts_add_up() -> None:
     assert 0 < res["leg_share_pct"] < 100
     assert res["mj_step_median_us"] > 0
     assert set(res["controllers"]) == {"vf-fasa/qp"}
+
+
+# ------------------------------------------------------------------ --observer
+@pytest.fixture(scope="module")
+def observed():
+    from vffasa.bench import run_bench
+
+    return run_bench(quick=True, sizes=(2, 4), observer="momentum", observer_bandwidth=40.0)
+
+
+def test_observer_cost_is_reported_against_the_floor_of_the_same_run(observed) -> None:
+    """--observer: the observer's update median over the floor's median of the same run, and the
+    observed controllers' runs really had the observer (their metadata says so)."""
+    o = observed["observer"]
+    assert o["name"] == "momentum" and o["bandwidth"] == 40.0
+    assert o["steps"] > 100
+    assert o["update_p99_us"] >= o["update_median_us"] > 0
+    assert o["ratio_to_floor"] == pytest.approx(o["update_median_us"] / observed["floor_us"])
+    assert o["diagonal_ratio_to_floor"] == pytest.approx(
+        o["diagonal_update_median_us"] / observed["floor_us"]
+    )
+    for name in CONTROLLER_ORDER:
+        expect = "momentum" if name in ("vf-fasa", "dc-pd") else "none"
+        assert observed["controllers"][name]["observer"] == expect, name
+        assert observed["pinv"][name]["observer"] == expect, name
+        assert observed["controllers"][name]["status"] == "ok"
+    assert observed["settings"]["observer"] == "momentum"
+
+
+def test_without_observer_no_observer_fields(report) -> None:
+    assert "observer" not in report
+    assert all(report["controllers"][n]["observer"] == "none" for n in CONTROLLER_ORDER)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--observer-bandwidth", "30"],
+        ["--observer", "momentum", "--observer-bandwidth", "-5"],
+        ["--observer", "momentum", "--plant", "mujoco"],
+        ["--observer", "luenberger"],
+    ],
+)
+def test_bad_observer_options_exit_2(argv, capsys) -> None:
+    """One line on stderr and status 2, before any run."""
+    try:
+        status = main(["--quick", "--no-progress", *argv])
+    except SystemExit as exc:  # argparse's own choices check
+        status = exc.code
+    assert status == 2
+    assert capsys.readouterr().err.count("\n") == 1

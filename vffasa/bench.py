@@ -375,7 +375,8 @@ def run_bench(
             st = run.arrays["step_time"]
             row: dict[str, Any] = dict(_stats(st))
             row["status"] = run.status
-            row["observer"] = _controller_params(name, observer, None).get("observer", "none")
+            params = run.metadata["controller"]  # what the run's controller actually had
+            row["observer"] = (params.get("observer") or {}).get("name", "none")
             row["paper_mean_ms"] = PAPER_MEAN_MS[name]
             mean = row.get("mean_us", math.nan)
             row["speedup_vs_paper"] = PAPER_MEAN_MS[name] * 1e3 / mean if mean else math.nan
@@ -547,7 +548,7 @@ def format_table(res: dict[str, Any]) -> str:
             f"% of the floor (target < {100 * o['target_ratio']:.0f} %), p99 "
             f"{o['update_p99_us']:.1f} µs; with the paper's diagonal model "
             f"{o['diagonal_update_median_us']:.1f} µs = {100 * o['diagonal_ratio_to_floor']:.1f} %"
-            f" ({o['steps']} ticks, same loop as the floor)",
+            f" ({o['steps']} ticks of the VF-FASA + QP run, timed right after the floor)",
         ]
     lines += [
         "",
