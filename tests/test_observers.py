@@ -595,3 +595,33 @@ def test_per_coordinate_bandwidth_within_a_block(croc):
         expect = np.array([3.0, 4.0, 5.0]) * (1 - np.exp(-k[3:6] * DT) ** n)
         assert np.allclose(est.paper[3:6], expect, rtol=1e-9, atol=1e-12)
         assert np.allclose(est.paper[[0, 1, 2, 6, 7]], 0.0, atol=1e-9)
+
+
+def test_reproduce_fault_tables_carry_the_observer_variant():
+    """`reproduce` (full run) adds VF-FASA + observer to the fault-tolerance runs (W = I, right
+    front and torso weighted, both allocators) on the first reading only, and its fault summary
+    and report table carry that variant's reductions beside VF-FASA's."""
+    from vffasa.reproduce import OBSERVER, _fault_summary, _specs
+    from vffasa.reproduce_report import _fault_runs
+
+    fault = {
+        (s.scenario, s.allocator)
+        for s in _specs(False, 0, None)
+        if s.label == OBSERVER and s.scenario.startswith("fault")
+    }
+    assert fault == {
+        (sc, a) for sc in ("fault-nominal", "fault-leg", "fault-torso") for a in ("pinv", "qp")
+    }
+    second = _specs(False, 0, None, "crocodile-published", ("low",), observer_faults=False)
+    assert not any(s.label == OBSERVER and s.scenario.startswith("fault") for s in second)
+    # The summary pairs each weighted run with its own W = I run.
+    results = {
+        f"fault-nominal/{OBSERVER}/pinv/low": {"status": "ok", "fault": {"rf_fz_mean_n": 50.0}},
+        f"fault-leg/{OBSERVER}/pinv/low": {"status": "ok", "fault": {"rf_fz_mean_n": 5.0}},
+        "fault-nominal/vf-fasa/pinv/low": {"status": "ok", "fault": {"rf_fz_mean_n": 40.0}},
+        "fault-leg/vf-fasa/pinv/low": {"status": "ok", "fault": {"rf_fz_mean_n": 2.0}},
+    }
+    summary = _fault_summary(results)
+    assert summary[f"fault-leg/{OBSERVER}/pinv"]["rf_fz_reduction_pct"] == pytest.approx(90.0)
+    assert summary["fault-leg/pinv"]["rf_fz_reduction_pct"] == pytest.approx(95.0)
+    assert f"fault-leg/{OBSERVER}/pinv" in _fault_runs({"fault": {"runs": summary}})

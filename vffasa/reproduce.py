@@ -9,7 +9,8 @@ Runs, on the paper's three-link crocodile (Table II) under both readings of its 
   (``low``, ``high``) on the 4-s ``paper`` scenario — with the paper's controller model (the
   diagonal of M, section IV) for the model-based controllers;
 * the fault-tolerance runs of section V.C with VF-FASA at low noise (``fault-nominal`` at W = I,
-  ``fault-leg``, ``fault-torso``), with both allocators;
+  ``fault-leg``, ``fault-torso``), with both allocators — and, on the first reading, the same
+  three with VF-FASA + the momentum observer (``vf-fasa+momentum``, beyond the paper);
 * a timing pass: each controller with each allocator, serially, on the 4-s ``paper`` scenario;
 
 and writes ``metrics.json``, ``report.md`` (the paper's value and ours side by side, under each
@@ -120,6 +121,7 @@ def _specs(
     poles: list[float] | None,
     robot: str = "crocodile",
     noises: tuple[str, ...] = NOISES,
+    observer_faults: bool = True,
 ) -> list[RunSpec]:
     controllers = ("vf-fasa", "mf-pd") if quick else CONTROLLERS
     noises = ("low",) if quick else noises
@@ -184,6 +186,8 @@ def _specs(
     variants = [("", fault_params)]
     if not quick:
         variants.append((FULL_M, {} if poles is None else {"poles": poles}))
+        if observer_faults:  # the paper's controller + observer: its own W = I and weighted runs
+            variants.append((OBSERVER, observed))
     for label, params in variants:
         for a in ("pinv",) if quick else ALLOCATORS:
             for sc in ("fault-nominal", "fault-leg", "fault-torso"):
@@ -236,7 +240,7 @@ def _timing_pass(
 def _fault_summary(results: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     """Fault-run reductions (section V.C) of one reading's runs."""
     fault: dict[str, Any] = {}
-    for variant in ("vf-fasa", FULL_M):
+    for variant in ("vf-fasa", FULL_M, OBSERVER):
         prefix = "" if variant == "vf-fasa" else f"{variant}/"
         for a in ALLOCATORS:
             nominal = results.get(f"fault-nominal/{variant}/{a}/low")
@@ -342,7 +346,8 @@ def reproduce(
     jobs: list[tuple[str, RunSpec]] = []
     for reading in readings:
         noises = ("low",) if reading != primary else NOISES  # the claims' runs only
-        for spec in _specs(quick, seed, poles, READINGS[reading], noises):
+        # The observer's fault runs on the first reading only (6 runs, ~1 s of CPU each).
+        for spec in _specs(quick, seed, poles, READINGS[reading], noises, reading == primary):
             if (
                 quick
                 and reading != primary

@@ -17,6 +17,7 @@ from vffasa.reproduce_setup import (
     FULL_M,
     LABELS,
     NOISES,
+    OBSERVER,
     PAPER,
     PAPER_FAULT,
     READING_TEXT,
@@ -25,6 +26,10 @@ from vffasa.reproduce_setup import (
 from vffasa.table2 import PAPER_PUSH_FORCES
 
 __all__ = ["claim_reasons", "render_report"]
+
+
+def _fault_runs(reading: Mapping[str, Any]) -> Mapping[str, Any]:
+    return reading["fault"].get("runs", {})
 
 
 def _fmt(x: Any, digits: int = 3) -> str:
@@ -357,7 +362,8 @@ def render_report(metrics: Mapping[str, Any]) -> str:
     lines += [
         "## Fault tolerance (section V.C, VF-FASA, low noise)",
         "",
-        "The paper's controller model (diagonal M) and the full M, under each reading."
+        "The paper's controller model (diagonal M) and the full M, under each reading, and"
+        " (first reading) the paper's model with the momentum observer (beyond the paper)."
         " Two definitions side by side (`vffasa.metrics`, `docs/reproduction-notes.md`): *ours*"
         " (steady state: the right-front f_z averaged over 3.5–4 s, the peak |τ_f1| over 2–4 s,"
         " in both runs) and *the paper's reading* (its 175 N of a 202-N robot is no standing load"
@@ -366,13 +372,21 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         " 100, 2.5–4 s). The paper's column gives its one number per quantity on both.",
         "",
     ]
-    cols = [(r, a, v) for r in readings for v in ("", FULL_M) for a in ALLOCATORS]
+    cols = [
+        (r, a, v)
+        for r in readings
+        for v in ("", FULL_M, OBSERVER)
+        for a in ALLOCATORS
+        if not v
+        or any(k.startswith(f"fault-leg/{v}/") for k in readings[r]["fault"].get("runs", {}))
+    ]
+    variant_label = {"": "", FULL_M: ", full M", OBSERVER: ", + observer"}
     lines += [
         row(
             [
                 "quantity",
                 "paper",
-                *(f"{r}: {a}{', full M' if v else ''}" for r, a, v in cols),
+                *(f"{r}: {a}{variant_label[v]}" for r, a, v in cols),
             ]
         ),
         row(["---"] * (2 + len(cols))),
