@@ -367,8 +367,7 @@ class MomentumObserver:
         shape = self._shape
         if v.shape != shape:
             raise ObserverError(
-                f"dynamics has nv = {v.shape[0]}; expected {self._m} for robot "
-                f"{self.robot.name!r}"
+                f"dynamics has nv = {v.shape[0]}; expected {self._m} for robot {self.robot.name!r}"
             )
         if dt != self._dt_key:
             if not (math.isfinite(dt) and dt > 0.0):
