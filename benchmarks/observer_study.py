@@ -16,7 +16,8 @@ number of runs that fell. Then the changes with the observer against the issue's
 
 Timing, in one process: the observer's ``update`` replayed on the logged states of a VF-FASA +
 QP run against ``vffasa bench``'s floor (bare Pinocchio ``computeAllTerms`` + one warm ProxSuite
-solve, :func:`vffasa.bench._floor`) on the same states — the ratio is the figure to quote.
+solve, :func:`vffasa.bench._floor`) on the same run, as ``vffasa bench --observer momentum``
+does — the ratio is the figure to quote.
 
 Writes ``results.json`` and ``report.md`` (atomically) into ``--out``.
 """
@@ -129,40 +130,33 @@ def _grid(seeds: int, plants: list[str]) -> list[tuple[Any, ...]]:
 
 
 def _timing(seed: int = 0) -> dict[str, float]:
-    """Observer update vs the bench floor, medians [µs], on the same logged states."""
+    """Observer update vs the bench floor, medians [µs], as ``vffasa bench --observer momentum``.
+
+    :func:`vffasa.bench._floor` on a VF-FASA + QP run with the observer (full 4-s paper timeline):
+    the floor's loop, then each observer's update on the run's ticks in order, each fed the B̂ u
+    the run's QP commanded at the tick before.
+    """
     from vffasa import robots
-    from vffasa.allocation import QPAllocator
-    from vffasa.bench import _floor
-    from vffasa.controllers import VFFASA
+    from vffasa.bench import _floor, _run
     from vffasa.errors import PhysicalInertiaWarning
-    from vffasa.observers import MomentumObserver
-    from vffasa.sim import make_scenario, simulate
+    from vffasa.observers import ForceLimits, MomentumObserver
+    from vffasa.sim import make_scenario
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalInertiaWarning)
         robot = robots.load("crocodile")
-    alloc = QPAllocator(robot, mu=0.45)
-    obs = MomentumObserver(robot)
-    run = simulate(
-        robot, VFFASA(robot, observer=obs), alloc, make_scenario("paper", robot), "low", seed
-    )
-    floor = _floor(robot, run, alloc)
-    a = run.arrays
-    ticks = np.flatnonzero(np.isfinite(a["step_time"]))[10:]
-    out: dict[str, float] = {"floor_us": floor["floor_us"], "steps": float(ticks.size)}
-    for diagonal in (False, True):
-        o = MomentumObserver(robot, diagonal_inertia=diagonal)
-        dyns = [robot.dynamics(a["q"][k], a["v"][k], foot_positions=a["anchors"][k]) for k in ticks]
-        delivered = np.zeros(robot.nv)
-        o.update(dyns[0], None, 0.002)
-        times = np.empty(len(dyns) - 1)
-        clock = time.perf_counter
-        for i, dyn in enumerate(dyns[1:]):
-            t0 = clock()
-            o.update(dyn, delivered, 0.002)
-            times[i] = clock() - t0
-        key = "diagonal" if diagonal else "full"
-        out[f"observer_{key}_us"] = float(np.median(times) * 1e6)
+    scenario = make_scenario("paper", robot)
+    run, _, alloc = _run(robot, "vf-fasa", "qp", scenario, "low", seed, "momentum")
+    observers = {
+        key: MomentumObserver(
+            robot, limits=ForceLimits.of(alloc), diagonal_inertia=key == "diagonal"
+        )
+        for key in ("full", "diagonal")
+    }
+    floor = _floor(robot, run, alloc, observers)
+    out: dict[str, float] = {"floor_us": floor["floor_us"], "steps": float(floor["steps"])}
+    for key, times in floor["observer_us"].items():
+        out[f"observer_{key}_us"] = float(np.median(times))
         out[f"ratio_{key}"] = out[f"observer_{key}_us"] / floor["floor_us"]
     return out
 
@@ -185,8 +179,9 @@ def _report(res: dict[str, Any]) -> str:
     lines = [
         "# VF-FASA with and without the momentum observer",
         "",
-        f"`python benchmarks/observer_study.py --seeds {res['seeds']}`; rigid plant, crocodile, "
-        "paper's poles, observer K = 50 1/s; mean ± std over seeds. Machine: "
+        f"`python benchmarks/observer_study.py --seeds {res['seeds']}`; plants "
+        f"{', '.join(res.get('plants', []))}; controller model crocodile (MuJoCo: crocodile-full's "
+        "reduced model), paper's poles, observer K = 50 1/s; mean ± std over seeds. Machine: "
         f"{res['machine']}.",
         "",
         "| plant | model | alloc | push [N] | noise | observer | fell | peak p_y [mm] "
@@ -322,6 +317,7 @@ def main() -> None:
         )
     res = {
         "seeds": args.seeds,
+        "plants": plants,
         "machine": machine_info().get("cpu", "?"),
         "wall_s": wall,
         "cells": out_cells,
