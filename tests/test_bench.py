@@ -197,9 +197,14 @@ def test_bench_plant_mujoco_quick_runs_and_its_parts_add_up() -> None:
 # ------------------------------------------------------------------ --observer
 @pytest.fixture(scope="module")
 def observed():
-    from vffasa.bench import run_bench
+    import contextlib
+    import io
 
-    return run_bench(quick=True, sizes=(2, 4), observer="momentum", observer_bandwidth=40.0)
+    out = io.StringIO()
+    argv = ["--json", "--quick", "--no-progress", "--observer", "momentum"]
+    with contextlib.redirect_stdout(out):
+        assert main([*argv, "--observer-bandwidth", "40"]) == 0
+    return json.loads(out.getvalue())
 
 
 def test_observer_cost_is_reported_against_the_floor_of_the_same_run(observed) -> None:
