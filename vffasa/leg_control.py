@@ -275,6 +275,9 @@ class LegController:
         )
         self._non_torso_names = tuple(self._joint_names[i] for i in self._non_torso)
         self._state_maps: dict[tuple[str, ...], np.ndarray] = {}
+        self._stance_layouts: dict[tuple[str, ...], tuple[list[bool], np.ndarray]] = {}
+        self._no_torso_torque = np.zeros(robot.n_torso)
+        self._no_torso_torque.flags.writeable = False
         self._swing: dict[int, SwingTarget] = {}
 
     # ---------------------------------------------------------- ControlStep's LegMapping
@@ -299,11 +302,18 @@ class LegController:
             ConfigurationError: A joint of the URDF that the measurement lacks.
         """
         q, v = self._full_state(state)
-        stance = [f in dynamics.stance for f in self.robot.foot_names]
+        layout = self._stance_layouts.get(dynamics.stance)
+        if layout is None:  # per stance set: the feet's mask and the rows of the stance feet
+            names = self.robot.foot_names
+            layout = (
+                [f in dynamics.stance for f in names],
+                np.array([names.index(f) for f in dynamics.stance], dtype=int),
+            )
+            self._stance_layouts[dynamics.stance] = layout
+        stance, rows = layout
         f_all = np.zeros((self.n_feet, 3))
-        for row, name in enumerate(dynamics.stance):
-            f_all[self.robot.foot_names.index(name)] = forces[row]
-        cmd = self.command(q, v, stance, f_all, np.zeros(self.robot.n_torso), self._swing)
+        f_all[rows] = forces
+        cmd = self.command(q, v, stance, f_all, self._no_torso_torque, self._swing)
         return self._non_torso_names, cmd.torques[self._non_torso]
 
     def _full_state(self, state: MeasuredState) -> tuple[np.ndarray, np.ndarray]:
