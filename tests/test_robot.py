@@ -90,6 +90,30 @@ def test_foot_point_jacobians_match_finite_differences(robot_name, request):
                 np.testing.assert_allclose(dyn.foot_jacobians[i] @ dv, fd, atol=1e-6)
 
 
+def test_point_jacobians_workspace_matches_finite_differences_and_is_fresh(croc):
+    """PointJacobians (the plant's kept buffers) against the manifold finite difference, and
+    each call's result its own array (a caller may keep it while the next call runs)."""
+    rng = np.random.default_rng(5)
+    joints = tuple(f.joint_id for f in croc.feet)
+    workspace = vffasa.robot.PointJacobians(croc.support_mask(joints))
+    data = croc.model.createData()
+    previous = None
+    for _ in range(3):
+        q, _ = random_state(croc, rng)
+        points = croc.nominal_foot_positions() + rng.normal(scale=0.02, size=(len(joints), 3))
+        pin.computeJointJacobians(croc.model, data, q)
+        jac = workspace(data.J, points)
+        assert jac.shape == (len(joints), 3, croc.nv)
+        for i, joint in enumerate(joints):
+            dv = rng.normal(size=croc.nv)
+            fd = _point_velocity_fd(croc, q, joint, points[i], dv)
+            np.testing.assert_allclose(jac[i] @ dv, fd, atol=1e-6)
+        if previous is not None:  # the last call's result is untouched by this one
+            assert not np.shares_memory(jac, previous[0])
+            np.testing.assert_array_equal(previous[0], previous[1])
+        previous = (jac, jac.copy())
+
+
 def test_rotation_and_stance_subset(croc):
     rng = np.random.default_rng(3)
     q, v = random_state(croc, rng)
@@ -318,3 +342,36 @@ def test_cli_reports_inertia_problems_in_its_summary_not_as_python_warnings():
     assert res.returncode == 0, res.stderr
     assert "link 'b_f1'" in res.stdout
     assert "PhysicalInertiaWarning" not in res.stderr and "Warning" not in res.stderr
+
+
+def test_dynamics_speed_bound_is_per_entry(croc):
+    """Every entry below MAX_SPEED passes even when their magnitudes sum past it; one beyond it,
+    or a NaN, is refused with the reason (the fast path's one-pass bound must not change that)."""
+    from vffasa.robot import MAX_SPEED
+
+    q = croc.standing_configuration()
+    v = np.zeros(croc.nv)
+    v[0] = v[1] = 0.9 * MAX_SPEED
+    dyn = croc.dynamics(q, v)
+    np.testing.assert_array_equal(dyn.v, v)
+    full = croc.check_velocity(v)
+    np.testing.assert_array_equal(full, v)
+    v[1] = 2.0 * MAX_SPEED
+    with pytest.raises(ConfigurationError, match="beyond"):
+        croc.dynamics(q, v)
+    v[1] = np.nan
+    with pytest.raises(ConfigurationError, match="non-finite"):
+        croc.dynamics(q, v)
+
+
+def test_paper_maps_write_into_out_exactly_as_they_return(croc):
+    """The ``out=`` form (the recorder's log rows) gives the returned form's values, bit for bit."""
+    rng = np.random.default_rng(6)
+    q, v = random_state(croc, rng)
+    R = state.base_rotation(q)
+    x_buf, xd_buf = np.full(croc.nq - 1, np.nan), np.full(croc.nv, np.nan)
+    assert state.paper_configuration(q, R, out=x_buf) is x_buf
+    assert state.paper_from_pinocchio(R, v, out=xd_buf) is xd_buf
+    np.testing.assert_array_equal(x_buf, state.paper_configuration(q))
+    np.testing.assert_array_equal(xd_buf, state.paper_from_pinocchio(R, v))
+    np.testing.assert_allclose(state.pinocchio_from_paper(R, xd_buf), v, atol=1e-12)
