@@ -104,8 +104,8 @@ def solve_with_active_set(
     """
     n = H.shape[0]
     n_eq = 0 if E is None else E.shape[0]
-    for _ in range(updates + 1):
-        verdict = _try(H, g, E, e, C, lower, upper, guess, n, n_eq, groups)
+    for left in range(updates, -1, -1):
+        verdict = _try(H, g, E, e, C, lower, upper, guess, n, n_eq, groups, left > 0)
         if isinstance(verdict, np.ndarray):
             return verdict, guess
         if verdict is None:
@@ -126,8 +126,12 @@ def _try(
     n: int,
     n_eq: int,
     groups: np.ndarray | None = None,
+    correct: bool = True,
 ) -> np.ndarray | ActiveSet | None:
-    """One KKT solve: the optimum, a corrected guess, or None (singular or not finite)."""
+    """One KKT solve: the optimum, a corrected guess, or None (singular or not finite).
+
+    Without ``correct``, a rejected guess comes back unchanged.
+    """
     rows = guess.rows
     CA = C[rows]
     bA = np.where(guess.upper, upper[rows], lower[rows])
@@ -146,21 +150,25 @@ def _try(
     rhs[n + n_eq :] = bA
     # LAPACK's LU solve directly (numpy's wrapper costs more than the solve at this size).
     _, _, x, info = _dgesv(K, rhs)
-    if info != 0 or not np.isfinite(x).all():
-        return None  # an exactly singular KKT matrix (info > 0), or an overflow
-    residual = K @ x - rhs
-    if float(np.abs(residual).max()) > _ROUND * (1.0 + float(np.abs(rhs).max())) * size:
-        return None  # a nearly singular KKT matrix: the solve itself is not to be trusted
+    # The residual of the solve: a NaN or overflow fails the test too (comparisons with NaN are
+    # false), and a nearly singular KKT matrix, whose solve is not to be trusted, is rejected.
+    res = float(np.abs(K.dot(x) - rhs).max())
+    if info != 0 or not res <= _ROUND * (1.0 + float(np.abs(rhs).max())) * size:
+        return None
     u = x[:n]
     lam = x[n + n_eq :]
-    scale = 1.0 + float(np.abs(lam).max(initial=0.0))
-    wrong = np.where(guess.upper, -lam, lam) > _ROUND * scale  # wants to leave its bound
-    Cu = C @ u
+    signed = np.where(guess.upper, lam, -lam)  # ≥ 0 when the row wants to stay at its bound
+    Cu = C.dot(u)
     slack_tol = _ROUND * (1.0 + float(np.abs(Cu).max(initial=0.0)))
+    worst = max(float((Cu - upper).max()), float((lower - Cu).max()))
+    lam_ok = not rows.shape[0] or float(signed.min()) >= -_ROUND * (1.0 + float(np.abs(lam).max()))
+    if lam_ok and worst <= slack_tol:
+        return u
+    if not correct:
+        return guess  # rejected, no correction asked for
+    wrong = signed < -_ROUND * (1.0 + float(np.abs(lam).max(initial=0.0)))
     above = Cu > upper + slack_tol
     below = Cu < lower - slack_tol
-    if not (wrong.any() or above.any() or below.any()):
-        return u
     keep = np.zeros(C.shape[0], dtype=bool)
     keep[rows[~wrong]] = True
     at_upper = np.zeros(C.shape[0], dtype=bool)

@@ -38,7 +38,8 @@ Before ProxSuite runs on either problem, the last solution's active set is tried
 (:mod:`vffasa.allocation.active_set`): one KKT solve with those rows held at their bounds, accepted
 only when the multipliers have the right signs and every other row is within its bounds — then it
 is the optimum exactly. Infeasible demands and active limits come in runs, so most such steps end
-there (303 of the 351 relaxed steps of the paper run, within 1e-9 of ProxSuite's answer).
+there (on the paper run, VF-FASA + QP at low noise, half of the relaxed steps: 164 of 357, within
+2e-7 N of ProxSuite's answer; ProxSuite then runs on 245 of the 2000 steps instead of about 400).
 
 4. If ProxSuite fails on both, the pseudoinverse clipped into the limits is returned, status
    FALLBACK.
@@ -86,8 +87,12 @@ _UP = np.array([0.0, 0.0, 1.0])
 _LS_REGULARIZATION = 1e-8
 #: Its iteration cap: any direction is a valid certificate, so an unfinished iterate is tried too.
 _LS_MAX_ITER = 15
-#: Corrected active-set guesses tried before ProxSuite (each one small KKT solve).
-_GUESS_UPDATES = 4
+#: Corrected active-set guesses tried before ProxSuite after the last active set fails. None:
+#: on the paper runs a corrected guess rarely succeeds (the active set that changes is a foot
+#: jumping between cone edges), so corrections lengthened the slow steps (p99 +30 %) for no gain
+#: in the mean (measured on the bench replay; :func:`solve_with_active_set` keeps them for
+#: callers whose active sets drift one row at a time).
+_GUESS_UPDATES = 0
 
 
 class _Solver:
@@ -195,8 +200,6 @@ class _Problem:
             lo_names.append(f"{name}:tau_max")
             hi_names.append(f"{name}:tau_max")
         self.lo_names, self.hi_names = lo_names, hi_names
-        # Group of each row for the active-set corrections: its foot, or its own torso joint.
-        self.groups = np.concatenate([np.repeat(np.arange(k), nf + 1), k + np.arange(nt)])
         self.normals = np.tile(_UP, (k, 1))
         self.y_prev: np.ndarray | None = None
         self.new_H_relaxed = True
@@ -462,7 +465,7 @@ class QPAllocator(Allocator):
                     status = "infeasible (certificate)"
         if status == "not solved" and p.guess_hard is not None:
             hot = solve_with_active_set(
-                p.H, None, B, u_hat, p.C, p.l, p.ub, p.guess_hard, _GUESS_UPDATES, p.groups
+                p.H, None, B, u_hat, p.C, p.l, p.ub, p.guess_hard, _GUESS_UPDATES
             )
             if hot is not None:  # last solution's active set (or a correction): proven optimal
                 u_hot, p.guess_hard = hot
@@ -560,7 +563,7 @@ class QPAllocator(Allocator):
         p.gr *= -rho
         if p.guess_relaxed is not None:
             hot = solve_with_active_set(
-                p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.guess_relaxed, _GUESS_UPDATES, p.groups
+                p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.guess_relaxed, _GUESS_UPDATES
             )
             if hot is not None:  # last relaxed solution's active set (or a correction)
                 x, p.guess_relaxed = hot
