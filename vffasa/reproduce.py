@@ -68,18 +68,18 @@ from vffasa.errors import (
     ArgumentRangeError,
     ConfigurationError,
     PhysicalInertiaWarning,
-    VFFASAError,
 )
 from vffasa.experiment import RunSpec, build_robot, execute
 from vffasa.limits import check_seed
 from vffasa.metrics import fault_reduction, step_time_stats
 from vffasa.progress import ProgressBar
 from vffasa.reproduce_crawl import crawl_reproduction
+from vffasa.reproduce_figures import Figure, figure_list, ready_figures
 from vffasa.reproduce_jobs import Job, JobResult, add_job, estimate_cost, run_jobs, share_key
 from vffasa.reproduce_mujoco import plant_log_path, plant_metrics, plant_specs, run_plant_job
 from vffasa.reproduce_mujoco import render_plant_section as render_mujoco_section
 from vffasa.robots import load as load_robot
-from vffasa.sim.log import Run, atomic_write, check_writable_directory, package_versions
+from vffasa.sim.log import atomic_write, check_writable_directory, package_versions
 from vffasa.sweep import SweepSession, flatten_metrics
 from vffasa.table2 import PAPER_PUSH_FORCES, model_coupling, run_extras
 
@@ -97,7 +97,6 @@ from vffasa.reproduce_setup import (
     ALLOCATORS,
     CONTROLLERS,
     FULL_M,
-    LABELS,
     NOISES,
     OBSERVER,
     PAPER,
@@ -259,31 +258,6 @@ _SECTION_EXTRAS = frozenset(
 #: The sections of the job, in the order their runs are asked for (a shared run counts for the
 #: first section that asked for it).
 SECTIONS = ("main", "plant", "crawl", "claim", "figure")
-
-
-def _ready_figures(
-    waiting: list[_Figure], results: Mapping[str, Mapping[str, Any]], primary: str
-) -> list[Job]:
-    """The waiting figures whose runs are all in, as jobs (removed from ``waiting``)."""
-    ready = [f for f in waiting if all(k in results[r] for r, k in f.needs)]
-    jobs = []
-    for fig in ready:
-        waiting.remove(fig)
-        data = fig.data(results[primary]) if fig.data is not None else None
-        jobs.append(
-            Job(
-                f"figure:{fig.png.name}",
-                _draw,
-                (fig.kind, str(fig.png), fig.logs, data),
-                _FIGURE_COST,
-                [("figure", "", str(fig.png))],
-            )
-        )
-    return jobs
-
-
-#: A figure goes before every run still waiting (it is the job's serial tail otherwise).
-_FIGURE_COST = 1e6
 
 
 def _run_claim_job(spec: RunSpec) -> tuple[RunSpec, dict[str, Any]]:
@@ -549,9 +523,9 @@ def reproduce(
                     jobs, share_key(s), ("claim", name, s, index), _run_claim_job, (s,), _cost(s)
                 )
         expected = {(r, s.key) for r, s in jobs_main}
-        waiting: list[_Figure] = []
+        waiting: list[Figure] = []
         if figures:  # each drawn in the pool as soon as the runs it shows are in
-            for fig in _figure_list(out, primary, readings, log_file):
+            for fig in figure_list(out, primary, readings, log_file):
                 fig.needs &= expected
                 if fig.needs:
                     waiting.append(fig)
@@ -596,7 +570,7 @@ def reproduce(
                 bar.update(1, label)
                 if on_progress:
                     on_progress(label)
-            return _ready_figures(waiting, results, primary)
+            return ready_figures(waiting, results, primary)
 
         schedule = run_jobs(jobs.values(), workers, on_result)
     except BaseException:
@@ -716,132 +690,3 @@ def _json_default(x: object) -> object:
     if isinstance(x, float) and not math.isfinite(x):
         return None
     raise TypeError(f"not JSON-serializable: {type(x).__name__}")
-
-
-def _draw(kind: str, png: str, logs: Mapping[str, str], data: Any = None) -> list[str]:
-    """Draw one figure of the report in a worker from run logs; the files written.
-
-    Args:
-        kind: "fig4" (time responses of ``logs`` by label), "fig5" (RMSE radar of ``data``:
-            label → RMSE, titled by ``logs["title"]``), "fig6" (virtual forces of
-            ``logs["run"]``) or "fig7" (``logs["nominal"]``, ``["leg"]``, ``["torso"]``).
-        png: Where to write it.
-        logs: The runs' log files.
-        data: What a figure takes from the metrics instead of a log.
-
-    Returns:
-        ``[png]``, or ``[]`` when a run it shows is missing or empty, or matplotlib is.
-    """
-    try:
-        import vffasa.viz.plots as plots
-    except (ImportError, VFFASAError):  # matplotlib missing: no figures, said in the report
-        return []
-    if kind == "fig5":
-        return [str(plots.plot_rmse_radar(data, png, title=logs["title"]))] if data else []
-    runs = {}
-    for label, path in logs.items():
-        if not Path(path).is_file():
-            continue
-        run = Run.load(path)
-        if run.t.size:
-            runs[label] = run
-    if kind == "fig4":
-        return [str(plots.plot_time_responses(runs, png))] if runs else []
-    if kind == "fig6":
-        return [str(plots.plot_virtual_forces(runs["run"], png))] if "run" in runs else []
-    if kind == "fig7" and len(runs) == 3:
-        return [str(plots.plot_weight_tuning(runs["nominal"], runs["leg"], runs["torso"], png))]
-    return []
-
-
-@dataclass
-class _Figure:
-    """A figure of the report waiting for its runs: drawn by :func:`_draw` once all are in.
-
-    Attributes:
-        kind, png, logs: :func:`_draw`'s arguments.
-        needs: ``(reading, key)`` of the runs it shows.
-        data: ``results → data`` for :func:`_draw` (the RMSE of Fig. 5), once the runs are in.
-    """
-
-    kind: str
-    png: Path
-    logs: dict[str, str]
-    needs: set[tuple[str, str]]
-    data: Callable[[Mapping[str, Mapping[str, Any]]], Any] | None = None
-
-
-def _figure_list(
-    out: Path, primary: str, readings: tuple[str, ...], path: Callable[[str, str], Path]
-) -> list[_Figure]:
-    """The Fig. 4–7 analogues (and Fig. 6 of the published reading), with the runs each needs.
-
-    Args:
-        out: Output directory.
-        primary: The first reading run (its runs are the figures').
-        readings: Every reading run.
-        path: ``(reading, key) → log path`` of a main-grid run.
-    """
-    figs: list[_Figure] = []
-    p = primary
-    for a in ALLOCATORS:
-        for noise in NOISES:
-            keys = {LABELS[c]: f"{c}/{a}/{noise}" for c in CONTROLLERS}
-            figs.append(
-                _Figure(
-                    "fig4",
-                    out / f"fig4_{a}_{noise}.png",
-                    {label: str(path(p, k)) for label, k in keys.items()},
-                    {(p, k) for k in keys.values()},
-                )
-            )
-
-        def rmse(results: Mapping[str, Mapping[str, Any]], a: str = a) -> dict[str, Any]:
-            out_: dict[str, Any] = {}
-            for noise in NOISES:
-                for c in CONTROLLERS:
-                    m = results.get(f"{c}/{a}/{noise}")
-                    if m and m.get("tracking"):
-                        out_[f"{LABELS[c]} ({noise})"] = m["tracking"]["rmse"]
-            return out_
-
-        figs.append(
-            _Figure(
-                "fig5",
-                out / f"fig5_rmse_{a}.png",
-                {"title": f"RMSE 2–4 s, {a}"},
-                {(p, f"{c}/{a}/{n}") for c in CONTROLLERS for n in NOISES},
-                rmse,
-            )
-        )
-        figs.append(
-            _Figure(
-                "fig6",
-                out / f"fig6_virtual_forces_{a}.png",
-                {"run": str(path(p, f"vf-fasa/{a}/low"))},
-                {(p, f"vf-fasa/{a}/low")},
-            )
-        )
-        faults = {n: f"fault-{n}/vf-fasa/{a}/low" for n in ("nominal", "leg", "torso")}
-        figs.append(
-            _Figure(
-                "fig7",
-                out / f"fig7_weights_{a}.png",
-                {n: str(path(p, k)) for n, k in faults.items()},
-                {(p, k) for k in faults.values()},
-            )
-        )
-        if "published" in readings and primary != "published":
-            key = f"vf-fasa/{a}/low"
-            figs.append(
-                _Figure(
-                    "fig6",
-                    out / f"fig6_virtual_forces_{a}_published.png",
-                    {"run": str(path("published", key))},
-                    {("published", key)},
-                )
-            )
-    return figs
-
-
-# ------------------------------------------------------------------ report
