@@ -311,16 +311,7 @@ class MuJoCoPlant:
         step = positions - self._last_positions
         step -= np.einsum("ij,ij->i", step, normals)[:, None] * normals
         speed = np.sqrt(np.einsum("ij,ij->i", step, step)) * self._inv_dt * in_contact
-        self._last_positions = positions
-        return FootContacts(
-            in_contact=in_contact,
-            forces=forces,
-            normals=normals,
-            positions=positions,
-            slip_speed=speed,
-            slipping=in_contact & (speed > self.slip_speed),
-            other_contacts=other,
-        )
+        return self._foot_contacts(in_contact, forces, normals, positions, speed, other)
 
     def _sensed_contacts(self) -> FootContacts:
         """:meth:`_read_contacts` on a plane, from the foot geoms' contact sensors."""
@@ -347,6 +338,18 @@ class MuJoCoPlant:
         step = positions - self._last_positions
         step -= (step @ n)[:, None] * n
         speed = np.sqrt(np.square(step) @ _ONES3) * self._inv_dt * in_contact
+        return self._foot_contacts(in_contact, forces, normals, positions, speed, other)
+
+    def _foot_contacts(
+        self,
+        in_contact: np.ndarray,
+        forces: np.ndarray,
+        normals: np.ndarray,
+        positions: np.ndarray,
+        speed: np.ndarray,
+        other: int,
+    ) -> FootContacts:
+        """The reading of one step; the feet's positions are kept for the next step's slip."""
         self._last_positions = positions
         return FootContacts(
             in_contact=in_contact,
