@@ -75,7 +75,15 @@ from vffasa.metrics import fault_reduction, step_time_stats
 from vffasa.progress import ProgressBar
 from vffasa.reproduce_crawl import crawl_reproduction
 from vffasa.reproduce_figures import Figure, figure_list, ready_figures
-from vffasa.reproduce_jobs import Job, JobResult, add_job, estimate_cost, run_jobs, share_key
+from vffasa.reproduce_jobs import (
+    Job,
+    JobResult,
+    add_job,
+    estimate_cost,
+    run_job,
+    run_jobs,
+    share_key,
+)
 from vffasa.reproduce_mujoco import plant_log_path, plant_metrics, plant_specs, run_plant_job
 from vffasa.reproduce_mujoco import render_plant_section as render_mujoco_section
 from vffasa.robots import load as load_robot
@@ -311,21 +319,28 @@ class _SectionLedger:
 
 
 def _timing_pass(
-    quick: bool, seed: int, progress: ProgressBar | None, robot: str = "crocodile"
-) -> tuple[dict[str, Any], dict[str, float]]:
+    quick: bool,
+    seed: int,
+    progress: ProgressBar | None,
+    robot: str,
+    jobs: dict[str, Job],
+    on_result: Callable[[Job, JobResult], Any],
+) -> tuple[dict[str, Any], dict[str, float], list[Job]]:
     """Table III: each controller × allocator on the 4-s ``paper`` run, serially, in this process.
 
-    Not shared with the main grid's identical runs on purpose: a step time measured while
+    Run before the pool starts, with nothing else of the job beside it: a step time measured while
     another run computes beside it includes the other run's preemptions (on the shared 2-core
-    Xeon here the main grid's own VF-FASA + QP run had a mean step of 358 µs and a p99 of 8.7 ms,
-    the same run alone 100 µs and 0.77 ms; the medians agree). So this pass runs after the pool
-    has finished, with nothing else of the job beside it.
+    Xeon here a VF-FASA + QP run timed inside the pool had a mean step of 358 µs and a p99 of
+    8.7 ms, the same run alone 100 µs and 0.77 ms; the medians agree). These runs are the main
+    grid's own: a run found in ``jobs`` is taken out of it, run here and handed to ``on_result``
+    like a pool result, so it runs once and serves its sections.
 
     Returns:
-        The step-time statistics by "controller/allocator", and the pass's ``wall_s``,
-        ``cpu_s`` and ``runs``.
+        The step-time statistics by "controller/allocator", the pass's ``wall_s``, ``cpu_s``
+        and ``runs``, and the follow-up jobs ``on_result`` returned (figures now drawable).
     """
     out: dict[str, Any] = {}
+    follow: list[Job] = []
     c0, t0 = time.process_time(), time.perf_counter()
     controllers = ("vf-fasa", "mf-pd") if quick else CONTROLLERS
     for c in controllers:
@@ -341,8 +356,17 @@ def _timing_pass(
                 cone_margin=PAPER_CONE_MARGIN,
                 push_force=PAPER_PUSH,
             )
-            run, _ = execute(spec)
-            out[f"{c}/{a}"] = step_time_stats(run["step_time"])
+            stats = None
+            job = jobs.pop(share_key(spec), None)
+            if job is not None:
+                res = run_job(job)
+                follow.extend(on_result(job, res) or ())
+                if res.error is None:
+                    stats = res.value[1].get("step_time")
+            if stats is None:  # not a main-grid run, or it failed: run it for its step times
+                run, _ = execute(spec)
+                stats = step_time_stats(run["step_time"])
+            out[f"{c}/{a}"] = stats
             if progress is not None:
                 progress.update(1, f"timing {c}/{a}")
     cost = {
@@ -350,7 +374,7 @@ def _timing_pass(
         "cpu_s": time.process_time() - c0,
         "runs": float(len(controllers) * len(ALLOCATORS)),
     }
-    return out, cost
+    return out, cost, follow
 
 
 def _fault_summary(results: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
@@ -572,7 +596,11 @@ def reproduce(
                     on_progress(label)
             return ready_figures(waiting, results, primary)
 
-        schedule = run_jobs(jobs.values(), workers, on_result)
+        # Table III alone, before the pool: a step time is only clean with nothing beside it.
+        timing, timing_cost, follow = _timing_pass(
+            quick, seed, bar, READINGS[primary], jobs, on_result
+        )
+        schedule = run_jobs([*jobs.values(), *follow], workers, on_result)
     except BaseException:
         for session in sessions.values():
             session.close(plots=False)  # keeps every finished row: --full resumes from them
@@ -591,8 +619,6 @@ def reproduce(
         )
         if png is not None:
             claim_maps[primary].files.append(png)
-    # Table III alone, after the pool: a step time is only clean with nothing beside it.
-    timing, timing_cost = _timing_pass(quick, seed, bar, READINGS[primary])
 
     by_reading = {r: _reading_metrics(r, results[r]) for r in readings}
     main = by_reading[primary]

@@ -40,7 +40,7 @@ from typing import Any
 from vffasa.experiment import DEFAULT_CONE_MARGIN, RunSpec, allocator_mu
 from vffasa.sweep import run_id, worker_init
 
-__all__ = ["Job", "JobResult", "add_job", "estimate_cost", "run_jobs", "share_key"]
+__all__ = ["Job", "JobResult", "add_job", "estimate_cost", "run_job", "run_jobs", "share_key"]
 
 _DEFAULTS = {f.name: f.default for f in fields(RunSpec)}
 _CRAWL_ONLY = ("terrain", "slope_deg", "slope_direction", "cycles")
@@ -156,6 +156,11 @@ class JobResult:
     wall_s: float
     cpu_s: float
     worker: str
+
+
+def run_job(job: Job) -> JobResult:
+    """Run one job in this process, as a worker would (timed; an exception becomes ``error``)."""
+    return _run(job.fn, job.args)
 
 
 def _run(fn: Callable[..., Any], args: tuple[Any, ...]) -> JobResult:

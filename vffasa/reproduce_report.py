@@ -704,9 +704,10 @@ def render_schedule(schedule: Mapping[str, Any]) -> str:
         f" {_fmt(schedule.get('cpu_s'))} s of CPU in the workers; the workers were running a job"
         f" {100 * float(schedule.get('busy_fraction', 0.0)):.0f} % of that time, and the last"
         f" {_fmt(schedule.get('tail_s'))} s had a worker with nothing left to start. The whole"
-        f" job took {_fmt(schedule.get('total_wall_s'))} s: after the pool, the Table III timing"
-        f" pass ({int(tp.get('runs', 0))} runs, serial, alone:"
-        f" {_fmt(tp.get('wall_s'))} s), the claim-map figure and the report in this process.",
+        f" job took {_fmt(schedule.get('total_wall_s'))} s: before the pool, the Table III timing"
+        f" pass ({int(tp.get('runs', 0))} runs, serial, alone, which are the main grid's own:"
+        f" {_fmt(tp.get('wall_s'))} s); after it, the claim-map figure and the report in this"
+        " process.",
         "",
         "| section | runs asked for | run by this section | shared with an earlier one | CPU [s] |",
         "| --- | --- | --- | --- | --- |",
