@@ -34,15 +34,16 @@ Solution strategy per step, every branch bounded in time:
    PRIMAL_INFEASIBLE on 371, and on all 373 its answer leaves a cone or a limit, by up to 445 N,
    because it shifts every constraint at once — the friction cones with the equality — where this
    path keeps the limits hard and relaxes only B̂ u = û (``benchmarks/relaxed_vs_proxsuite.py``).
-Before ProxSuite runs on either problem, the last solution's active set is tried
-(:mod:`vffasa.allocation.active_set`): one KKT solve with those rows held at their bounds, accepted
-only when the multipliers have the right signs and every other row is within its bounds — then it
-is the optimum exactly. Infeasible demands and active limits come in runs, so most such steps end
-there (on the paper run, VF-FASA + QP at low noise, half of the relaxed steps: 164 of 357, within
-2e-7 N of ProxSuite's answer; ProxSuite then runs on 245 of the 2000 steps instead of about 400).
 
 4. If ProxSuite fails on both, the pseudoinverse clipped into the limits is returned, status
    FALLBACK.
+
+*Hot start.* Before ProxSuite runs on the hard or the relaxed problem, the last solution's active
+set is tried (:mod:`vffasa.allocation.active_set`): one KKT solve with those rows held at their
+bounds, accepted only when the multipliers have the right signs and every other row is within its
+bounds — then it is the optimum exactly. Infeasible demands and active limits come in runs, so
+about half of the relaxed steps end there (paper run, VF-FASA + QP, low noise: 164 of 357, within
+2e-7 N of ProxSuite's answer; ProxSuite then runs on 245 of the 2000 steps instead of about 400).
 
 ProxSuite is loaded through :mod:`vffasa._proxsuite` (its SSE build), whose answers are a
 deterministic function of the problem, so seeded runs are bit-reproducible.
