@@ -1,5 +1,6 @@
 """The closed loop: reproducibility, standing, falls, the CLI and a quick reproduction."""
 
+import gc
 import json
 import subprocess
 import sys
@@ -176,3 +177,24 @@ def test_reproduce_rejects_an_unknown_table2_reading(tmp_path):
     res = _cli("reproduce", "--quick", "--table2", "misprinted", "--out", str(tmp_path))
     assert res.returncode == 2
     assert len(res.stderr.strip().splitlines()) == 1, res.stderr
+
+
+@pytest.mark.parametrize("enabled_before", [True, False])
+def test_the_loop_runs_without_the_cyclic_collector_and_restores_it(croc, enabled_before):
+    """No collector pause inside the loop (vffasa.sim.realtime); its state is restored after."""
+    seen: list[bool] = []
+    scenario = make_scenario("standing", croc, duration=0.1)
+    (gc.enable if enabled_before else gc.disable)()
+    try:
+        run = simulate(
+            croc,
+            VFFASA(croc),
+            QPAllocator(croc),
+            scenario,
+            observers=[lambda k, partial: seen.append(gc.isenabled())],
+        )
+        assert gc.isenabled() is enabled_before
+    finally:
+        gc.enable()
+    assert run.metadata["status"] == "ok"
+    assert seen and not any(seen)

@@ -60,6 +60,7 @@ from vffasa.sim.mujoco_model import MuJoCoSettings
 from vffasa.sim.mujoco_plant import MuJoCoPlant
 from vffasa.sim.noise import NoiseModel
 from vffasa.sim.plant import PlantStep
+from vffasa.sim.realtime import paused_gc
 from vffasa.sim.recorder import RunRecorder, run_metadata
 from vffasa.sim.scenarios import Scenario
 from vffasa.sim.schedules import PushSchedule, WeightSchedule
@@ -196,120 +197,123 @@ def simulate_mujoco(
         logs[n] for n in ("in_contact", "q_full", "v_full", "a_full")
     )
 
-    for k in range(n_steps):
-        t = t_start + k * dt
-        contacts = plant.contacts
-        np.copyto(last_contact, contacts.positions, where=contacts.in_contact[:, None])
-        q_true, v_true = plant.state()
-        R_true = smap.rotation  # ^wR_b of (q_true, v_true)
-        if not math.isfinite(sum(q_true.tolist()) + sum(v_true.tolist())):
-            end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
-            break
-        ref = reference(t)
-        w = weights.at(t)
-        # Which feet the allocator sees: in contact, and not lifting off by plan.
-        stance = contacts.in_contact.copy()
-        swing: dict[int, SwingTarget] = {}
-        if gait is not None:
-            planned = gait.stance_at(t)
-            for i in range(n_feet):
-                if planned[i]:
-                    planned_swing_start[i] = np.nan
-                    if stance[i]:
-                        landing[i] = False
-                    elif landing[i]:  # a late touchdown: reach down to the foothold
-                        p = gait.ground_point(i, t) - 0.01 * contacts.normals[i]
-                        swing[i] = SwingTarget(p, zero3, zero3)
-                    else:  # unloaded before its swing and off the ground: hold it there
-                        swing[i] = SwingTarget(last_contact[i], zero3, zero3)
-                    continue
-                landing[i] = True
-                if math.isnan(planned_swing_start[i]):
-                    planned_swing_start[i] = t
-                    liftoff[i] = contacts.positions[i]
-                if t < planned_swing_start[i] + 0.5 * gait.t_swing:  # still lifting off
-                    stance[i] = False
-                swing[i] = _swing_target(gait, i, t, liftoff[i])
-        t0 = time.perf_counter()
-        meas, q_meas, v_meas = smap.measure_arrays(
-            plant.data, q_true, v_true, stance, contacts.normals, noise_model
-        )
-        state = MeasuredState.from_arrays(
-            smap.reduced_configuration(q_meas), smap.reduced_velocity(v_meas), robot.torso_joints
-        )
-        try:
-            if meas.stance:
-                out = step(state, meas, ref, w)
-                forces_cmd = out.force_map(feet)
-                torques_cmd = out.torso_torques
-                command = (out.u_hat, out.virtual_force.paper, forces_cmd, torques_cmd)
-                recorder.control_tick(k, out.status, 0.0)
-                if observer is not None:
-                    logs["d_hat"][k] = observer.paper
-            else:  # airborne (a jump, a bounce): nothing to allocate; the legs reach for the ground
-                forces_cmd = np.zeros((n_feet, 3))
-                torques_cmd = np.zeros(nj)
-                command = (command[0], command[1], forces_cmd, torques_cmd)
+    with paused_gc():  # no collector pause on some tick (vffasa.sim.realtime)
+        for k in range(n_steps):
+            t = t_start + k * dt
+            contacts = plant.contacts
+            np.copyto(last_contact, contacts.positions, where=contacts.in_contact[:, None])
+            q_true, v_true = plant.state()
+            R_true = smap.rotation  # ^wR_b of (q_true, v_true)
+            if not math.isfinite(sum(q_true.tolist()) + sum(v_true.tolist())):
+                end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
+                break
+            ref = reference(t)
+            w = weights.at(t)
+            # Which feet the allocator sees: in contact, and not lifting off by plan.
+            stance = contacts.in_contact.copy()
+            swing: dict[int, SwingTarget] = {}
+            if gait is not None:
+                planned = gait.stance_at(t)
                 for i in range(n_feet):
-                    if i not in swing:
-                        swing[i] = SwingTarget(last_contact[i], zero3, zero3)
-            forces_act, torques_act = noise_model.actuate(forces_cmd, torques_cmd)
-            t1 = time.perf_counter()
-            cmd = legs.command(q_meas, v_meas, stance, forces_act, torques_act, swing)
-        except VFFASAError as exc:
-            end_status, message = "failed", f"t = {t:.3f} s: {exc}"
-            break
-        t2 = time.perf_counter()
-        for push in pushes.at(t):
-            plant.push(push_joint[push.joint_id], push.local_point, push.force)
-        try:
-            contacts_next = plant.step(cmd.torques)
-        except VFFASAError as exc:
-            end_status, message = "failed", f"t = {t:.3f} s: {exc}"
-            break
-        applied = plant.applied_torques()
-        q_red_true = smap.reduced_configuration(q_true)
-        v_red_true = smap.reduced_velocity(v_true)
-        R = recorder.record(
-            k,
-            t,
-            q_red_true,
-            v_red_true,
-            ref,
-            command,
-            PlantStep(
-                contacts_next.forces,
-                applied[torso_out],
-                contacts_next.slipping,
-                cmd.saturated[torso_out],
-            ),
-            _Feet(stance, contacts.positions),
-            w,
-        )
-        log_step_time[k] = t2 - t0
-        log_leg_time[k] = t2 - t1
-        log_mj_time[k] = plant.last_step_time
-        log_tau[k] = applied
-        log_sat[k] = cmd.saturated
-        log_slip[k] = plant.slip_distance
-        log_contact[k] = contacts_next.in_contact
-        log_q[k] = q_true
-        log_v[k] = v_true
-        # MuJoCo's qacc of this step and the orientation it was computed at (qpos has moved
-        # on): mapped to Pinocchio's v̇ for every step at once after the loop.
-        log_a[k] = plant.data.qacc
-        log_rot[k] = R_true
-        if gait is not None:
-            logs["com"][k] = pin.centerOfMass(full, com_data, q_true)
-        message = falls.check(q_red_true, R, t)
-        if message:
-            end_status = "fell"
-            break
-        if progress is not None and k % report_every == 0:
-            progress(k / n_steps)
-        if observers:
-            for obs in observers:
-                obs(k, recorder.run())
+                    if planned[i]:
+                        planned_swing_start[i] = np.nan
+                        if stance[i]:
+                            landing[i] = False
+                        elif landing[i]:  # a late touchdown: reach down to the foothold
+                            p = gait.ground_point(i, t) - 0.01 * contacts.normals[i]
+                            swing[i] = SwingTarget(p, zero3, zero3)
+                        else:  # unloaded before its swing and off the ground: hold it there
+                            swing[i] = SwingTarget(last_contact[i], zero3, zero3)
+                        continue
+                    landing[i] = True
+                    if math.isnan(planned_swing_start[i]):
+                        planned_swing_start[i] = t
+                        liftoff[i] = contacts.positions[i]
+                    if t < planned_swing_start[i] + 0.5 * gait.t_swing:  # still lifting off
+                        stance[i] = False
+                    swing[i] = _swing_target(gait, i, t, liftoff[i])
+            t0 = time.perf_counter()
+            meas, q_meas, v_meas = smap.measure_arrays(
+                plant.data, q_true, v_true, stance, contacts.normals, noise_model
+            )
+            state = MeasuredState.from_arrays(
+                smap.reduced_configuration(q_meas),
+                smap.reduced_velocity(v_meas),
+                robot.torso_joints,
+            )
+            try:
+                if meas.stance:
+                    out = step(state, meas, ref, w)
+                    forces_cmd = out.force_map(feet)
+                    torques_cmd = out.torso_torques
+                    command = (out.u_hat, out.virtual_force.paper, forces_cmd, torques_cmd)
+                    recorder.control_tick(k, out.status, 0.0)
+                    if observer is not None:
+                        logs["d_hat"][k] = observer.paper
+                else:  # airborne (a jump, a bounce): nothing to allocate; the legs reach down
+                    forces_cmd = np.zeros((n_feet, 3))
+                    torques_cmd = np.zeros(nj)
+                    command = (command[0], command[1], forces_cmd, torques_cmd)
+                    for i in range(n_feet):
+                        if i not in swing:
+                            swing[i] = SwingTarget(last_contact[i], zero3, zero3)
+                forces_act, torques_act = noise_model.actuate(forces_cmd, torques_cmd)
+                t1 = time.perf_counter()
+                cmd = legs.command(q_meas, v_meas, stance, forces_act, torques_act, swing)
+            except VFFASAError as exc:
+                end_status, message = "failed", f"t = {t:.3f} s: {exc}"
+                break
+            t2 = time.perf_counter()
+            for push in pushes.at(t):
+                plant.push(push_joint[push.joint_id], push.local_point, push.force)
+            try:
+                contacts_next = plant.step(cmd.torques)
+            except VFFASAError as exc:
+                end_status, message = "failed", f"t = {t:.3f} s: {exc}"
+                break
+            applied = plant.applied_torques()
+            q_red_true = smap.reduced_configuration(q_true)
+            v_red_true = smap.reduced_velocity(v_true)
+            R = recorder.record(
+                k,
+                t,
+                q_red_true,
+                v_red_true,
+                ref,
+                command,
+                PlantStep(
+                    contacts_next.forces,
+                    applied[torso_out],
+                    contacts_next.slipping,
+                    cmd.saturated[torso_out],
+                ),
+                _Feet(stance, contacts.positions),
+                w,
+            )
+            log_step_time[k] = t2 - t0
+            log_leg_time[k] = t2 - t1
+            log_mj_time[k] = plant.last_step_time
+            log_tau[k] = applied
+            log_sat[k] = cmd.saturated
+            log_slip[k] = plant.slip_distance
+            log_contact[k] = contacts_next.in_contact
+            log_q[k] = q_true
+            log_v[k] = v_true
+            # MuJoCo's qacc of this step and the orientation it was computed at (qpos has moved
+            # on): mapped to Pinocchio's v̇ for every step at once after the loop.
+            log_a[k] = plant.data.qacc
+            log_rot[k] = R_true
+            if gait is not None:
+                logs["com"][k] = pin.centerOfMass(full, com_data, q_true)
+            message = falls.check(q_red_true, R, t)
+            if message:
+                end_status = "fell"
+                break
+            if progress is not None and k % report_every == 0:
+                progress(k / n_steps)
+            if observers:
+                for obs in observers:
+                    obs(k, recorder.run())
     if progress is not None:
         progress(1.0)
     done = recorder.steps

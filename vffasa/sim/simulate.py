@@ -52,6 +52,7 @@ from vffasa.sim.health import assess
 from vffasa.sim.log import Run, package_versions
 from vffasa.sim.noise import NoiseModel, VelocitySource
 from vffasa.sim.plant import ExternalForce, RigidPlant
+from vffasa.sim.realtime import paused_gc
 from vffasa.sim.recorder import STATUS_CODES, RunRecorder, run_metadata
 from vffasa.sim.scenarios import Scenario
 from vffasa.sim.schedules import PushSchedule, WeightSchedule
@@ -123,39 +124,40 @@ def simulate(
     command = (np.zeros(nv), np.zeros(6 + nj), np.zeros((len(feet), 3)), np.zeros(nj))
     actuated = command[2], command[3]
     end_status, message = "ok", ""
-    for k in range(n_steps):
-        t = k * dt
-        q, v = plant.q, plant.v
-        if not (math.isfinite(sum(q.tolist())) and math.isfinite(sum(v.tolist()))):
-            end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
-            break
-        ref = reference(t)
-        schedule.update(plant, t)
-        w = weights.at(t)
-        if k % period == 0:
-            try:
-                out = step(*sensors.measure(plant), ref, w)
-            except VFFASAError as exc:
-                end_status, message = "failed", f"t = {t:.3f} s: {exc}"
+    with paused_gc():  # no collector pause on some tick (vffasa.sim.realtime)
+        for k in range(n_steps):
+            t = k * dt
+            q, v = plant.q, plant.v
+            if not (math.isfinite(sum(q.tolist())) and math.isfinite(sum(v.tolist()))):
+                end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
                 break
-            forces = out.force_map(feet)
-            actuated = sensors.actuate(forces, out.torso_torques)
-            command = (out.u_hat, out.virtual_force.paper, forces, out.torso_torques)
-            recorder.control_tick(k, out.status, out.compute_time)
-            disturbance.control_tick(out)
-        external = pushes.at(t)
-        applied = plant.step(actuated[0], actuated[1], external)
-        disturbance.record(k, q, v, plant.v, external, applied.generalized, dt)
-        R = recorder.record(k, t, q, v, ref, command, applied, plant, w)
-        message = falls.check(q, R, t)
-        if message:
-            end_status = "fell"
-            break
-        if progress is not None and k % max(1, n_steps // 100) == 0:
-            progress(k / n_steps)
-        if observers and k % period == 0:
-            for obs in observers:
-                obs(k, recorder.run())
+            ref = reference(t)
+            schedule.update(plant, t)
+            w = weights.at(t)
+            if k % period == 0:
+                try:
+                    out = step(*sensors.measure(plant), ref, w)
+                except VFFASAError as exc:
+                    end_status, message = "failed", f"t = {t:.3f} s: {exc}"
+                    break
+                forces = out.force_map(feet)
+                actuated = sensors.actuate(forces, out.torso_torques)
+                command = (out.u_hat, out.virtual_force.paper, forces, out.torso_torques)
+                recorder.control_tick(k, out.status, out.compute_time)
+                disturbance.control_tick(out)
+            external = pushes.at(t)
+            applied = plant.step(actuated[0], actuated[1], external)
+            disturbance.record(k, q, v, plant.v, external, applied.generalized, dt)
+            R = recorder.record(k, t, q, v, ref, command, applied, plant, w)
+            message = falls.check(q, R, t)
+            if message:
+                end_status = "fell"
+                break
+            if progress is not None and k % max(1, n_steps // 100) == 0:
+                progress(k / n_steps)
+            if observers and k % period == 0:
+                for obs in observers:
+                    obs(k, recorder.run())
     if progress is not None:
         progress(1.0)
     settings: dict[str, object] = {"noise": noise, "seed": seed, "dt": dt, "mu": mu}
