@@ -1,6 +1,7 @@
 """The control loop written by hand: measure, ControlStep, apply — as a robot driver runs it."""
 
 import argparse
+import gc
 
 import numpy as np
 
@@ -8,6 +9,7 @@ import vffasa
 from vffasa.allocation import QPAllocator
 from vffasa.controllers import VFFASA, Reference
 from vffasa.sim.plant import RigidPlant
+from vffasa.sim.realtime import paused_gc
 
 
 def main(duration: float = 1.0) -> float:
@@ -23,11 +25,16 @@ def main(duration: float = 1.0) -> float:
     target[5] = robot.standing_height  # stand up to 200 mm, level, torso straight
     reference = Reference.hold(target)
 
-    for _ in range(round(duration / plant.dt)):
-        state = plant.measure()  # MeasuredState: base pose and twist, joints by name
-        contacts = plant.contacts()  # Contacts: stance feet, their world points and normals
-        out = step(state, contacts, reference)
-        plant.step(out.force_map(robot.foot_names), out.torso_torques)  # apply
+    # A real-time loop keeps Python's garbage collector out of its ticks (a full collection takes
+    # ~30 ms with these libraries loaded): freeze what start-up made, pause it in the loop.
+    gc.freeze()
+    with paused_gc():
+        for _ in range(round(duration / plant.dt)):
+            state = plant.measure()  # MeasuredState: base pose and twist, joints by name
+            contacts = plant.contacts()  # Contacts: stance feet, their world points and normals
+            out = step(state, contacts, reference)
+            plant.step(out.force_map(robot.foot_names), out.torso_torques)  # apply
+    gc.unfreeze()
 
     print(
         f"base height {plant.q[2] * 1e3:.1f} mm; last step {out.status.value}, "
