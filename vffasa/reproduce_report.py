@@ -7,7 +7,7 @@ section gives each claim (:mod:`vffasa.claims`) with the numbers it rests on.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
 from vffasa.claims import CLAIMS
@@ -298,42 +298,32 @@ def render_report(metrics: Mapping[str, Any]) -> str:
             ),
             row(["---"] * 10),
         ]
-        for reading, rm in readings.items():
-            for c in REPORT_ROWS:
-                for a in ALLOCATORS:
-                    m = rm["runs"].get(f"{c}/{a}/{noise}")
-                    if m is None:
-                        continue
-                    p = PAPER if noise == "low" else {}
-                    rise = _metric(m, "standing", "rise_time_s")
-                    settle = _metric(m, "standing", "settling_time_s")
-                    rise_txt = _fmt(rise) if rise is not None else f"never (settles {_fmt(settle)})"
-                    paper_rise = p.get("rise_time_s", {}).get(c) if p and c != FULL_M else None
-                    paper_rise_txt = _fmt(paper_rise)
-                    if (
-                        p
-                        and paper_rise is None
-                        and p["settling_time_s"].get(c) is not None
-                        and c != FULL_M
-                    ):
-                        paper_rise_txt = f"never (settles {_fmt(p['settling_time_s'][c])})"
-                    cells = [
-                        reading,
-                        LABELS[c],
-                        a,
-                        str(m.get("status")),
-                        f"{paper_rise_txt} / {rise_txt}",
-                    ]
-                    for key, section, pk in (
-                        ("final_pz_mm", "standing", "final_pz_mm"),
-                        ("peak_py_mm", "push", "peak_py_mm"),
-                        ("recovery_s", "push", "recovery_s"),
-                        ("roll_overshoot_deg", "push", "roll_overshoot_deg"),
-                        ("roll_recovery_s", "push", "roll_recovery_s"),
-                    ):
-                        pv = p.get(pk, {}).get(c) if p and c != FULL_M else None
-                        cells.append(f"{_fmt(pv)} / {_fmt(_metric(m, section, key))}")
-                    lines.append(row(cells))
+        for reading, c, a, m in _table_runs(readings, noise):
+            p = PAPER if noise == "low" else {}
+            rise = _metric(m, "standing", "rise_time_s")
+            settle = _metric(m, "standing", "settling_time_s")
+            rise_txt = _fmt(rise) if rise is not None else f"never (settles {_fmt(settle)})"
+            paper_rise = p.get("rise_time_s", {}).get(c) if p and c != FULL_M else None
+            paper_rise_txt = _fmt(paper_rise)
+            if p and paper_rise is None and p["settling_time_s"].get(c) is not None and c != FULL_M:
+                paper_rise_txt = f"never (settles {_fmt(p['settling_time_s'][c])})"
+            cells = [
+                reading,
+                LABELS[c],
+                a,
+                str(m.get("status")),
+                f"{paper_rise_txt} / {rise_txt}",
+            ]
+            for key, section, pk in (
+                ("final_pz_mm", "standing", "final_pz_mm"),
+                ("peak_py_mm", "push", "peak_py_mm"),
+                ("recovery_s", "push", "recovery_s"),
+                ("roll_overshoot_deg", "push", "roll_overshoot_deg"),
+                ("roll_recovery_s", "push", "roll_recovery_s"),
+            ):
+                pv = p.get(pk, {}).get(c) if p and c != FULL_M else None
+                cells.append(f"{_fmt(pv)} / {_fmt(_metric(m, section, key))}")
+            lines.append(row(cells))
         lines.append("")
         lines += [
             f"## Tracking RMSE over 2–4 s ({noise} noise)",
@@ -347,14 +337,9 @@ def render_report(metrics: Mapping[str, Any]) -> str:
             row(["reading", "controller", "allocator", *names]),
             row(["---"] * (3 + len(names))),
         ]
-        for reading, rm in readings.items():
-            for c in REPORT_ROWS:
-                for a in ALLOCATORS:
-                    m = rm["runs"].get(f"{c}/{a}/{noise}")
-                    if m is None:
-                        continue
-                    rmse_ = _metric(m, "tracking", "rmse") or {}
-                    lines.append(row([reading, LABELS[c], a, *(_fmt(rmse_.get(k)) for k in names)]))
+        for reading, c, a, m in _table_runs(readings, noise):
+            rmse_ = _metric(m, "tracking", "rmse") or {}
+            lines.append(row([reading, LABELS[c], a, *(_fmt(rmse_.get(k)) for k in names)]))
         lines.append("")
 
     lines += _reading_section(metrics, readings, row)
@@ -612,35 +597,28 @@ def _reading_section(
         ),
         row(["---"] * 11),
     ]
-    for reading, rm in readings.items():
-        for c in REPORT_ROWS:
-            for a in ALLOCATORS:
-                m = rm["runs"].get(f"{c}/{a}/low")
-                if m is None:
-                    continue
-                ex = m.get("extras") or {}
-                rel = ex.get("relaxed_pct") or {}
-                pf = ex.get("push_forces") or {}
-                vf = (ex.get("virtual_forces") or {}).get("push") or {}
-                lines.append(
-                    row(
-                        [
-                            reading,
-                            LABELS[c],
-                            a,
-                            _run_state(m),
-                            _fmt(rel.get("standing")),
-                            _fmt(rel.get("push")),
-                            _fmt(rel.get("tracking")),
-                            f"{_fmt(PAPER_PUSH_FORCES['lf_fz_max_n'])} / "
-                            f"{_fmt(pf.get('lf_fz_max_n'))}",
-                            f"{_fmt(PAPER_PUSH_FORCES['rf_fz_min_n'])} / "
-                            f"{_fmt(pf.get('rf_fz_min_n'))}",
-                            _fmt(vf.get("fy_peak_n")),
-                            _fmt(vf.get("tau_f1_peak_nm")),
-                        ]
-                    )
-                )
+    for reading, c, a, m in _table_runs(readings, "low"):
+        ex = m.get("extras") or {}
+        rel = ex.get("relaxed_pct") or {}
+        pf = ex.get("push_forces") or {}
+        vf = (ex.get("virtual_forces") or {}).get("push") or {}
+        lines.append(
+            row(
+                [
+                    reading,
+                    LABELS[c],
+                    a,
+                    _run_state(m),
+                    _fmt(rel.get("standing")),
+                    _fmt(rel.get("push")),
+                    _fmt(rel.get("tracking")),
+                    f"{_fmt(PAPER_PUSH_FORCES['lf_fz_max_n'])} / {_fmt(pf.get('lf_fz_max_n'))}",
+                    f"{_fmt(PAPER_PUSH_FORCES['rf_fz_min_n'])} / {_fmt(pf.get('rf_fz_min_n'))}",
+                    _fmt(vf.get("fy_peak_n")),
+                    _fmt(vf.get("tau_f1_peak_nm")),
+                ]
+            )
+        )
     lines.append("")
     coupling = metrics.get("model_coupling") or {}
     if coupling:
@@ -686,6 +664,22 @@ _SECTION_NAMES = {
     "claim": "claim map (rigid plant and MuJoCo row)",
     "figure": "figures (Fig. 4–7 analogues)",
 }
+
+
+def _table_runs(
+    readings: Mapping[str, Mapping[str, Any]], noise: str
+) -> Iterator[tuple[str, str, str, Mapping[str, Any]]]:
+    """Every report row's run at ``noise``: (reading, controller, allocator, metrics).
+
+    In table order (readings, then :data:`REPORT_ROWS`, then allocators); runs not made are left
+    out.
+    """
+    for reading, rm in readings.items():
+        for c in REPORT_ROWS:
+            for a in ALLOCATORS:
+                m = rm["runs"].get(f"{c}/{a}/{noise}")
+                if m is not None:
+                    yield reading, c, a, m
 
 
 def render_schedule(schedule: Mapping[str, Any]) -> str:
