@@ -142,6 +142,31 @@ def _controller_params(name: str) -> dict[str, Any]:
     return {k: v for k, v in params.items() if k in accepted}
 
 
+def _paper_spec(
+    controller: str,
+    allocator: str,
+    scenario: str,
+    noise: str,
+    seed: int,
+    robot: str,
+    params: Mapping[str, Any],
+    label: str = "",
+) -> RunSpec:
+    """A run of the reproduction: the paper's QP cone (margin 0) and its literal 100-N push."""
+    return RunSpec(
+        controller,
+        allocator,
+        scenario,
+        noise,
+        seed,
+        robot=robot,
+        controller_params=dict(params),
+        label=label,
+        cone_margin=PAPER_CONE_MARGIN,
+        push_force=PAPER_PUSH,
+    )
+
+
 def _specs(
     quick: bool,
     seed: int,
@@ -159,57 +184,19 @@ def _specs(
             params["poles"] = poles
         for a in ALLOCATORS:
             for n in noises:
-                specs.append(
-                    RunSpec(
-                        c,
-                        a,
-                        "paper",
-                        n,
-                        seed,
-                        robot=robot,
-                        controller_params=params,
-                        cone_margin=PAPER_CONE_MARGIN,
-                        push_force=PAPER_PUSH,
-                    )
-                )
+                specs.append(_paper_spec(c, a, "paper", n, seed, robot, params))
     if not quick:  # our library default beside the paper's controller model
         full: dict[str, Any] = {} if poles is None else {"poles": poles}
         for a in ALLOCATORS:
             for n in noises:
-                specs.append(
-                    RunSpec(
-                        "vf-fasa",
-                        a,
-                        "paper",
-                        n,
-                        seed,
-                        robot=robot,
-                        controller_params=full,
-                        label=FULL_M,
-                        cone_margin=PAPER_CONE_MARGIN,
-                        push_force=PAPER_PUSH,
-                    )
-                )
+                specs.append(_paper_spec("vf-fasa", a, "paper", n, seed, robot, full, FULL_M))
         # The paper's controller model with the momentum observer (its default bandwidth).
         observed = {**_controller_params("vf-fasa"), "observer": "momentum"}
         if poles is not None:
             observed["poles"] = poles
         for a in ALLOCATORS:
             for n in noises:
-                specs.append(
-                    RunSpec(
-                        "vf-fasa",
-                        a,
-                        "paper",
-                        n,
-                        seed,
-                        robot=robot,
-                        controller_params=observed,
-                        label=OBSERVER,
-                        cone_margin=PAPER_CONE_MARGIN,
-                        push_force=PAPER_PUSH,
-                    )
-                )
+                specs.append(_paper_spec("vf-fasa", a, "paper", n, seed, robot, observed, OBSERVER))
     fault_params = _controller_params("vf-fasa")
     if poles is not None:
         fault_params["poles"] = poles
@@ -221,20 +208,7 @@ def _specs(
     for label, params in variants:
         for a in ("pinv",) if quick else ALLOCATORS:
             for sc in ("fault-nominal", "fault-leg", "fault-torso"):
-                specs.append(
-                    RunSpec(
-                        "vf-fasa",
-                        a,
-                        sc,
-                        "low",
-                        seed,
-                        robot=robot,
-                        controller_params=params,
-                        label=label,
-                        cone_margin=PAPER_CONE_MARGIN,
-                        push_force=PAPER_PUSH,
-                    )
-                )
+                specs.append(_paper_spec("vf-fasa", a, sc, "low", seed, robot, params, label))
     return specs
 
 
@@ -345,17 +319,7 @@ def _timing_pass(
     controllers = ("vf-fasa", "mf-pd") if quick else CONTROLLERS
     for c in controllers:
         for a in ALLOCATORS:
-            spec = RunSpec(
-                c,
-                a,
-                "paper",
-                "low",
-                seed,
-                robot=robot,
-                controller_params=_controller_params(c),
-                cone_margin=PAPER_CONE_MARGIN,
-                push_force=PAPER_PUSH,
-            )
+            spec = _paper_spec(c, a, "paper", "low", seed, robot, _controller_params(c))
             stats = None
             job = jobs.pop(share_key(spec), None)
             if job is not None:
