@@ -74,6 +74,7 @@ __all__ = [
     "SCALING_SIZES",
     "fit_exponent",
     "machine_info",
+    "machine_line",
     "run_bench",
 ]
 
@@ -121,6 +122,14 @@ def machine_info() -> dict[str, Any]:
         "python": platform.python_version(),
         "versions": versions,
     }
+
+
+def machine_line(m: dict[str, Any]) -> str:
+    """One line naming the machine of :func:`machine_info` (CPU, cores, load, versions)."""
+    return (
+        f"machine: {m['cpu']} ({m['cores']} cores, load {m['load_average']}), "
+        f"Python {m['python']}, " + ", ".join(f"{k} {v}" for k, v in m["versions"].items())
+    )
 
 
 def fit_exponent(sizes: list[int] | np.ndarray, times: list[float] | np.ndarray) -> float:
@@ -560,10 +569,5 @@ def format_table(res: dict[str, Any]) -> str:
             f"p99 {p['p99_us']:8.1f} µs"
         )
     lines.append(f"  fitted exponent {res['scaling']['exponent']:.2f}")
-    m = res["machine"]
-    lines += [
-        "",
-        f"machine: {m['cpu']} ({m['cores']} cores, load {m['load_average']}), "
-        f"Python {m['python']}, " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()),
-    ]
+    lines += ["", machine_line(res["machine"])]
     return "\n".join(lines)

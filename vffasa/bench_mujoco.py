@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from vffasa.allocation import make_allocator
-from vffasa.bench import CONTROLLER_ORDER, WARMUP, machine_info
+from vffasa.bench import CONTROLLER_ORDER, WARMUP, machine_info, machine_line
 from vffasa.controllers import make_controller
 from vffasa.errors import PhysicalInertiaWarning
 from vffasa.experiment import allocator_mu, build_robot
@@ -178,10 +178,5 @@ def format_mujoco_table(res: dict[str, Any]) -> str:
         f"(rigid plant's step {rg['step_median_us']:.1f} µs)",
         f"  one mj_step: median {res['mj_step_median_us']:.1f} µs",
     ]
-    m = res["machine"]
-    lines += [
-        "",
-        f"machine: {m['cpu']} ({m['cores']} cores, load {m['load_average']}), "
-        f"Python {m['python']}, " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()),
-    ]
+    lines += ["", machine_line(res["machine"])]
     return "\n".join(lines)
