@@ -95,27 +95,20 @@ def test_singular_kkt_system_is_rejected() -> None:
     assert solve_with_active_set(H, g, None, None, C, lower, upper, guess) is None
 
 
-def test_corrections_reach_the_optimum_from_an_empty_guess() -> None:
-    """From no active row, whatever the corrections find is the optimum (they may also fail)."""
+@pytest.mark.parametrize("grouped", [False, True])
+def test_corrections_from_an_empty_guess_find_only_the_optimum(grouped: bool) -> None:
+    """From no active row, whatever the corrections find is the optimum (they may also fail).
+
+    Grouped, at most one row of each group of three enters per correction.
+    """
     found = 0
     for seed in range(20):
         H, g, E, e, C, lower, upper = _problem(seed, 0)
         x_ref, _ = _clarabel(H, g, E, e, C, lower, upper)
         empty = ActiveSet(np.zeros(0, dtype=int), np.zeros(0, dtype=bool))
-        hot = solve_with_active_set(H, g, None, None, C, lower, upper, empty, updates=10)
+        groups = np.arange(C.shape[0]) // 3 if grouped else None
+        hot = solve_with_active_set(H, g, None, None, C, lower, upper, empty, 10, groups)
         if hot is not None:
             found += 1
             np.testing.assert_allclose(hot[0], x_ref, atol=1e-6)
-    assert found > 0  # 7 of these 20 with 10 corrections
-
-
-def test_grouped_corrections_find_only_the_optimum() -> None:
-    """With rows grouped (as the allocator groups a foot's rows), answers are still optima."""
-    for seed in range(20):
-        H, g, E, e, C, lower, upper = _problem(seed, 0)
-        x_ref, _ = _clarabel(H, g, E, e, C, lower, upper)
-        empty = ActiveSet(np.zeros(0, dtype=int), np.zeros(0, dtype=bool))
-        groups = np.arange(C.shape[0]) // 3
-        hot = solve_with_active_set(H, g, None, None, C, lower, upper, empty, 10, groups)
-        if hot is not None:
-            np.testing.assert_allclose(hot[0], x_ref, atol=1e-6)
+    assert found > 0  # the corrections do reach some optima, so the check above is exercised
