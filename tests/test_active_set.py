@@ -46,9 +46,8 @@ def _clarabel(H, g, E, e, C, lower, upper) -> tuple[np.ndarray, ActiveSet]:
 def test_true_active_set_gives_the_optimum(seed: int, n_eq: int) -> None:
     H, g, E, e, C, lower, upper = _problem(seed, n_eq)
     x_ref, guess = _clarabel(H, g, E, e, C, lower, upper)
-    hot = solve_with_active_set(H, g, E, e, C, lower, upper, guess)
-    assert hot is not None
-    u = hot[0]
+    u = solve_with_active_set(H, g, E, e, C, lower, upper, guess)
+    assert u is not None
     np.testing.assert_allclose(u, x_ref, atol=1e-6)
     assert (C @ u <= upper + 1e-9).all() and (C @ u >= lower - 1e-9).all()
     # active_set() reads the same rows back from the answer's constraint values.
@@ -61,7 +60,7 @@ def test_true_active_set_gives_the_optimum(seed: int, n_eq: int) -> None:
 @pytest.mark.parametrize("seed", range(12))
 def test_wrong_guesses_are_rejected(seed: int) -> None:
     H, g, E, e, C, lower, upper = _problem(seed, 0)
-    x_ref, true = _clarabel(H, g, E, e, C, lower, upper)
+    _, true = _clarabel(H, g, E, e, C, lower, upper)
     inactive = np.setdiff1d(np.arange(C.shape[0]), true.rows)
     # A row strictly inside its bounds at the optimum, forced to a bound: never accepted (the
     # optimum is unique, so an accepted answer would have to be it, where that row is inside).
@@ -74,17 +73,13 @@ def test_wrong_guesses_are_rejected(seed: int) -> None:
             order = np.argsort(rows)
             guess = ActiveSet(rows[order], ups[order])
             assert solve_with_active_set(H, g, None, None, C, lower, upper, guess) is None
-            # Corrections from the wrong guess may find the optimum, never another point.
-            hot = solve_with_active_set(H, g, None, None, C, lower, upper, guess, updates=5)
-            if hot is not None:
-                np.testing.assert_allclose(hot[0], x_ref, atol=1e-6)
     # Dropping an active row whose multiplier is not zero lets the answer leave that bound.
     for i in range(true.size):
         keep = np.arange(true.size) != i
         guess = ActiveSet(true.rows[keep], true.upper[keep])
-        hot = solve_with_active_set(H, g, None, None, C, lower, upper, guess)
-        if hot is not None:  # only possible if that row's multiplier was zero: same optimum
-            np.testing.assert_allclose(hot[0], x_ref, atol=1e-6)
+        # Its multiplier is not zero (Clarabel's z > 1e-6 chose it), so without it the KKT
+        # point leaves that row's bound: never accepted.
+        assert solve_with_active_set(H, g, None, None, C, lower, upper, guess) is None
 
 
 def test_singular_kkt_system_is_rejected() -> None:
@@ -93,22 +88,3 @@ def test_singular_kkt_system_is_rejected() -> None:
     lower, upper = np.append(lower, lower[0]), np.append(upper, upper[0])
     guess = ActiveSet(np.array([0, C.shape[0] - 1]), np.array([True, True]))
     assert solve_with_active_set(H, g, None, None, C, lower, upper, guess) is None
-
-
-@pytest.mark.parametrize("grouped", [False, True])
-def test_corrections_from_an_empty_guess_find_only_the_optimum(grouped: bool) -> None:
-    """From no active row, whatever the corrections find is the optimum (they may also fail).
-
-    Grouped, at most one row of each group of three enters per correction.
-    """
-    found = 0
-    for seed in range(20):
-        H, g, E, e, C, lower, upper = _problem(seed, 0)
-        x_ref, _ = _clarabel(H, g, E, e, C, lower, upper)
-        empty = ActiveSet(np.zeros(0, dtype=int), np.zeros(0, dtype=bool))
-        groups = np.arange(C.shape[0]) // 3 if grouped else None
-        hot = solve_with_active_set(H, g, None, None, C, lower, upper, empty, 10, groups)
-        if hot is not None:
-            found += 1
-            np.testing.assert_allclose(hot[0], x_ref, atol=1e-6)
-    assert found > 0  # the corrections do reach some optima, so the check above is exercised

@@ -73,17 +73,8 @@ def solve_with_active_set(
     lower: np.ndarray,
     upper: np.ndarray,
     guess: ActiveSet,
-    updates: int = 0,
-    groups: np.ndarray | None = None,
-) -> tuple[np.ndarray, ActiveSet] | None:
-    """The QP's optimum if ``guess`` (or one of ``updates`` corrections of it) is its active set.
-
-    A rejected guess is corrected in the manner of active-set methods (Nocedal & Wright §16.5;
-    Hintermüller, Ito & Kunisch, SIAM J. Optim. 13(3), 2002): every row whose multiplier has the
-    wrong sign leaves, and the most violated row of each group enters at the bound it crosses
-    (one per group: a foot's cone facets and normal bounds span only three directions, so adding
-    all of a foot's violated rows at once makes the KKT matrix singular). The corrections are a
-    heuristic — only the KKT check decides — so a wrong turn costs a solve, never a wrong answer.
+) -> np.ndarray | None:
+    """The QP's optimum if ``guess`` is its active set, else None.
 
     Args:
         H: Hessian (n, n), positive definite on the null space of the equalities.
@@ -94,47 +85,15 @@ def solve_with_active_set(
         lower: Lower bounds (n_in,) (−1e20 or less stands for −∞).
         upper: Upper bounds (n_in,).
         guess: The rows assumed held at a bound, and which bound.
-        updates: How many corrected guesses to try after the first.
-        groups: Group of each inequality row (n_in,), e.g. the foot it belongs to; at most one
-            row per group enters per correction. Default: one group (one row per correction).
 
     Returns:
-        The optimum u (n,), proven by the KKT conditions, with the active set that proved it; or
-        None when no guess tried is the active set (or a KKT system is singular).
+        The optimum u (n,), proven by the KKT conditions; None when the guess is not the active
+        set (a multiplier of the wrong sign, a row outside its bounds) or the KKT system is
+        singular or nearly so.
     """
     n = H.shape[0]
     n_eq = 0 if E is None else E.shape[0]
-    for left in range(updates, -1, -1):
-        verdict = _try(H, g, E, e, C, lower, upper, guess, n, n_eq, groups, left > 0)
-        if isinstance(verdict, np.ndarray):
-            return verdict, guess
-        if verdict is None:
-            return None
-        guess = verdict
-    return None
-
-
-def _try(
-    H: np.ndarray,
-    g: np.ndarray | None,
-    E: np.ndarray | None,
-    e: np.ndarray | None,
-    C: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    guess: ActiveSet,
-    n: int,
-    n_eq: int,
-    groups: np.ndarray | None = None,
-    correct: bool = True,
-) -> np.ndarray | ActiveSet | None:
-    """One KKT solve: the optimum, a corrected guess, or None (singular or not finite).
-
-    Without ``correct``, a rejected guess comes back unchanged.
-    """
     rows = guess.rows
-    CA = C[rows]
-    bA = np.where(guess.upper, upper[rows], lower[rows])
     size = n + n_eq + rows.shape[0]
     K = np.zeros((size, size))
     K[:n, :n] = H
@@ -145,9 +104,10 @@ def _try(
         K[n : n + n_eq, :n] = E
         K[:n, n : n + n_eq] = E.T
         rhs[n : n + n_eq] = e
+    CA = C[rows]
     K[n + n_eq :, :n] = CA
     K[:n, n + n_eq :] = CA.T
-    rhs[n + n_eq :] = bA
+    rhs[n + n_eq :] = np.where(guess.upper, upper[rows], lower[rows])
     # LAPACK's LU solve directly (numpy's wrapper costs more than the solve at this size).
     _, _, x, info = _dgesv(K, rhs)
     # The residual of the solve: a NaN or overflow fails the test too (comparisons with NaN are
@@ -157,34 +117,12 @@ def _try(
         return None
     u = x[:n]
     lam = x[n + n_eq :]
-    signed = np.where(guess.upper, lam, -lam)  # ≥ 0 when the row wants to stay at its bound
+    if rows.shape[0]:  # ≥ 0 when the row wants to stay at its bound
+        signed = np.where(guess.upper, lam, -lam)
+        if float(signed.min()) < -_ROUND * (1.0 + float(np.abs(lam).max())):
+            return None
     Cu = C.dot(u)
     slack_tol = _ROUND * (1.0 + float(np.abs(Cu).max(initial=0.0)))
-    worst = max(float((Cu - upper).max()), float((lower - Cu).max()))
-    lam_ok = not rows.shape[0] or float(signed.min()) >= -_ROUND * (1.0 + float(np.abs(lam).max()))
-    if lam_ok and worst <= slack_tol:
-        return u
-    if not correct:
-        return guess  # rejected, no correction asked for
-    wrong = signed < -_ROUND * (1.0 + float(np.abs(lam).max(initial=0.0)))
-    above = Cu > upper + slack_tol
-    below = Cu < lower - slack_tol
-    keep = np.zeros(C.shape[0], dtype=bool)
-    keep[rows[~wrong]] = True
-    at_upper = np.zeros(C.shape[0], dtype=bool)
-    at_upper[rows] = guess.upper
-    # Violated rows enter, the most violated of each group, while the KKT matrix can stay
-    # regular (at most n − n_eq rows held at a bound).
-    violation = np.maximum(Cu - upper, lower - Cu)
-    entering = np.flatnonzero(above | below)
-    entering = entering[np.argsort(-violation[entering])]
-    if groups is None:
-        entering = entering[:1]
-    else:
-        _, first = np.unique(groups[entering], return_index=True)
-        entering = entering[np.sort(first)]
-    entering = entering[: max(0, n - n_eq - int(keep.sum()))]
-    keep[entering] = True
-    at_upper[entering] = above[entering]
-    new = np.flatnonzero(keep)
-    return ActiveSet(new, at_upper[new])
+    if max(float((Cu - upper).max()), float((lower - Cu).max())) > slack_tol:
+        return None  # an inactive row outside its bounds: the guess misses it
+    return u

@@ -88,12 +88,6 @@ _UP = np.array([0.0, 0.0, 1.0])
 _LS_REGULARIZATION = 1e-8
 #: Its iteration cap: any direction is a valid certificate, so an unfinished iterate is tried too.
 _LS_MAX_ITER = 15
-#: Corrected active-set guesses tried before ProxSuite after the last active set fails. None:
-#: on the paper runs a corrected guess rarely succeeds (the active set that changes is a foot
-#: jumping between cone edges), so corrections lengthened the slow steps (p99 +30 %) for no gain
-#: in the mean (measured on the bench replay; :func:`solve_with_active_set` keeps them for
-#: callers whose active sets drift one row at a time).
-_GUESS_UPDATES = 0
 
 
 class _Solver:
@@ -465,11 +459,8 @@ class QPAllocator(Allocator):
                 if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B @ xr):
                     status = "infeasible (certificate)"
         if status == "not solved" and p.guess_hard is not None:
-            hot = solve_with_active_set(
-                p.H, None, B, u_hat, p.C, p.l, p.ub, p.guess_hard, _GUESS_UPDATES
-            )
-            if hot is not None:  # last solution's active set (or a correction): proven optimal
-                u_hot, p.guess_hard = hot
+            u_hot = solve_with_active_set(p.H, None, B, u_hat, p.C, p.l, p.ub, p.guess_hard)
+            if u_hot is not None:  # last solution's active set is this one's: proven optimal
                 p.y_prev = None
                 return finish(
                     dynamics,
@@ -563,11 +554,8 @@ class QPAllocator(Allocator):
         np.matmul(Bt, u_hat, out=p.gr)
         p.gr *= -rho
         if p.guess_relaxed is not None:
-            hot = solve_with_active_set(
-                p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.guess_relaxed, _GUESS_UPDATES
-            )
-            if hot is not None:  # last relaxed solution's active set (or a correction)
-                x, p.guess_relaxed = hot
+            x = solve_with_active_set(p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.guess_relaxed)
+            if x is not None:  # last relaxed solution's active set is this one's
                 return x, 0, ""
         # H_r changes every step with B̂, but slowly: the equilibration is recomputed only when
         # the weights or the cone rows change (or on a fresh workspace), not on every update.
