@@ -19,7 +19,9 @@ from typing import Any
 
 from vffasa import robots
 from vffasa.allocation import make_allocator
+from vffasa.allocation.base import Allocator
 from vffasa.controllers import make_controller
+from vffasa.controllers.base import Controller
 from vffasa.errors import (
     ArgumentRangeError,
     PhysicalInertiaWarning,
@@ -32,12 +34,20 @@ from vffasa.metrics import run_metrics
 from vffasa.observers import ForceLimits
 from vffasa.option import OptionError
 from vffasa.robot import Robot
-from vffasa.sim import make_scenario, simulate
+from vffasa.sim import Scenario, make_scenario, simulate
 from vffasa.sim.log import check_writable_file
 from vffasa.sim.plant_kind import PlantKind
 from vffasa.srdf import reference_configuration
 
-__all__ = ["DEFAULT_CONE_MARGIN", "RunSpec", "allocator_mu", "build_robot", "execute"]
+__all__ = [
+    "DEFAULT_CONE_MARGIN",
+    "RunSpec",
+    "allocator_mu",
+    "build_parts",
+    "build_robot",
+    "build_scenario",
+    "execute",
+]
 
 #: How far inside the ground's friction cone the QP allocator's cone is, as a fraction of μ: the
 #: allocator uses (1 − margin) μ, so commanded forces keep 10 % from the edge, where a
@@ -216,33 +226,8 @@ def execute(
     """
     if log_path is not None:
         check_writable_file(log_path, "run log")  # before the run, not after it
-    robot = build_robot(spec.robot, spec.torso_joints, spec.feet, spec.srdf, spec.srdf_state)
-    controller = make_controller(spec.controller, robot, **spec.controller_params)
-    params = dict(spec.allocator_params)
-    if spec.allocator == "qp":
-        params.setdefault("mu", allocator_mu(spec.mu, spec.cone_margin))
-    allocator = make_allocator(spec.allocator, robot, **params)
-    if controller.observer is not None:  # bound d̂ by what this allocator can produce
-        controller.observer.limits = ForceLimits.of(allocator, mu=spec.mu)
-    if spec.scenario == "crawl":
-        scenario = make_scenario(
-            "crawl",
-            robot,
-            spec.duration,
-            terrain=spec.terrain,
-            slope_deg=spec.slope_deg,
-            slope_direction=spec.slope_direction,
-            mu=spec.mu,
-            cycles=spec.cycles,
-            terrain_seed=spec.seed,
-        )
-    else:
-        scenario = make_scenario(
-            spec.scenario, robot, spec.duration, spec.push_force, scale_push=spec.scale_push
-        )
-        if spec.start_fraction is not None:
-            h0 = spec.start_fraction * robot.standing_height
-            scenario = replace(scenario, start_height=max(scenario.start_height, h0))
+    robot, controller, allocator = build_parts(spec)
+    scenario = build_scenario(spec, robot)
     try:
         plant = PlantKind.parse(spec.plant)
     except OptionError as exc:
@@ -286,3 +271,47 @@ def execute(
     if log_path is not None:
         run.save(log_path)
     return run, metrics
+
+
+def build_parts(spec: RunSpec) -> tuple[Robot, Controller, Allocator]:
+    """The robot, controller and allocator of ``spec`` (the observer bounded by the allocator).
+
+    Raises:
+        VFFASAError: An unknown name or bad parameters.
+    """
+    robot = build_robot(spec.robot, spec.torso_joints, spec.feet, spec.srdf, spec.srdf_state)
+    controller = make_controller(spec.controller, robot, **spec.controller_params)
+    params = dict(spec.allocator_params)
+    if spec.allocator == "qp":
+        params.setdefault("mu", allocator_mu(spec.mu, spec.cone_margin))
+    allocator = make_allocator(spec.allocator, robot, **params)
+    if controller.observer is not None:  # bound d̂ by what this allocator can produce
+        controller.observer.limits = ForceLimits.of(allocator, mu=spec.mu)
+    return robot, controller, allocator
+
+
+def build_scenario(spec: RunSpec, robot: Robot) -> Scenario:
+    """The scenario of ``spec`` for ``robot`` (its push, duration, start height, terrain).
+
+    Raises:
+        VFFASAError: Bad scenario options.
+    """
+    if spec.scenario == "crawl":
+        return make_scenario(
+            "crawl",
+            robot,
+            spec.duration,
+            terrain=spec.terrain,
+            slope_deg=spec.slope_deg,
+            slope_direction=spec.slope_direction,
+            mu=spec.mu,
+            cycles=spec.cycles,
+            terrain_seed=spec.seed,
+        )
+    scenario = make_scenario(
+        spec.scenario, robot, spec.duration, spec.push_force, scale_push=spec.scale_push
+    )
+    if spec.start_fraction is not None:
+        h0 = spec.start_fraction * robot.standing_height
+        scenario = replace(scenario, start_height=max(scenario.start_height, h0))
+    return scenario

@@ -18,7 +18,7 @@ import sys
 import threading
 import time
 
-__all__ = ["exit_when_parent_dies"]
+__all__ = ["exit_when_parent_dies", "parent_death_signal"]
 
 _PR_SET_PDEATHSIG = 1
 
@@ -32,8 +32,7 @@ def exit_when_parent_dies(parent_pid: int | None = None, interval_s: float = 0.2
         interval_s: Polling period of the watch thread [s].
     """
     parent = os.getppid() if parent_pid is None else int(parent_pid)
-    if sys.platform.startswith("linux"):
-        _linux_parent_death_signal()
+    parent_death_signal()
     if os.getppid() != parent:
         os._exit(1)
 
@@ -46,8 +45,10 @@ def exit_when_parent_dies(parent_pid: int | None = None, interval_s: float = 0.2
     threading.Thread(target=watch, name="vffasa-parent-watch", daemon=True).start()
 
 
-def _linux_parent_death_signal() -> None:
-    """Ask the kernel for SIGKILL when the thread that forked this process exits."""
+def parent_death_signal() -> None:
+    """On Linux, ask the kernel for SIGKILL when the thread that forked this process exits."""
+    if not sys.platform.startswith("linux"):
+        return
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
         libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)

@@ -45,6 +45,7 @@ from vffasa.controllers.base import Controller
 from vffasa.errors import ScenarioError, VFFASAError
 from vffasa.option import OptionError
 from vffasa.robot import Robot
+from vffasa.sim.branch import Brancher
 from vffasa.sim.contact_schedule import ContactSchedule
 from vffasa.sim.disturbance import DisturbanceTruth
 from vffasa.sim.falls import FALL_TILT, FallDetector
@@ -77,6 +78,7 @@ def simulate(
     ideal_contacts: bool = False,
     progress: Callable[[float], None] | None = None,
     observers: Sequence[Callable[[int, Run], None]] = (),
+    branch: Brancher | None = None,
 ) -> Run:
     """Simulate one run of ``scenario``.
 
@@ -98,6 +100,9 @@ def simulate(
             foot force applied exactly, no slip, a foot may pull; ``mu`` unused by the plant.
         progress: Called with the completed fraction in [0, 1].
         observers: Called as ``observer(k, partial_run)`` every control tick (live viewers).
+        branch: Branch the run into the continuations of its plan (:mod:`vffasa.sim.branch`;
+            ``scenario`` is the plan's root scenario): this process returns the run of the leaf
+            it ends as, :attr:`Brancher.node`.
 
     Returns:
         The run log (status "ok", "fell", "diverged", "unconverged" or "failed";
@@ -120,12 +125,15 @@ def simulate(
     falls = FallDetector(robot.standing_height, scenario.terrain)
     reference, pushes = scenario.reference_function(robot), PushSchedule(scenario, plant_robot)
     weights = WeightSchedule(allocator.weights, scenario)
+    fork_at = -1 if branch is None else branch.start(scenario, robot, plant_robot, weights.base)
     nv, feet, nj = robot.nv, robot.foot_names, robot.n_torso
     command = (np.zeros(nv), np.zeros(6 + nj), np.zeros((len(feet), 3)), np.zeros(nj))
     actuated = command[2], command[3]
     end_status, message = "ok", ""
     with paused_gc():  # no collector pause on some tick (vffasa.sim.realtime)
         for k in range(n_steps):
+            if k == fork_at and branch is not None:  # the continuations' futures start here
+                scenario, (reference, pushes, weights), fork_at = branch.fork(k, allocator.weights)
             t = k * dt
             q, v = plant.q, plant.v
             if not (math.isfinite(sum(q.tolist())) and math.isfinite(sum(v.tolist()))):
@@ -160,6 +168,8 @@ def simulate(
                     obs(k, recorder.run())
     if progress is not None:
         progress(1.0)
+    if branch is not None:  # it ended before some branch tick: so does every continuation
+        scenario = branch.settle(allocator.weights)
     settings: dict[str, object] = {"noise": noise, "seed": seed, "dt": dt, "mu": mu}
     cutoff = velocity_cutoff if velocity is VelocitySource.FILTERED else None
     settings.update(control_rate=control_rate, velocity=velocity.value, velocity_cutoff=cutoff)
