@@ -30,7 +30,12 @@ verdict survives a full-body plant.
 **Runs** go through :func:`vffasa.sweep.run_sweep` (local worker processes, one table written
 as runs finish, resumable: an interrupted map continues where it stopped), or — inside
 ``vffasa reproduce`` — through :func:`open_claim_map` / :func:`finish_claim_map`, whose session
-takes the runs from reproduce's own pool (shared with its other sections). Outputs:
+takes the runs from reproduce's own pool (shared with its other sections). Either way the rigid
+plant's runs of one controller, allocator, model, μ and seed — ``paper`` and the three fault
+runs at each push — are the same run until 1.0 s (the push) and, at one push, until 2.0 s (the
+tracking, shift and ramps): they run as one branched simulation (:mod:`vffasa.sim.branch`,
+:func:`vffasa.branched_runs.execute_branched`), each shared prefix once, every row the one its
+spec gives alone. Outputs:
 ``claim_map.png`` (claims × conditions), a Markdown table (:func:`render_markdown`) and the
 counts (:meth:`ClaimMapResult.as_dict`).
 """
@@ -449,7 +454,13 @@ def run_claim_map(
     """
     start = time.perf_counter()
     sweep = run_sweep(
-        grid.specs(), Path(out), workers=workers, resume=True, progress=progress, plots=False
+        grid.specs(),
+        Path(out),
+        workers=workers,
+        resume=True,
+        progress=progress,
+        plots=False,
+        branch=True,
     )
     return _judge_and_write(grid, sweep, time.perf_counter() - start, figure)
 

@@ -76,8 +76,10 @@ from vffasa.progress import ProgressBar
 from vffasa.reproduce_crawl import crawl_reproduction
 from vffasa.reproduce_figures import Figure, figure_list, ready_figures
 from vffasa.reproduce_jobs import (
+    BranchedRuns,
     Job,
     JobResult,
+    add_claim_jobs,
     add_job,
     estimate_cost,
     run_job,
@@ -255,12 +257,13 @@ def _failed(res: JobResult) -> dict[str, Any]:
     return {"status": "failed", "message": res.error}
 
 
-def _claim_row(metrics: Mapping[str, Any], res: JobResult) -> dict[str, Any]:
+def _claim_row(metrics: Mapping[str, Any], res: JobResult, spec: RunSpec) -> dict[str, Any]:
     """The sweep row of a claim-map run (as :func:`vffasa.sweep.execute_task` makes it)."""
     row = flatten_metrics({k: v for k, v in metrics.items() if k not in _SECTION_EXTRAS})
     row.setdefault("status", "ok")
     row.setdefault("message", "")
-    return {**row, "attempts": 1, "wall_time_s": res.wall_s, "worker": res.worker}
+    wall = res.value.wall_s(spec) if isinstance(res.value, BranchedRuns) else res.wall_s
+    return {**row, "attempts": 1, "wall_time_s": wall, "worker": res.worker}
 
 
 class _SectionLedger:
@@ -274,11 +277,11 @@ class _SectionLedger:
 
     def add(self, job: Job, res: JobResult) -> None:
         owner = job.consumers[0][0]
-        self.executed[owner] += 1
+        self.executed[owner] += job.runs  # a branched group executes several runs
         self.cpu_s[owner] += res.cpu_s
         for consumer in job.consumers:
             self.asked[consumer[0]] += 1
-        self.shared += len(job.consumers) - 1
+        self.shared += len(job.consumers) - job.runs
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -503,13 +506,13 @@ def reproduce(
             maps[r] = (replace(FULL if full else COMPACT, robot=READINGS[r]), folder)
         maps[MUJOCO_MAP] = (MUJOCO_FULL if full else MUJOCO_COMPACT, out / "claim-map" / "mujoco")
     sessions: dict[str, SweepSession] = {}
+    claim_requests: list[tuple[tuple[str, str, RunSpec, int], RunSpec]] = []
     try:
         for name, (grid, folder) in maps.items():
             sessions[name] = session = open_claim_map(grid, folder, progress=False)
-            for index, s in session.tasks:
-                add_job(
-                    jobs, share_key(s), ("claim", name, s, index), _run_claim_job, (s,), _cost(s)
-                )
+            claim_requests += [(("claim", name, s, index), s) for index, s in session.tasks]
+        # The map's runs that share a prefix (pushes, fault runs) as branched groups.
+        add_claim_jobs(jobs, claim_requests, _run_claim_job)
         expected = {(r, s.key) for r, s in jobs_main}
         waiting: list[Figure] = []
         if figures:  # each drawn in the pool as soon as the runs it shows are in
@@ -544,7 +547,12 @@ def reproduce(
                     crawl = res.value if res.error is None else _failed(res)
                     bar.update(1, "crawl")
                     continue
-                metrics = dict(res.value[1]) if res.error is None else _failed(res)
+                if res.error is not None:
+                    metrics = _failed(res)
+                elif isinstance(res.value, BranchedRuns):  # a branched group: this run's part
+                    metrics = res.value.metrics(spec)
+                else:
+                    metrics = dict(res.value[1])
                 if kind == "main":
                     results[name][spec.key] = metrics
                     logs[name][spec.key] = log_path(name, spec)
@@ -553,7 +561,7 @@ def reproduce(
                     plant_results.append((spec, metrics))
                     label = f"{spec.plant}: {spec.key}"
                 else:
-                    sessions[name].add(consumer[3], _claim_row(metrics, res))
+                    sessions[name].add(consumer[3], _claim_row(metrics, res, spec))
                     label = f"claim map ({name}): {spec.key}"
                 bar.update(1, label)
                 if on_progress:

@@ -37,10 +37,22 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from vffasa.branched_runs import execute_branched, group_key, simulated_fraction
 from vffasa.experiment import DEFAULT_CONE_MARGIN, RunSpec, allocator_mu
 from vffasa.sweep import run_id, worker_init
 
-__all__ = ["Job", "JobResult", "add_job", "estimate_cost", "run_job", "run_jobs", "share_key"]
+__all__ = [
+    "BranchedRuns",
+    "Job",
+    "JobResult",
+    "add_claim_jobs",
+    "add_job",
+    "estimate_cost",
+    "run_claim_group",
+    "run_job",
+    "run_jobs",
+    "share_key",
+]
 
 _DEFAULTS = {f.name: f.default for f in fields(RunSpec)}
 _CRAWL_ONLY = ("terrain", "slope_deg", "slope_direction", "cycles")
@@ -99,6 +111,7 @@ class Job:
         args: Its arguments.
         cost: :func:`estimate_cost` (larger first).
         consumers: What each section needs to know to take the result (opaque here).
+        runs: Distinct runs it executes (a branched group, :func:`add_claim_jobs`: several).
     """
 
     key: str
@@ -106,6 +119,7 @@ class Job:
     args: tuple[Any, ...]
     cost: float
     consumers: list[Any] = field(default_factory=list)
+    runs: int = 1
 
 
 def add_job(
@@ -140,6 +154,76 @@ def add_job(
 
 
 @dataclass(frozen=True)
+class BranchedRuns:
+    """What a branched group's job returns: each run's metrics (or error) by :func:`share_key`.
+
+    Attributes:
+        results: ``share_key → (metrics or None, error or None, wall time of its path [s])``.
+    """
+
+    results: dict[str, tuple[dict[str, Any] | None, str | None, float]]
+
+    def metrics(self, spec: RunSpec) -> dict[str, Any]:
+        """The run's metrics, or status "failed" with the error."""
+        metrics, error, _ = self.results[share_key(spec)]
+        return dict(metrics) if metrics is not None else {"status": "failed", "message": error}
+
+    def wall_s(self, spec: RunSpec) -> float:
+        """Wall time of the run's own path [s] (its shared prefix included)."""
+        return self.results[share_key(spec)][2]
+
+
+def run_claim_group(specs: tuple[RunSpec, ...]) -> BranchedRuns:
+    """A group of claim-map runs as one branched simulation (metrics only, warnings silenced)."""
+    results = execute_branched(specs, quiet=True)
+    return BranchedRuns(
+        {share_key(s): (r.value, r.error, r.wall_s) for s, r in zip(specs, results, strict=True)}
+    )
+
+
+def add_claim_jobs(
+    jobs: dict[str, Job],
+    requests: Iterable[tuple[Any, RunSpec]],
+    fn: Callable[[RunSpec], Any],
+    *,
+    branch: bool = True,
+) -> None:
+    """Add runs that need only their metrics, those that share a prefix as branched groups.
+
+    A run another section already asked for (its key in ``jobs``) joins that job. The others
+    are grouped by :func:`vffasa.branched_runs.group_key`: a group of several distinct runs is
+    one job of :func:`run_claim_group` (its cost the runs' :func:`estimate_cost` times the
+    share of plant steps the branch tree simulates), a run alone a job of ``fn(spec)``.
+
+    Args:
+        jobs: Jobs by key.
+        requests: ``(consumer, spec)`` pairs (a consumer per run, as :func:`add_job`).
+        fn: The single-run job function (picklable, module level).
+        branch: Group runs that share a prefix (false: every run its own job).
+    """
+    groups: dict[str, dict[str, list[tuple[Any, RunSpec]]]] = {}
+    for consumer, spec in requests:
+        key = share_key(spec)
+        if key in jobs:
+            jobs[key].consumers.append(consumer)
+            continue
+        group = group_key(spec) if branch else None
+        groups.setdefault(group or f"alone:{key}", {}).setdefault(key, []).append((consumer, spec))
+    for name, members in groups.items():
+        specs = tuple(reqs[0][1] for reqs in members.values())
+        consumers = [c for reqs in members.values() for c, _ in reqs]
+        if len(specs) == 1:
+            job = add_job(
+                jobs, share_key(specs[0]), consumers[0], fn, specs, estimate_cost(specs[0])
+            )
+            job.consumers.extend(consumers[1:])
+            continue
+        cost = sum(estimate_cost(s) for s in specs) * simulated_fraction(specs)
+        key = f"branched:{name}"
+        jobs[key] = Job(key, run_claim_group, (specs,), cost, consumers, runs=len(specs))
+
+
+@dataclass(frozen=True)
 class JobResult:
     """What a worker returns for a job.
 
@@ -147,7 +231,7 @@ class JobResult:
         value: ``fn(*args)``, or ``None`` when it raised.
         error: ``None``, or the exception's type, message and where it was raised.
         wall_s: Wall time of the job [s].
-        cpu_s: CPU time of the worker process on it [s].
+        cpu_s: CPU time of the worker process on it [s] (with a branched job's forks).
         worker: ``host:pid`` of the worker.
     """
 
@@ -163,9 +247,15 @@ def run_job(job: Job) -> JobResult:
     return _run(job.fn, job.args)
 
 
+def _cpu() -> float:
+    """CPU time [s] of this process and of its children reaped so far (a branched run's forks)."""
+    t = os.times()
+    return time.process_time() + t.children_user + t.children_system
+
+
 def _run(fn: Callable[..., Any], args: tuple[Any, ...]) -> JobResult:
     """Run one job in a worker, timing it; an exception becomes ``error`` (never raised)."""
-    c0, t0 = time.process_time(), time.perf_counter()
+    c0, t0 = _cpu(), time.perf_counter()
     try:
         value, error = fn(*args), None
     except Exception as exc:
@@ -176,7 +266,7 @@ def _run(fn: Callable[..., Any], args: tuple[Any, ...]) -> JobResult:
         value,
         error,
         time.perf_counter() - t0,
-        time.process_time() - c0,
+        _cpu() - c0,
         f"{socket.gethostname()}:{os.getpid()}",
     )
 

@@ -20,6 +20,7 @@ from typing import Any, Protocol
 from vffasa.errors import UnknownNameError, VFFASAError
 from vffasa.experiment import RunSpec
 from vffasa.orphans import exit_when_parent_dies
+from vffasa.sweep.groups import Unit, group_tasks, run_unit
 from vffasa.sweep.lock import close_inherited_locks
 from vffasa.sweep.rows import Row, Runner, execute_task, failed_row, run_id
 
@@ -103,20 +104,27 @@ def check_backend_arguments(name: str, workers: int | None, scheduler: str | Non
 class LocalBackend:
     """Worker processes on this machine.
 
-    At most ``workers`` runs are in flight, so when a worker process dies the runs that may have
-    died with it are exactly those in flight; each is re-run alone in a fresh process, and one
-    that kills that process too is reported "failed" (``attempts`` 2). The pool is kept between
-    calls of :meth:`run` (a tuner's successive batches reuse its processes and their caches).
+    At most ``workers`` units are in flight, so when a worker process dies the runs that may
+    have died with it are exactly those in flight; each is re-run alone in a fresh process, and
+    one that kills that process too is reported "failed" (``attempts`` 2). The pool is kept
+    between calls of :meth:`run` (a tuner's successive batches reuse its processes and their
+    caches).
+
+    With ``branch``, runs that share a prefix (:func:`vffasa.sweep.groups.group_tasks`) are one
+    unit, run as one branched simulation in one worker (:mod:`vffasa.sim.branch`); their rows
+    are the rows they would have alone. Units are started largest first.
 
     Args:
         workers: Number of processes (default: the CPU count).
+        branch: Run the tasks that share a prefix as one branched simulation.
     """
 
     name = "local"
 
-    def __init__(self, workers: int | None = None) -> None:
+    def __init__(self, workers: int | None = None, branch: bool = False) -> None:
         check_workers(workers)
         self.workers = int(workers or os.cpu_count() or 1)
+        self.branch = branch
         self._pool: ProcessPoolExecutor | None = None
 
     def _get_pool(self) -> ProcessPoolExecutor:
@@ -133,20 +141,22 @@ class LocalBackend:
         self, tasks: Sequence[tuple[int, RunSpec]], runner: Runner | None, on_result: OnResult
     ) -> None:
         """Execute ``tasks``; see the class docstring for dead workers."""
-        pending = deque(tasks)
-        inflight: dict[Future[Row], tuple[int, RunSpec]] = {}
+        units = group_tasks(tasks, self.branch and runner is None)
+        units.sort(key=len, reverse=True)  # stable: grid order among units of one size
+        pending = deque(units)
+        inflight: dict[Future[list[tuple[int, Row]]], Unit] = {}
         try:
             while pending or inflight:
                 broken = False
                 while pending and len(inflight) < self.workers:
-                    index, spec = pending[0]
+                    unit = pending[0]
                     try:
-                        fut = self._get_pool().submit(execute_task, spec, runner)
+                        fut = self._get_pool().submit(run_unit, unit, runner)
                     except BrokenProcessPool:
                         broken = True
                         break
                     pending.popleft()
-                    inflight[fut] = (index, spec)
+                    inflight[fut] = unit
                 if not broken:
                     done, _ = wait(inflight, return_when=FIRST_COMPLETED)
                     broken = any(isinstance(f.exception(), BrokenProcessPool) for f in done)
@@ -155,14 +165,16 @@ class LocalBackend:
                     done = set(inflight)
                 suspects: list[tuple[int, RunSpec]] = []
                 for fut in done:
-                    index, spec = inflight.pop(fut)
+                    unit = inflight.pop(fut)
                     exc = fut.exception()
                     if isinstance(exc, BrokenProcessPool):
-                        suspects.append((index, spec))
+                        suspects.extend(unit)
                     elif exc is not None:
-                        on_result(index, failed_row(f"{type(exc).__name__}: {exc}", 1))
+                        for index, _ in unit:
+                            on_result(index, failed_row(f"{type(exc).__name__}: {exc}", 1))
                     else:
-                        on_result(index, {**fut.result(), "attempts": 1})
+                        for index, row in fut.result():
+                            on_result(index, {**row, "attempts": 1})
                 if broken:
                     self._drop_pool()
                     for index, spec in sorted(suspects, key=lambda t: t[0]):
@@ -320,9 +332,16 @@ class DaskBackend:
 
 
 def make_backend(
-    name: str | Backend = "local", workers: int | None = None, scheduler: str | None = None
+    name: str | Backend = "local",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    branch: bool = False,
 ) -> Backend:
     """A backend by name ("local" or "dask"), or ``name`` itself if it is already a backend.
+
+    ``branch`` runs tasks that share a prefix as one branched simulation on the local backend
+    (:class:`LocalBackend`); the dask backend runs every task alone (its workers run tasks in
+    threads, where forking a branch is not safe).
 
     Raises:
         UnknownNameError: An unknown backend name.
@@ -333,7 +352,7 @@ def make_backend(
     if name == "local":
         if scheduler:
             raise BackendError("--scheduler applies to the dask backend (--backend dask)")
-        return LocalBackend(workers)
+        return LocalBackend(workers, branch=branch)
     if name == "dask":
         return DaskBackend(scheduler, workers)
     raise UnknownNameError("backend", name, BACKENDS)

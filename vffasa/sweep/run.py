@@ -80,6 +80,7 @@ def run_sweep(
     progress: bool = True,
     plots: bool = True,
     runner: Runner | None = None,
+    branch: bool = False,
 ) -> SweepResult:
     """Run ``specs`` on a backend and write the table, summary and plots into ``out``.
 
@@ -98,6 +99,9 @@ def run_sweep(
         plots: Write ``boxplots.png``.
         runner: ``spec → flat dict`` run in the workers instead of :func:`execute` (must be
             picklable; used by the tuner and by tests).
+        branch: On the local backend, run the specs that share a prefix (the same run but for
+            the scenario's future: pushes, tracking, fault ramps) as one branched simulation
+            (:mod:`vffasa.sim.branch`); every row is the one the spec gives alone.
 
     Returns:
         The rows, summary and timing. On an interruption (KeyboardInterrupt) the finished rows are
@@ -123,7 +127,7 @@ def run_sweep(
     n_workers = 0
     try:
         if session.tasks:
-            be = make_backend(backend, workers, scheduler)
+            be = make_backend(backend, workers, scheduler, branch)
             n_workers = be.workers
             try:
                 be.run(session.tasks, runner, session.add)
