@@ -114,3 +114,36 @@ def test_pool_runs_every_job_in_worker_processes() -> None:
     summary = run_jobs(jobs, 2, lambda job, res: pids.__setitem__(job.key, res.value))
     assert sorted(pids) == sorted(j.key for j in jobs) and summary["jobs"] == 8
     assert os.getpid() not in pids.values()
+
+
+def _claim_fn(spec: RunSpec) -> tuple[RunSpec, dict]:
+    return spec, execute(spec)[1]
+
+
+def test_claim_runs_that_share_a_prefix_become_one_branched_job() -> None:
+    """A run another section asked for joins its job; the rest of its group is one branched job
+    whose per-run metrics equal each run alone; a MuJoCo run stays alone."""
+    from vffasa.reproduce_jobs import BranchedRuns, add_claim_jobs, run_claim_group
+
+    specs = [
+        RunSpec("mf-pd", "pinv", sc, "low", 1, duration=1.02, push_force=(0.0, p, 0.0))
+        for p in (50.0, 100.0)
+        for sc in ("paper", "fault-leg")
+    ]
+    jobs: dict[str, Job] = {}
+    add_job(jobs, share_key(specs[0]), ("main", "", specs[0]), _claim_fn, (specs[0],), 1.0)
+    mujoco = RunSpec("vf-fasa", "qp", plant="mujoco")
+    requests = [(("claim", "m", s, i), s) for i, s in enumerate([*specs, mujoco])]
+    add_claim_jobs(jobs, requests, _claim_fn)
+    assert len(jobs[share_key(specs[0])].consumers) == 2
+    branched = [j for j in jobs.values() if j.fn is run_claim_group]
+    assert len(branched) == 1 and branched[0].runs == 3 and len(branched[0].consumers) == 3
+    assert jobs[share_key(mujoco)].fn is _claim_fn
+    # Simulated: 1.0 s shared, then 0.02 s at each push (the 2.0-s fault branch is never
+    # reached): 1.04 s of the 3 x 1.02 s the runs take alone, which scales the group's cost.
+    full_cost = sum(estimate_cost(s) for s in specs[1:])
+    assert branched[0].cost == pytest.approx(full_cost * (1.0 + 2 * 0.02) / (3 * 1.02))
+    value = run_claim_group(*branched[0].args)
+    assert isinstance(value, BranchedRuns)
+    for s in specs[1:]:
+        assert _drop_timing(value.metrics(s)) == _drop_timing(execute(s)[1])
