@@ -438,6 +438,7 @@ def run_claim_map(
     workers: int | None = None,
     progress: bool = True,
     figure: bool = True,
+    branch: bool = True,
 ) -> ClaimMapResult:
     """Run (or resume) the grid's runs with the sweep machinery, judge, write figure and table.
 
@@ -448,6 +449,8 @@ def run_claim_map(
         workers: Worker processes (default: the sweep's).
         progress: Draw a progress bar on stderr.
         figure: Write ``claim_map.png`` (needs matplotlib; skipped without it).
+        branch: Run the runs that share a prefix as branched simulations (same rows; false:
+            every run alone, e.g. to time the difference).
 
     Returns:
         The map, with the sweep's counts and wall time.
@@ -460,7 +463,7 @@ def run_claim_map(
         resume=True,
         progress=progress,
         plots=False,
-        branch=True,
+        branch=branch,
     )
     return _judge_and_write(grid, sweep, time.perf_counter() - start, figure)
 
