@@ -291,18 +291,20 @@ def run_jobs(
 
     Returns:
         ``wall_s`` (of the whole list), ``cpu_s`` (summed over the jobs), ``jobs`` (count),
+        ``runs`` (the runs they executed: a branched group counts each of its runs),
         ``busy_fraction`` (the jobs' summed wall time over ``workers`` × ``wall_s``: 1 when
         every worker ran a job all the time) and ``tail_s`` (from the moment a worker first
         found nothing left to start, to the end).
     """
     queue: list[tuple[float, int, Job]] = []
-    counter = 0
+    counter = runs = 0
 
     def push(more: Iterable[Job] | None) -> None:
-        nonlocal counter
+        nonlocal counter, runs
         for job in more or ():
             heapq.heappush(queue, (-job.cost, counter, job))
             counter += 1
+            runs += job.runs
 
     push(jobs)
     start = time.perf_counter()
@@ -342,6 +344,7 @@ def run_jobs(
         "wall_s": wall,
         "cpu_s": cpu,
         "jobs": float(counter),
+        "runs": float(runs),
         "busy_fraction": busy / (max(workers, 1) * wall) if wall > 0 else 0.0,
         "tail_s": 0.0 if idle_from is None else end - idle_from,
     }

@@ -694,7 +694,16 @@ def render_schedule(schedule: Mapping[str, Any]) -> str:
         " about four); a run"
         " two sections ask for ran once and serves both (the claim map's paper-setting cells are"
         " the main grid's runs, its MuJoCo μ = 0.5 cell the plant comparison's). "
-        f"{int(schedule.get('jobs', 0))} runs in {_fmt(schedule.get('wall_s'))} s of wall time,"
+        + (
+            "The claim map's rigid-plant runs that share a prefix (the pushes until 1.0 s, the"
+            " paper and fault runs until 2.0 s) ran as branched simulations, each shared prefix"
+            " once (`vffasa.sim.branch`; every run bit-identical to its run alone): "
+            f"{int(schedule.get('jobs', 0))} jobs. "
+            if schedule.get("runs", schedule.get("jobs")) != schedule.get("jobs")
+            else ""
+        )
+        + f"{int(schedule.get('runs', schedule.get('jobs', 0)))} runs in"
+        f" {_fmt(schedule.get('wall_s'))} s of wall time,"
         f" {_fmt(schedule.get('cpu_s'))} s of CPU in the workers; the workers were running a job"
         f" {100 * float(schedule.get('busy_fraction', 0.0)):.0f} % of that time, and the last"
         f" {_fmt(schedule.get('tail_s'))} s had a worker with nothing left to start. The whole"
