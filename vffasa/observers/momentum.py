@@ -70,17 +70,31 @@ same observer as the world-aligned form of the previous release, π = T M v with
 σ = T (f_r − G + Cᵀ v + Ŝ p) and Pinocchio's C; the tests keep that form as the oracle (the two
 agree to 0.5 % of the estimate's range, their difference halving with Δt).
 
-*Diagonal model* — world-aligned, with the momentum differenced (no velocity is differentiated:
-a velocity difference enters, times the gain), the model rate σ averaged over the period
-(trapezoid):
+*Diagonal model* — the paper's controller assumes the local inertia D̃ = Tᵀ D T, D = diag(T M Tᵀ),
+for the world-aligned acceleration (its law is û = Tᵀ D ẍ_ref + M c + nle − f_r, c = −[ω × v_lin, 0]
+the frame term), so the d it must cancel is
 
-    Δ_k = π_k − π_{k−1} − Δt (½ (σ_{k−1} + σ_k) + T_{k−1} B̂u_{k−1}),
-    r_k = r_{k−1} + (1 − a) M_w D⁻¹ (Δ_k/Δt − r_{k−1}).
+    d_D = D̃ (v̇ − c) + M c − ν − B̂u = d + (D̃ − M)(v̇ − c),
 
-The Ṫ and Ḋ terms use the measured angular velocity ω (through Ŝ and Pinocchio's C), not a
-difference of measured attitudes: the trapezoid form D̄ (ẋ_k − ẋ_{k−1}), which needs no C,
-differences the attitude noise: measured here, it gave 2.8× the estimate's noise on the yaw
-moment and 1.7× on the torso torques at the paper's high noise.
+the full model's d plus the inertia it drops. In closed loop d_D depends on the compensation
+through (D̃ − M) v̇, and the plain filter's error would decay at the rates K eig(D̃ M⁻¹), anywhere in
+(0, 2K); the gain P = M D̃⁻¹ (the world-aligned M_w D⁻¹) restores the rate K on the linearisation
+(the tests compute the closed loop's eigenvalues). In the local coordinates of the full model, with
+δ_k = D̃ (v_k − v_{k−1})/Δt + (M − D̃) c − B̂u_{k−1} − ½ (ν_{k−1} + ν_k) and Γ = diag(1 − a),
+
+    ρ_k = ρ' + Γ P (δ_k − ρ')
+        = ρ' + Γ (M (v_k − v_{k−1})/Δt − M c + P (M c − B̂u_{k−1} − ½ (ν_{k−1} + ν_k) − ρ')),
+
+which needs D̃ only inside P: the update is one product of a fixed (m, 7m) matrix with the stacked
+[M Δv, M c, B̂u, ν_{k−1}, ν_k, ρ, Ŝρ] — no Coriolis matrix and no attitude difference. P is
+refreshed with the bound (at a stance change and every :attr:`MomentumObserver.BOUND_EVERY`
+updates), not every tick: a stale P leaves the filter's fixed point at d_D computed with the stale
+D̃, an error (D̃_stale − D̃)(v̇ − c) of the order of the attitude change over 25 ticks (50 ms) times
+the inertia's anisotropy and the acceleration — measured on the paper's timeline without noise
+(rigid plant, the controller's own and the 28.6-kg model), the tracking RMSE and the push peak
+agree with a per-tick P within 1 %. This replaced the
+previous release's world-aligned momentum form (π = D T v with Pinocchio's Coriolis matrix in its
+rate), 4.5× the cost.
 
 Bandwidth. K (1/s), one value or one per paper coordinate; default :data:`DEFAULT_BANDWIDTH`
 = 50 1/s (time constant 20 ms, Δt K = 0.1 at 500 Hz): faster than the paper's slowest closed-loop
@@ -128,7 +142,6 @@ import struct
 from collections.abc import Sequence
 
 import numpy as np
-import pinocchio as pin
 
 from vffasa.errors import ObserverError
 from vffasa.observers.limits import ForceLimits
@@ -140,6 +153,7 @@ __all__ = ["DEFAULT_BANDWIDTH", "DisturbanceEstimate", "MomentumObserver"]
 #: Default observer bandwidth K [1/s] (time constant 20 ms).
 DEFAULT_BANDWIDTH = 50.0
 _SIX = struct.Struct("6d")
+_C_COLUMN = struct.Struct("d8xd8xd")  # every other double: a column of an (m, 2) array
 
 
 class DisturbanceEstimate:
@@ -196,9 +210,9 @@ class MomentumObserver:
     :class:`vffasa.ControlStep` hands it the delivered force through ``controller.feedback`` and
     its next ``virtual_force`` updates the observer.
 
-    With the diagonal model the gain is ``(I − A) M_w D⁻¹`` instead of ``(I − A)``: in closed loop
-    d itself depends on the compensation through (D − M_w) ẍ, and this gain makes the linearised
-    estimation error decay as ``a^k`` (rate K) again; with the full model M_w D⁻¹ = I.
+    With the diagonal model the gain is ``(I − A) M D̃⁻¹`` instead of ``(I − A)``: in closed loop
+    d itself depends on the compensation through (D̃ − M) v̇, and this gain makes the linearised
+    estimation error decay as ``a^k`` (rate K) again; with the full model M D̃⁻¹ = I.
 
     Args:
         robot: The controller's robot model.
@@ -268,9 +282,6 @@ class MomentumObserver:
         self._Tblocks = np.lib.stride_tricks.as_strided(
             T.reshape(-1)[3:], shape=(2, 3, 3), strides=((3 * m - 3) * 8, m * 8, 8)
         )
-        self._gain_map = np.eye(m)
-        self._model = robot.model
-        self._data = robot.model.createData()
         self._dt_key = -1.0
         self._a = np.zeros(m)
         self._g = np.zeros(m)
@@ -282,6 +293,23 @@ class MomentumObserver:
         self._views = (rows[0], rows[1], rows[2], rows[3], rows[4], rows[5, :6])
         self._rows_mem = rows.data
         self._srho_offset = 5 * m * rows.itemsize
+        # Diagonal model: the stacked vector S = [M [Δv, c] (m × 2, row-major), B̂u, ν at the
+        # last two ticks, ρ, Ŝρ] of the update ρ_k = B S (see _diagonal_gain), and [Δv, c].
+        self._dflat = np.zeros(7 * m)
+        flat = self._dflat
+        self._dviews = (
+            flat[: 2 * m].reshape(m, 2),
+            flat[2 * m : 3 * m],
+            flat[3 * m : 4 * m],
+            flat[4 * m : 5 * m],
+            flat[5 * m : 6 * m],
+        )
+        self._dflat_mem = flat.data
+        self._dsrho_offset = 6 * m * flat.itemsize
+        self._dvc = np.zeros((m, 2))  # columns Δv, c = −[ω × v_lin, 0]
+        self._dvc_mem = self._dvc.data
+        self._dv_col = self._dvc[:, 0]
+        self._gain: np.ndarray | None = None
         self._coef: np.ndarray = np.zeros(6)
         self._coef_vector = bool(np.all(k == k[0]))
         self.reset()
@@ -304,8 +332,6 @@ class MomentumObserver:
                 raise ObserverError(
                     f"estimate {r.tolist()}: expected {self._m} finite values in paper order"
                 )
-        self._r = r  # diagonal model: the world-aligned state
-        self._prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._last: tuple[np.ndarray, np.ndarray] | None = None  # full model: (M, v) at k − 1
         self._parity = 0
         self._bound = np.full(self._m, np.inf)
@@ -313,13 +339,15 @@ class MomentumObserver:
         self._bound_key: tuple[str, ...] | None = None
         self._bound_age = 0
         self._R = np.eye(3)
-        self._d_hat = _to_pinocchio(self._R, r)  # full model: the local state ρ itself
+        self._d_hat = _to_pinocchio(self._R, r)  # the local state ρ itself
         self._rows[:] = 0.0
+        self._dflat[:] = 0.0
+        self._gain = None
         if dynamics is not None:
             self._R = dynamics.rotation
             self._d_hat = _to_pinocchio(self._R, r)
             if self.diagonal_inertia:
-                self._prev = self._terms(dynamics)
+                self._start_diagonal(dynamics)
             else:
                 self._start_full(dynamics)
 
@@ -331,8 +359,6 @@ class MomentumObserver:
     @property
     def paper(self) -> np.ndarray:
         """The current estimate in paper order, world-aligned [N m, N] (a copy)."""
-        if self.diagonal_inertia:
-            return self._r.copy()
         return _to_paper(self._R, self._d_hat)
 
     @property
@@ -492,77 +518,98 @@ class MomentumObserver:
     def _update_diagonal(
         self, dynamics: Dynamics, u: np.ndarray | None, dt: float
     ) -> DisturbanceEstimate:
-        prev = self._prev
-        cur = self._terms(dynamics)
-        self._prev = cur
+        # Module: "Diagonal model" — in Pinocchio's local coordinates, one product:
+        # ρ_k = B [M Δv, M c, B̂u, ν_even, ν_odd, ρ, Ŝρ] with B built from P = M D̃⁻¹.
         stance = dynamics.stance
-        if (
-            prev is None
-            or (stance is not self._bound_key and stance != self._bound_key)
-            or self._bound_age >= self.BOUND_EVERY
-        ):
-            self._refresh_bound(dynamics, cur[2])
-        self._bound_age += 1
-        b = self._bound
-        self._R = dynamics.rotation
-        if prev is None or u is None:
-            return self._estimate(cur[2], False, "initialized")
-        if not math.isfinite(u.dot(u)):
-            raise ObserverError(self._bad_input(u))
-        pi0, s0, T0 = prev
-        pi1, s1, T1 = cur
-        # Δ = π_k − π_{k−1} − Δt (½ (σ_{k−1} + σ_k) + T_{k−1} B̂u).
-        inc = pi1 - pi0
-        s = s0 + s1
-        s += 2.0 * T0.dot(u)
-        s *= 0.5 * dt
-        inc -= s
-        # r += (I − A) M_w D⁻¹ (Δ/Δt − r).
-        inc *= 1.0 / dt
-        inc -= self._r
-        r = self._gain_map.dot(inc)
-        r *= self._ga
-        r += self._r
-        clipped = False
-        if not (abs(r) <= b).all():
-            np.clip(r, -b, b, out=r)
-            clipped = True
-        self._r = r
-        return self._estimate(T1, clipped, "updated")
-
-    def _estimate(self, T: np.ndarray, clipped: bool, status: str) -> DisturbanceEstimate:
-        self._d_hat = T.T.dot(self._r)
-        return DisturbanceEstimate(
-            self._d_hat, self._R, self._bound, clipped, status, paper=self._r
+        key = self._bound_key
+        age = self._bound_age
+        R = dynamics.rotation
+        fresh = (stance is not key and stance != key) or age >= self.BOUND_EVERY
+        if fresh:
+            self._refresh_bound(dynamics, None)
+            age = 0
+        self._bound_age = age + 1
+        last = self._last
+        if last is None or u is None:
+            self._R = R
+            self._start_diagonal(dynamics)
+            return DisturbanceEstimate(self._d_hat, R, self._bound, False, "initialized")
+        if fresh or self._gain is None:
+            self._gain = self._diagonal_gain(dynamics)
+        mvc, u_row, n_even, n_odd, rho_row = self._dviews
+        M = dynamics.M
+        v = dynamics.v
+        par = self._parity
+        np.subtract(dynamics.damping_force, dynamics.nle, out=n_odd if par else n_even)
+        v0, v1, v2, w0, w1, w2, *_ = v.tolist()
+        # c's three entries into the second column (the pad bytes zero Δv's, written next).
+        _C_COLUMN.pack_into(
+            self._dvc_mem, 8, w2 * v1 - w1 * v2, w0 * v2 - w2 * v0, w1 * v0 - w0 * v1
         )
+        np.subtract(v, last[1], out=self._dv_col)
+        np.dot(M, self._dvc, out=mvc)  # [M Δv, M c]
+        u_row[...] = u
+        x0, x1, x2, y0, y1, y2, *_ = rho_row.tolist()
+        _SIX.pack_into(
+            self._dflat_mem,
+            self._dsrho_offset,
+            w1 * x2 - w2 * x1,
+            w2 * x0 - w0 * x2,
+            w0 * x1 - w1 * x0,
+            w1 * y2 - w2 * y1,
+            w2 * y0 - w0 * y2,
+            w0 * y1 - w1 * y0,
+        )
+        rho = self._gain.dot(self._dflat)
+        n2 = rho.dot(rho)
+        clipped = False
+        if not n2 <= self._bmin2:
+            if not math.isfinite(n2):
+                raise ObserverError(self._bad_input(u))
+            r = _to_paper(R, rho)
+            b = self._bound
+            if not (abs(r) <= b).all():
+                np.clip(r, -b, b, out=r)
+                rho = _to_pinocchio(R, r)
+                clipped = True
+        rho_row[...] = rho
+        self._parity = 1 - par
+        self._last = (M, v)
+        self._R = R
+        self._d_hat = rho
+        return DisturbanceEstimate(rho, R, self._bound, clipped, "updated")
 
-    def _terms(self, dyn: Dynamics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(π, σ, T) at one tick for the diagonal model, paper order.
+    def _start_diagonal(self, dyn: Dynamics) -> None:
+        _, _, n_even, n_odd, rho_row = self._dviews
+        np.subtract(dyn.damping_force, dyn.nle, out=n_even)
+        n_odd[...] = n_even
+        rho_row[...] = self._d_hat
+        self._parity = 0
+        self._last = (dyn.M, dyn.v)
+        self._gain = None
 
-        π = D ẋ, its model rate σ = T (f_r − nle + M c) + Ḋ ẋ, and T; also ``M_w D⁻¹`` (the
-        gain correction).
+    def _diagonal_gain(self, dyn: Dynamics) -> np.ndarray:
+        """The update's matrix B (m, 7m) at this tick's M and attitude (module: "Diagonal model").
+
+        With P = M D̃⁻¹, D̃ = Tᵀ diag(T M Tᵀ) T, Γ = Tᵀ diag(1 − a) T (= diag(1 − a) when K is
+        equal within each 3-block) and Q = I − Γ P:
+        B = [Γ/Δt, Γ (P − I), −Γ P, −½ Γ P, −½ Γ P, Q, −Δt Q].
         """
+        m = self._m
         self._Tblocks[...] = dyn.rotation
-        T = self._T.copy()
-        M, v = dyn.M, dyn.v
-        C = pin.computeCoriolisMatrix(self._model, self._data, dyn.q, v)
-        W = _skew(v[3:6])
-        # Ŝ M with Ŝ = blockdiag([ω]×, [ω]×, 0) (Ṫ = T Ŝ).
-        SM = np.zeros_like(M)
-        SM[0:3] = W.dot(M[0:3])
-        SM[3:6] = W.dot(M[3:6])
-        Mw = T.dot(M).dot(T.T)
-        dw = Mw.diagonal().copy()  # D = diag(T M Tᵀ)
-        self._gain_map = Mw / dw  # M_w D⁻¹ (columns scaled)
-        xd = T.dot(v)
-        A = SM + C  # Ṁ_w = T (A + Aᵀ) Tᵀ, so diag(Ṁ_w) = 2 diag(T A Tᵀ)
-        ddw = 2.0 * (T.dot(A) * T).sum(axis=1)
-        h = dyn.damping_force - dyn.nle
-        v0, v1, v2, w0, w1, w2 = v[:6].tolist()
-        h += M[:, :3].dot((w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0))
-        sigma = T.dot(h)
-        sigma += ddw * xd
-        return dw * xd, sigma, T
+        T = self._T
+        M = dyn.M
+        dw = (T.dot(M) * T).sum(axis=1)  # D = diag(T M Tᵀ), paper order
+        P = M.dot(T.T / dw).dot(T)  # M D̃⁻¹ = M Tᵀ D⁻¹ T
+        dt = self._dt_key
+        ga = self._ga
+        G = np.diag(ga[self._perm]) if self._block_uniform else T.T.dot(ga[:, None] * T)
+        GP = G.dot(P)
+        Q = np.eye(m) - GP
+        mvc = np.empty((m, m, 2))  # the columns of [M Δv, M c], interleaved as S holds them
+        mvc[:, :, 0] = G / dt
+        mvc[:, :, 1] = GP - G
+        return np.hstack((mvc.reshape(m, 2 * m), -GP, -0.5 * GP, -0.5 * GP, Q, -dt * Q))
 
     def parameters(self) -> dict[str, object]:
         """Name, bandwidth [1/s], period [s], model and limits, JSON-serializable."""
