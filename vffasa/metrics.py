@@ -29,6 +29,10 @@ paper's definitions:
 * **Crawl** (scenarios with a gait, :func:`crawl_metrics`): distance walked vs commanded, base
   tracking RMSE, minimum stability margin, largest foot-force step at stance changes, slips,
   falls, and the share of control ticks whose allocation was not SOLVED (infeasible demands).
+* **Nyquist oscillation** (:mod:`vffasa.nyquist_oscillation`): the largest share of a channel of
+  û's power above 0.4 × the control rate, its channel and alternating amplitude, and whether it
+  exceeds one half (a command flipping sign every tick: a limit cycle, or a lightly damped
+  alternating mode excited by noise).
 * **Step time**: statistics of the control step's wall time after 10 warm-up steps.
 """
 
@@ -39,6 +43,7 @@ import math
 import numpy as np
 
 from vffasa.geometry import support_margin
+from vffasa.nyquist_oscillation import nyquist_oscillation
 from vffasa.sim.gait import FORCE_STEP_BOUND
 from vffasa.state import state_error, wrap_angle
 
@@ -249,6 +254,8 @@ def run_metrics(run) -> dict[str, object]:
 
     if "gait" in run.metadata.get("scenario", {}):
         out["crawl"] = crawl_metrics(run)
+    if "u_hat_paper" in run.arrays:
+        out["nyquist_oscillation"] = nyquist_oscillation(run["u_hat_paper"], run.state_names)
     out["step_time"] = step_time_stats(run["step_time"])
     return out
 
