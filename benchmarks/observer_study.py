@@ -67,16 +67,24 @@ def _cell(
     run = simulate(
         robot, ctrl, alloc, scenario, noise=noise, seed=seed, mu=0.5, plant_robot=plant_robot
     )
-    m = run_metrics(run)
+    return _row(run, run_metrics(run))
+
+
+def _row(run: Any, m: dict[str, Any]) -> dict[str, Any]:
+    """The figures of one run: push, standing, tracking RMSE, relaxed share, Nyquist flag."""
     out: dict[str, Any] = {"status": run.status}
     push_m = m.get("push", {})
     out["peak_py_mm"] = push_m.get("peak_py_mm", math.nan)
     rec = push_m.get("recovery_s")
     out["recovery_s"] = math.nan if rec is None else rec
     out["final_pz_mm"] = m.get("standing", {}).get("final_pz_mm", math.nan)
-    rmse = m.get("tracking", {}).get("rmse", {})
-    for key, value in rmse.items():
+    for key, value in m.get("tracking", {}).get("rmse", {}).items():
         out[f"rmse_{key}"] = value
+    codes = list(run.metadata.get("status_codes", []))
+    if "relaxed" in codes and run["status"].size:
+        out["relaxed_pct"] = 100.0 * float(np.mean(run["status"] == codes.index("relaxed")))
+    osc = m.get("nyquist_oscillation", {})
+    out["nyquist_flagged"] = float(bool(osc.get("detected", False)))
     return out
 
 
@@ -101,15 +109,7 @@ def _mujoco_cell(
         plant="mujoco",
     )
     run, m = execute(spec)
-    out: dict[str, Any] = {"status": run.status}
-    push_m = m.get("push", {})
-    out["peak_py_mm"] = push_m.get("peak_py_mm", math.nan)
-    rec = push_m.get("recovery_s")
-    out["recovery_s"] = math.nan if rec is None else rec
-    out["final_pz_mm"] = m.get("standing", {}).get("final_pz_mm", math.nan)
-    for key, value in m.get("tracking", {}).get("rmse", {}).items():
-        out[f"rmse_{key}"] = value
-    return out
+    return _row(run, m)
 
 
 def _run_cell(*spec: Any) -> dict[str, Any]:
@@ -120,7 +120,7 @@ def _grid(seeds: int, plants: list[str]) -> list[tuple[Any, ...]]:
     return [
         (obs, plant, model, alloc, push, noise, seed)
         for plant in plants
-        for model in (("diagonal",) if plant == "mujoco" else ("full", "diagonal"))
+        for model in ("full", "diagonal")
         for alloc in ("qp", "pinv")
         for push in (50.0, 100.0)
         for noise in ("low", "high")
@@ -186,8 +186,8 @@ def _report(res: dict[str, Any]) -> str:
         "",
         "| plant | model | alloc | push [N] | noise | observer | fell | peak p_y [mm] "
         "| recovery [s] | final p_z [mm] | RMSE roll/pitch/yaw [deg] | RMSE px/py/pz [mm] "
-        "| RMSE q_f1/q_h1 [deg] |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| RMSE q_f1/q_h1 [deg] | relaxed [%] | Nyquist-flagged |",
+        "|" + " --- |" * 15,
     ]
     for c in res["cells"]:
         s = c["summary"]
@@ -200,19 +200,22 @@ def _report(res: dict[str, Any]) -> str:
             f"{'yes' if c['observer'] else 'no'} | {s['fell']}/{s['n']} | "
             f"{_fmt(s['peak_py_mm'])} | {_fmt(s['recovery_s'], 3)} | {_fmt(s['final_pz_mm'])} | "
             f"{r('roll_deg', 'pitch_deg', 'yaw_deg')} | {r('px_mm', 'py_mm', 'pz_mm')} | "
-            f"{r('q_f1_deg', 'q_h1_deg')} |"
+            f"{r('q_f1_deg', 'q_h1_deg')} | {_fmt(s.get('relaxed_pct', [math.nan, 0.0]))} | "
+            f"{round(s.get('nyquist_flagged', [0.0])[0] * s['n'])}/{s['n']} |"
         )
     lines += ["", "## Changes with the observer (same cell, mean over seeds)", ""]
     lines += [
         "| plant | model | alloc | noise | peak p_y @50 N | peak p_y @100 N | mean tracking RMSE "
-        "(@100 N runs, over the 8 states) | tracking RMSE @50 N |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "(@100 N runs, over the 8 states) | tracking RMSE @50 N | per state @50 N (roll, pitch, "
+        "yaw, px, py, pz, q_f1, q_h1) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for row in res["changes"]:
         lines.append(
             f"| {row['plant']} | {row['model']} | {row['allocator']} | {row['noise']} | "
             f"{row['peak_py_50']:+.1f} % | {row['peak_py_100']:+.1f} % | {row['rmse']:+.1f} % | "
-            f"{row['rmse_50']:+.1f} % |"
+            f"{row['rmse_50']:+.1f} % | "
+            f"{', '.join(f'{x:+.0f}' for x in row['rmse_50_per_state'])} % |"
         )
     t = res["timing"]
     lines += [
@@ -241,7 +244,7 @@ def main() -> None:
         default="crocodile,crocodile-full",
         help="plant robots: crocodile (the controller's own model), crocodile-full (28.6 kg: "
         "legs, head and tail the controller's 20.6-kg model ignores), mujoco (the whole "
-        "crocodile-full URDF on MuJoCo, its own reduced model in the controller, diagonal M)",
+        "crocodile-full URDF on MuJoCo, its own reduced model in the controller, both models)",
     )
     args = parser.parse_args()
     plants = [p for p in args.plants.split(",") if p]

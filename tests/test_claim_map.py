@@ -308,3 +308,25 @@ def _hand_rows(grid: cm.ClaimGrid):
             made = _metrics(seed)
             for key, spec in cm.cell_specs(cond, seed, grid.robot).items():
                 yield spec, made[key.split("/")[0]]
+
+
+def test_vf_fasa_runs_oscillating_at_the_nyquist_frequency_are_counted_and_said() -> None:
+    """Hand-made metrics: seed 1's VF-FASA runs (the paper run and the three fault runs) carry a
+    detected Nyquist oscillation, the baselines' runs one too (not counted: VF-FASA only)."""
+    grid = cm.ClaimGrid(mus=(0.6,), pushes_n=(50.0,), allocators=("qp",), models=("diagonal",))
+    by_id = {}
+    for cond in grid.conditions():
+        for seed in grid.seeds:
+            made = _metrics(seed)
+            for key, spec in cm.cell_specs(cond, seed).items():
+                m = dict(made[key.split("/")[0]])
+                m["nyquist_oscillation"] = {"detected": seed == 1 or spec.controller == "dc-pd"}
+                by_id[run_id(spec)] = flatten_metrics(m)
+    result = cm.evaluate(grid, by_id)
+    (cell,) = result.cells
+    assert (cell.oscillating, cell.vf_fasa_runs) == (4, 20)
+    assert result.as_dict()["cells"][cell.condition.key]["vf_fasa_nyquist_oscillating"] == [4, 20]
+    assert "In 4 of the 20 VF-FASA runs of this table" in cm.render_markdown(result)
+    quiet = cm.evaluate(grid, _by_id(grid))  # no oscillation entry at all: nothing said
+    assert quiet.cells[0].oscillating == 0
+    assert "Nyquist" not in cm.render_markdown(quiet)

@@ -290,6 +290,10 @@ class CellResult:
         seeds: Seeds of the grid.
         evaluated: Seeds whose runs were all present.
         holds: Whether each claim holds in the cell (≥ :data:`HOLD_FRACTION` of the seeds).
+        oscillating: VF-FASA runs of the evaluated seeds whose command oscillates at the Nyquist
+            frequency (:mod:`vffasa.nyquist_oscillation`: a limit cycle the run's status does
+            not show).
+        vf_fasa_runs: VF-FASA runs of the evaluated seeds.
     """
 
     condition: Condition
@@ -297,6 +301,8 @@ class CellResult:
     seeds: int
     evaluated: int
     holds: dict[str, bool]
+    oscillating: int = 0
+    vf_fasa_runs: int = 0
 
     @property
     def complete(self) -> bool:
@@ -349,6 +355,7 @@ class ClaimMapResult:
                     "evaluated": c.evaluated,
                     "counts": c.counts,
                     "holds": c.holds,
+                    "vf_fasa_nyquist_oscillating": [c.oscillating, c.vf_fasa_runs],
                 }
                 for c in self.cells
             },
@@ -410,7 +417,7 @@ def evaluate(grid: ClaimGrid, metrics_by_id: Mapping[str, Mapping[str, Any]]) ->
     cells = []
     for cond in grid.conditions():
         counts = dict.fromkeys(claims, 0)
-        evaluated = 0
+        evaluated = oscillating = vf_fasa = 0
         for seed in grid.seeds:
             specs = cell_specs(cond, seed, grid.robot)
             found = {k: metrics_by_id.get(run_id(s)) for k, s in specs.items()}
@@ -420,8 +427,14 @@ def evaluate(grid: ClaimGrid, metrics_by_id: Mapping[str, Mapping[str, Any]]) ->
             nested = {k: _unflatten(v) for k, v in found.items() if v is not None}
             for claim, ok in judge_seed(nested, cond.allocator).items():
                 counts[claim] += int(ok)
+            for key, m in nested.items():
+                if specs[key].controller == "vf-fasa":
+                    vf_fasa += 1
+                    oscillating += bool(m.get("nyquist_oscillation", {}).get("detected"))
         holds = {c: counts[c] >= need for c in claims}
-        cells.append(CellResult(cond, counts, len(grid.seeds), evaluated, holds))
+        cells.append(
+            CellResult(cond, counts, len(grid.seeds), evaluated, holds, oscillating, vf_fasa)
+        )
     return ClaimMapResult(grid, cells, claims)
 
 
@@ -641,6 +654,18 @@ def render_markdown(result: ClaimMapResult, heading: str = "##", reading: str = 
                 name = _SHORT.get(claim, claim).replace("|", "\\|")
                 lines.append("| " + " | ".join([name, f"{p:g}", *cells]) + " |")
         lines.append("")
+        group = [c for c in result.cells if (c.condition.allocator, c.condition.model) == (a, m)]
+        flagged = sum(c.oscillating for c in group)
+        if flagged:
+            lines += [
+                f"In {flagged} of the {sum(c.vf_fasa_runs for c in group)} VF-FASA runs of this"
+                " table the command oscillates at the Nyquist frequency (a limit cycle bounded by"
+                " the allocator's limits, or a lightly damped alternating mode excited by the"
+                " noise, which the runs' statuses do not show; see `docs/nyquist-oscillation.md`):"
+                " these verdicts describe the robot as simulated, not a controller working as"
+                " designed.",
+                "",
+            ]
     return "\n".join(lines)
 
 
