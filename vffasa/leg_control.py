@@ -39,7 +39,6 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from types import MappingProxyType
 
 import numpy as np
 import pinocchio as pin
@@ -60,7 +59,31 @@ try:  # numpy's batched LAPACK solve itself, without np.linalg.solve's ~3 µs of
 except (ImportError, AttributeError):  # pragma: no cover - a numpy without the private module
     _solve = np.linalg.solve
 _WORLD = pin.Convention.WORLD
-_NO_SWING: Mapping[int, SwingTarget] = MappingProxyType({})
+try:  # the clip ufunc itself, without np.clip's Python dispatch
+    from numpy._core.umath import clip as _clip_ufunc  # type: ignore[attr-defined]
+
+    _clip: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] = _clip_ufunc
+except ImportError:  # pragma: no cover - another numpy layout
+    _clip = np.clip
+
+
+def _structural_zero(model: pin.Model, data: pin.Data, q: np.ndarray) -> int | None:
+    """Flat index (in M.T's entries) of an entry M[r, c], r < c, zero by the tree's structure.
+
+    Joints r and c on different branches (neither supports the other): CRBA writes only each
+    joint's row over its subtree, so the entry stays at its initial zero. Checked after a CRBA
+    at ``q``; None when the model has no such pair (a single chain).
+    """
+    pin.crba(model, data, q, _WORLD)
+    M = data.M
+    for c in range(2, model.njoints):
+        for r in range(1, c):
+            if r in model.supports[c] or model.joints[r].nv != 1 or model.joints[c].nv != 1:
+                continue
+            i, j = model.joints[r].idx_v, model.joints[c].idx_v
+            if M[i, j] == 0.0 and M[j, i] == 0.0:
+                return int(j * model.nv + i)
+    return None
 
 
 @dataclass(frozen=True, slots=True)
@@ -228,21 +251,37 @@ class LegController:
         kd = np.r_[np.full(self._kn, kd_p), np.full(self.other_v.size, kd_j)]
         self._sel_v = sel_v
         self._sel_out = sel_v - 6
-        # As one product: a = Kq q_ref − [Kq Kv] [q; v] (the quaternion's columns are zero).
+        # The inputs as one vector z = [q, v, f (3 k), τ_torso, 0, 1]: one finiteness test, and
+        # the accelerations as one product  a = [−Kq  −Kv  0  0  0  Kq q_ref] z  (the
+        # quaternion's columns are zero); the trailing 0 is the row of a swing foot's force.
         kq = np.zeros((n_sel, nq))
         kq[np.arange(n_sel), sel_q] = kp
         kv = np.zeros((n_sel, nv))
         kv[np.arange(n_sel), sel_v] = kd
-        self._kqv = np.hstack([kq, kv])
-        self._kq_ref = kq @ self.q_ref
+        nt = robot.n_torso
+        self._f0 = nq + nv
+        self._nz = nq + nv + 3 * k + nt
+        self._kz = np.hstack(
+            [-kq, -kv, np.zeros((n_sel, 3 * k + nt + 1)), (kq @ self.q_ref)[:, None]]
+        )
+        self._zero_one = np.array([0.0, 1.0])
+        self._f_shape = (k, 3)
+        self._force_rows: dict[bytes, np.ndarray] = {}
         # M[r, c] with r ≤ c (CRBA fills the upper triangle) is entry c · nv + r of M.T's rows.
         a, b = sel_v[:, None], sel_v[None, :]
         self._m_index = np.maximum(a, b) * nv + np.minimum(a, b)
-        block = np.zeros((n_sel, n_sel))
+        block = np.zeros((n_sel, n_sel), dtype=bool)
         for i in range(k):
-            block[i * nl : (i + 1) * nl, i * nl : (i + 1) * nl] = 1.0
-        block[np.arange(self._kn, n_sel), np.arange(self._kn, n_sel)] = 1.0
-        self._m_block = block
+            block[i * nl : (i + 1) * nl, i * nl : (i + 1) * nl] = True
+        block[np.arange(self._kn, n_sel), np.arange(self._kn, n_sel)] = True
+        # Entries outside the blocks read an entry of M that is zero by the tree's structure
+        # (two joints on different branches: CRBA never writes it), checked here after a CRBA,
+        # so the gather needs no mask; without one, the gather is masked each step.
+        self._m_block: np.ndarray | None = block.astype(float)
+        zero = _structural_zero(model, self.data, q_ref)
+        if zero is not None:
+            self._m_index[~block] = zero
+            self._m_block = None
         # Leg Jacobians: the world-aligned point Jacobian  [I, −[p]×] J_world  of each foot on its
         # leg's columns; _x holds [I, −[p]×] per foot (its identity block is constant).
         # Index of each leg's columns of J (6, nv) in J.T's row-major entries: (k, 6, n_leg).
@@ -252,8 +291,16 @@ class LegController:
         self._neg_skew = np.zeros((3, 9))  # p @ _neg_skew = −[p]×, row-major
         self._neg_skew[2, 1], self._neg_skew[1, 2], self._neg_skew[2, 3] = 1.0, -1.0, -1.0
         self._neg_skew[0, 5], self._neg_skew[1, 6], self._neg_skew[0, 7] = 1.0, 1.0, -1.0
-        self._j_aug = np.zeros((k, 3, nl + 3))
-        self._j_aug[:, :, nl:] = self.gains.damping * np.eye(3)
+        # B = [[Jᵀ, y_leg], [λ I, 0]] (k, n_leg + 3, 4), so that one product [J | λ I] B gives
+        # [A | J y] with A = J Jᵀ + λ² I; J, Jᵀ and [J | λ I] are views of it.
+        self._b = np.zeros((k, nl + 3, 4))
+        self._b[:, nl:, :3] = self.gains.damping * np.eye(3)
+        self._j_leg_t = self._b[:, :nl, :3]  # (k, n_leg, 3)
+        self._j_leg = self._j_leg_t.transpose(0, 2, 1)  # (k, 3, n_leg)
+        self._j_aug = self._b[:, :, :3].transpose(0, 2, 1)  # (k, 3, n_leg + 3)
+        self._b_y = self._b[:, :nl, 3]  # (k, n_leg)
+        self._c = np.empty((k, 3, 4))
+        self._c_a, self._c_jy = self._c[:, :, :3], self._c[:, :, 3:]
         self._swing_pd = self.gains.pd("swing")
         self._zero_nv = np.zeros(nv)
         self._out_leg = self.leg_v - 6
@@ -363,56 +410,57 @@ class LegController:
         """
         t0 = time.perf_counter()
         model, data = self.model, self.data
-        k = self.n_feet
-        q = np.asarray(q, dtype=float)
-        v = np.asarray(v, dtype=float)
-        forces = np.asarray(forces, dtype=float).reshape(k, 3)
-        torso_torques = np.asarray(torso_torques, dtype=float)
-        # One scalar test of every input before any arithmetic (a NaN or ±inf anywhere makes the
-        # sum non-finite), so a bad input raises without numpy's warnings on the way.
-        if not math.isfinite(
-            sum(q.tolist())
-            + sum(v.tolist())
-            + sum(forces.ravel().tolist())
-            + sum(torso_torques.tolist())
-        ):
-            self._raise_non_finite(q, v, forces, torso_torques)
-        mask = np.asarray(stance, dtype=bool)
+        k, nq, f0 = self.n_feet, self.model.nq, self._f0
+        forces = np.asarray(forces, dtype=float)
+        if forces.shape != self._f_shape:
+            raise ConfigurationError(f"forces has shape {forces.shape}; expected ({k}, 3) [N]")
+        # z = [q, v, f, τ_torso, 0, 1]: one scalar test of every input before any arithmetic (a
+        # NaN or ±inf anywhere makes the sum non-finite), so a bad input raises without numpy's
+        # warnings on the way.
+        z = np.concatenate((q, v, forces.reshape(-1), torso_torques, self._zero_one))
+        if z.shape[0] != self._nz + 2:
+            raise ConfigurationError(
+                f"q, v, torso_torques of sizes {np.size(q)}, {np.size(v)}, "
+                f"{np.size(torso_torques)}; expected {nq}, {model.nv}, {self.robot.n_torso}"
+            )
+        if not math.isfinite(sum(z.tolist())):
+            self._raise_non_finite(*self._split(z))
+        q, v = z[:nq], z[nq:f0]
         if data is not self._views_of:
-            self._views = (data.M, data.nle, data.J)  # live: Pinocchio writes them in place
-            self._views_of = data
-        M, nle, J6 = self._views
+            self._bind(data)
+        m_flat, nle, J6, j_flat, foot_t = self._views
         # CRBA in the WORLD convention also leaves data.oMi and data.J (the joint Jacobians in
-        # {w}), so two Pinocchio calls give M (upper triangle), C v + G and every Jacobian.
+        # {w}), so two Pinocchio calls give M (upper triangle), C v + G and every Jacobian; one
+        # more places the frames, whose foot translations are live views (:meth:`_bind`).
         pin.crba(model, data, q, _WORLD)
         pin.nonLinearEffects(model, data, q, v)
-        place = pin.updateFramePlacement
-        feet = np.array([place(model, data, fid).translation for fid in self.frame_ids])
+        pin.updateFramePlacements(model, data)
+        feet = np.array(foot_t)
         x = self._x
-        x[:, :, 3:] = (feet @ self._neg_skew).reshape(k, 3, 3)
-        # (k, 3, n_leg), world-aligned: [I, −[p]×] times each leg's columns of J (k, 6, n_leg).
-        # Written into [J | λ I] (k, 3, n_leg + 3), so that one product is A = J Jᵀ + λ² I.
-        j_aug = self._j_aug
-        J_leg = np.matmul(x, J6.T.reshape(-1)[self._j_index], out=j_aug[:, :, : self.n_leg])
-        J_t = J_leg.transpose(0, 2, 1)
-        A = j_aug @ j_aug.transpose(0, 2, 1)  # (k, 3, 3): J⁺ = Jᵀ A⁻¹
+        x[:, :, 3:] = feet.dot(self._neg_skew).reshape(k, 3, 3)
+        # (k, 3, n_leg), world-aligned: [I, −[p]×] times each leg's columns of J (k, 6, n_leg),
+        # written into B's Jᵀ block.
+        np.matmul(x, j_flat[self._j_index], out=self._j_leg)
+        J_t = self._j_leg_t
         # PD accelerations of every leg and head/tail joint, shaped by their inertia: y = M_sel a.
-        M_sel = M.T.reshape(-1)[self._m_index]  # upper-triangle entries (column-major M)
-        M_sel *= self._m_block
-        y = M_sel @ (self._kq_ref - self._kqv @ np.concatenate((q, v)))
-        y_leg = y[: self._kn].reshape(k, self.n_leg, 1)
+        M_sel = m_flat[self._m_index]  # upper-triangle entries (column-major M)
+        if self._m_block is not None:
+            M_sel *= self._m_block
+        y = M_sel.dot(self._kz.dot(z))
         # The null-space posture term N M_ll a = y − Jᵀ A⁻¹ J y, so neither J⁺ nor N is formed:
-        # one batched solve of A against [J y | swing accelerations].
-        jy = J_leg @ y_leg
-        swing = swing or _NO_SWING
-        idx = [i for i in swing if not mask[i]] if swing else ()
+        # one product [J | λ I] B = [A | J y], one batched solve of A against J y (and the swing
+        # accelerations).
+        self._b_y[...] = y[: self._kn].reshape(k, self.n_leg)
+        np.matmul(self._j_aug, self._b, out=self._c)
+        A = self._c_a
+        idx = [i for i in swing if not stance[i]] if swing else ()
         if idx:
             rhs = np.zeros((k, 3, 2))
-            rhs[:, :, 0:1] = jy
+            rhs[:, :, 0:1] = self._c_jy
             pin.forwardKinematics(model, data, q, v, self._zero_nv)
             kp, kd = self._swing_pd
             for i in idx:
-                target = swing[i]
+                target = swing[i]  # type: ignore[index]
                 pos = np.asarray(target.position, dtype=float)
                 vel = np.asarray(target.velocity, dtype=float)
                 acc = np.asarray(target.acceleration, dtype=float)
@@ -428,24 +476,57 @@ class LegController:
             # Swing: M_ll J⁺ a_cmd = M_ll Jᵀ A⁻¹ a_cmd (zero for the other legs).
             y[: self._kn] += M_sel[: self._kn, : self._kn] @ (J_t @ sol[:, :, 1:2]).reshape(-1)
         else:
-            s = _solve(A, jy)  # (k, 3, 1)
-        # Stance: −Jᵀ f; posture: y − Jᵀ A⁻¹ J y; plus the bias rows h of every PD joint.
-        s += forces.reshape(k, 3, 1) * mask.reshape(k, 1, 1)
+            s = _solve(A, self._c_jy)  # (k, 3, 1)
+        # Stance: −Jᵀ f (the stance feet's rows of z, a swing foot's the trailing 0); posture:
+        # y − Jᵀ A⁻¹ J y; plus the bias rows h of every PD joint.
+        mask = np.asarray(stance, dtype=bool)
+        rows = self._force_rows.get(mask.tobytes())
+        s += z[self._stance_force_rows(mask) if rows is None else rows]
         tau = y + nle[self._sel_v]
-        tau[: self._kn] -= (J_t @ s).reshape(-1)
+        tau[: self._kn] -= np.matmul(J_t, s).reshape(-1)
         # Every joint is a PD joint or a torso joint: one gather puts them in velocity order.
-        full = np.concatenate((tau, torso_torques))[self._out_order]
+        full = np.concatenate((tau, z[self._nz - self.robot.n_torso : self._nz]))[self._out_order]
         if not math.isfinite(sum(full.tolist())):  # finite inputs: a singular leg Jacobian
-            self._raise_non_finite(q, v, forces, torso_torques)
-        clipped = np.minimum(np.maximum(full, self._neg_limit), self.effort_limit)
+            self._raise_non_finite(*self._split(z))
+        clipped = _clip(full, self._neg_limit, self.effort_limit)
         return LegCommand(
-            torques=clipped,
-            unclipped=full,
-            saturated=clipped != full,  # |τ| > limit (τ is finite)
-            leg_torques=clipped[self._out_leg],
-            foot_positions=feet,
-            elapsed=time.perf_counter() - t0,
+            clipped,
+            full,
+            clipped != full,  # saturated: |τ| > limit (τ is finite)
+            clipped[self._out_leg],
+            feet,
+            time.perf_counter() - t0,
         )
+
+    def _bind(self, data: pin.Data) -> None:
+        """Views of ``data`` that Pinocchio writes in place: M, nle, J and the foot translations.
+
+        M and J are column-major, so their transposes' flat views index M[r, c] as c · nv + r and
+        J[r, c] as c · 6 + r; ``data.oMf[f].translation`` is a view of the frame's placement.
+        """
+        foot_t = tuple(data.oMf[f].translation for f in self.frame_ids)
+        self._views = (data.M.T.reshape(-1), data.nle, data.J, data.J.T.reshape(-1), foot_t)
+        self._views_of = data
+
+    def _stance_force_rows(self, mask: np.ndarray) -> np.ndarray:
+        """Rows of z (k, 3, 1) holding each foot's force, or the trailing 0 for a swing foot.
+
+        Cached by the stance set (``mask.tobytes()``).
+        """
+        if mask.shape != (self.n_feet,):
+            raise ConfigurationError(
+                f"stance has shape {mask.shape}; expected ({self.n_feet},) booleans"
+            )
+        rows = self._f0 + np.arange(3 * self.n_feet).reshape(self.n_feet, 3, 1)
+        rows[~mask] = self._nz
+        self._force_rows[mask.tobytes()] = rows
+        return rows
+
+    def _split(self, z: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The parts of z (q, v, forces, torso torques), for the error message."""
+        nq, f0 = self.model.nq, self._f0
+        f1 = f0 + 3 * self.n_feet
+        return z[:nq], z[nq:f0], z[f0:f1].reshape(self.n_feet, 3), z[f1 : self._nz]
 
     @staticmethod
     def _raise_non_finite(*inputs: np.ndarray) -> None:
