@@ -39,6 +39,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -135,9 +136,11 @@ class SwingTarget:
     acceleration: np.ndarray
 
 
-@dataclass(frozen=True, slots=True)
-class LegCommand:
+class LegCommand(NamedTuple):
     """Joint torques of the whole robot for one control step.
+
+    A named tuple (immutable, and built in a third of a frozen dataclass's time: it is made
+    every control step).
 
     Attributes:
         torques: Every joint's torque after clipping, in Pinocchio's velocity order without the
@@ -261,10 +264,15 @@ class LegController:
         nt = robot.n_torso
         self._f0 = nq + nv
         self._nz = nq + nv + 3 * k + nt
+        # z ends with room for the PD joints' torques (n_sel,), written in place, so that one
+        # gather of z puts them and the torso torques in velocity order.
         self._kz = np.hstack(
             [-kq, -kv, np.zeros((n_sel, 3 * k + nt + 1)), (kq @ self.q_ref)[:, None]]
         )
-        self._zero_one = np.array([0.0, 1.0])
+        self._kz = np.hstack([self._kz, np.zeros((n_sel, n_sel))])
+        self._z_tail = np.r_[0.0, 1.0, np.zeros(n_sel)]
+        self._w0 = self._nz + 2  # the torques' slice of z
+        self._z_size = self._w0 + n_sel
         self._f_shape = (k, 3)
         self._force_rows: dict[bytes, np.ndarray] = {}
         # M[r, c] with r ≤ c (CRBA fills the upper triangle) is entry c · nv + r of M.T's rows.
@@ -310,8 +318,9 @@ class LegController:
                 f"the leg layer needs 1-DoF joints below the free flyer; {robot.name} has "
                 f"{nv - 6} joint velocities and {covered.size} leg, head/tail and torso joints"
             )
+        # Every joint is a PD joint (z's torque slice) or a torso joint (z's torso torques).
         self._out_order = np.empty(nv - 6, dtype=int)
-        self._out_order[covered] = np.arange(nv - 6)
+        self._out_order[covered] = np.r_[self._w0 + np.arange(n_sel), self._nz - nt + np.arange(nt)]
         self._neg_limit = -self.effort_limit
         self._views_of: pin.Data | None = None
         # For the LegMapping interface: the full model's 1-DoF joints in q/v order.
@@ -414,11 +423,11 @@ class LegController:
         forces = np.asarray(forces, dtype=float)
         if forces.shape != self._f_shape:
             raise ConfigurationError(f"forces has shape {forces.shape}; expected ({k}, 3) [N]")
-        # z = [q, v, f, τ_torso, 0, 1]: one scalar test of every input before any arithmetic (a
-        # NaN or ±inf anywhere makes the sum non-finite), so a bad input raises without numpy's
-        # warnings on the way.
-        z = np.concatenate((q, v, forces.reshape(-1), torso_torques, self._zero_one))
-        if z.shape[0] != self._nz + 2:
+        # z = [q, v, f, τ_torso, 0, 1, room for torques]: one scalar test of every input before
+        # any arithmetic (a NaN or ±inf anywhere makes the sum non-finite), so a bad input raises
+        # without numpy's warnings on the way.
+        z = np.concatenate((q, v, forces.reshape(-1), torso_torques, self._z_tail))
+        if z.shape[0] != self._z_size:
             raise ConfigurationError(
                 f"q, v, torso_torques of sizes {np.size(q)}, {np.size(v)}, "
                 f"{np.size(torso_torques)}; expected {nq}, {model.nv}, {self.robot.n_torso}"
@@ -446,7 +455,9 @@ class LegController:
         M_sel = m_flat[self._m_index]  # upper-triangle entries (column-major M)
         if self._m_block is not None:
             M_sel *= self._m_block
-        y = M_sel.dot(self._kz.dot(z))
+        w0 = self._w0
+        y = z[w0:]  # the PD joints' torques, built in place: M_sel a, then + h − Jᵀ s
+        M_sel.dot(self._kz.dot(z), out=y)
         # The null-space posture term N M_ll a = y − Jᵀ A⁻¹ J y, so neither J⁺ nor N is formed:
         # one product [J | λ I] B = [A | J y], one batched solve of A against J y (and the swing
         # accelerations).
@@ -482,10 +493,9 @@ class LegController:
         mask = np.asarray(stance, dtype=bool)
         rows = self._force_rows.get(mask.tobytes())
         s += z[self._stance_force_rows(mask) if rows is None else rows]
-        tau = y + nle[self._sel_v]
-        tau[: self._kn] -= np.matmul(J_t, s).reshape(-1)
-        # Every joint is a PD joint or a torso joint: one gather puts them in velocity order.
-        full = np.concatenate((tau, z[self._nz - self.robot.n_torso : self._nz]))[self._out_order]
+        y += nle[self._sel_v]
+        y[: self._kn] -= np.matmul(J_t, s).reshape(-1)
+        full = z[self._out_order]  # PD joints' and torso torques in velocity order
         if not math.isfinite(sum(full.tolist())):  # finite inputs: a singular leg Jacobian
             self._raise_non_finite(*self._split(z))
         clipped = _clip(full, self._neg_limit, self.effort_limit)
