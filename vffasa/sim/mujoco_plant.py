@@ -26,6 +26,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -59,12 +60,13 @@ class MuJoCoPush:
 _EFC_OFFSETS = np.arange(3)
 #: The contact frame's normal row, in contact-frame coordinates.
 _E0 = np.array([1.0, 0.0, 0.0])
-_ONES3 = np.ones(3)
 
 
-@dataclass(frozen=True, slots=True)
-class FootContacts:
+class FootContacts(NamedTuple):
     """The feet's contact with the ground after one MuJoCo step.
+
+    A named tuple (immutable, and built in a third of a frozen dataclass's time: it is made
+    every step).
 
     Attributes:
         in_contact: Whether each foot touches the ground (n_feet,).
@@ -165,12 +167,20 @@ class MuJoCoPlant:
         self._push_body: dict[str | None, int] = {}
         self._pushed = False
         self._sites = np.array(self.mj.foot_sites, dtype=int)
+        # Views of MuJoCo's buffers, which live as long as the MjData (read each step).
+        self._site_xpos = self.data.site_xpos
+        self._sensordata = self.data.sensordata
         self._up = np.array([0.0, 0.0, 1.0])
         self._last_positions = np.array(self.data.site_xpos[self._sites])
         mujoco.mj_kinematics(self.model, self.data)
         #: The ground plane's unit normal in {w} (its z axis; +z on flat ground).
         self._plane_normal = np.array(self.data.geom_xmat[ground].reshape(3, 3)[:, 2])
         self._normal_rows = np.array([self._up, self._plane_normal])
+        self._plane_normal_xyz = tuple(self._plane_normal.tolist())
+        self._flat = bool(np.array_equal(self._plane_normal, self._up))
+        self._normal_rows.flags.writeable = False
+        self._up_normals = np.tile(self._up, (self.n_feet, 1))
+        self._up_normals.flags.writeable = False
         self._normals_of: dict[bytes, np.ndarray] = {}
         self.kinematics = LegKinematics(robot)
         self.contacts = self._read_contacts()
@@ -317,28 +327,57 @@ class MuJoCoPlant:
         """:meth:`_read_contacts` on a plane, from the foot geoms' contact sensors."""
         d = self.data
         # (n_feet, 4): each foot's number of ground contacts and the ground's net force on it.
-        acc = self._sensor_sum @ d.sensordata[self._sensor_rows].reshape(-1, 4)
-        found = acc[:, 0]
+        acc = self._sensor_sum.dot(self._sensordata[self._sensor_rows].reshape(-1, 4))
         forces = acc[:, 1:]
+        rows = acc.tolist()
+        nx, ny, nz = self._plane_normal_xyz
+        thr = self.contact_threshold
+        if self._flat:  # the plane's normal is +z: the same with or without contact
+            normals = self._up_normals
+        else:
+            touching = acc[:, 0] > 0.0
+            key = touching.tobytes()
+            cached = self._normals_of.get(key)
+            if cached is None:  # each foot: the plane's normal, or +z without contact
+                cached = self._normal_rows[touching.view(np.uint8)]
+                cached.flags.writeable = False
+                self._normals_of[key] = cached
+            normals = cached
+        positions = self._site_xpos[self._sites]
+        # Slip: the foot frames' displacement over the step, tangential to the plane (feet out
+        # of contact have speed 0 whatever their normal), per foot in scalar arithmetic (the
+        # same IEEE operations as the array form, for 4 feet in a fraction of its calls).
+        contact: list[bool] = []
+        speed: list[float] = []
+        slipping: list[bool] = []
+        found = 0.0
+        slip, inv_dt = self.slip_speed, self._inv_dt
+        for (count, fx, fy, fz), (sx, sy, sz) in zip(
+            rows, (positions - self._last_positions).tolist(), strict=True
+        ):
+            found += count
+            touch = fx * nx + fy * ny + fz * nz > thr
+            contact.append(touch)
+            if touch:
+                sn = sx * nx + sy * ny + sz * nz
+                tx, ty, tz = sx - sn * nx, sy - sn * ny, sz - sn * nz
+                v = math.sqrt(tx * tx + ty * ty + tz * tz) * inv_dt
+            else:
+                v = 0.0
+            speed.append(v)
+            slipping.append(touch and v > slip)
+        self._last_positions = positions
         # Robot geoms collide with the ground only (contype/conaffinity), so every contact
         # that is not a foot's is another body part on the ground.
-        other = int(d.ncon) - int(sum(found.tolist()))
-        touching = found > 0.0
-        n = self._plane_normal
-        key = touching.tobytes()
-        normals = self._normals_of.get(key)
-        if normals is None:  # each foot: the plane's normal, or +z without contact (read-only)
-            normals = self._normal_rows[touching.view(np.uint8)]
-            normals.flags.writeable = False
-            self._normals_of[key] = normals
-        in_contact = forces @ n > self.contact_threshold
-        positions = d.site_xpos[self._sites]
-        # Slip: the foot frames' displacement over the step, tangential to the plane (feet out
-        # of contact have speed 0 whatever their normal).
-        step = positions - self._last_positions
-        step -= (step @ n)[:, None] * n
-        speed = np.sqrt(np.square(step) @ _ONES3) * self._inv_dt * in_contact
-        return self._foot_contacts(in_contact, forces, normals, positions, speed, other)
+        return FootContacts(
+            np.array(contact),
+            forces,
+            normals,
+            positions,
+            np.array(speed),
+            np.array(slipping),
+            int(d.ncon) - int(found),
+        )
 
     def _foot_contacts(
         self,
