@@ -41,7 +41,8 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -334,8 +335,7 @@ def _gait_start(gait: CrawlPlan, height: float) -> float:
     return end
 
 
-@dataclass(frozen=True, slots=True)
-class _Feet:
+class _Feet(NamedTuple):
     """The stance set the allocator saw and the measured foot points, for the recorder."""
 
     stance: np.ndarray
