@@ -187,6 +187,7 @@ def test_bench_plant_mujoco_quick_runs_and_its_parts_add_up() -> None:
         assert p["sim_time_s"] == pytest.approx(0.5, abs=0.003)
         assert p["realtime_factor"] == pytest.approx(p["sim_time_s"] / p["wall_s"])
         assert p["cpu_s"] > 0
+        assert p["wall_s"] == min(p["repeats"]["wall_s"])  # the fastest of the repeats
     mj = res["plants"]["mujoco"]
     assert 0 < mj["leg_median_us"] < mj["step_median_us"]
     assert 0 < res["leg_share_pct"] < 100

@@ -10,10 +10,15 @@ MuJoCo → Pinocchio, the control step (dynamics, controller, allocator) and the
 Also measured in the same process, on the same 4-s VF-FASA + QP run:
 
 * **real-time factor** on each plant (simulated time over wall time of the whole run, and over
-  its CPU time — the CPU figure is the one that survives a loaded machine) and their ratio
-  ``rtf_ratio`` = MuJoCo's / the rigid plant's (target ≥ 0.5);
+  its CPU time) and their ratio ``rtf_ratio`` = MuJoCo's / the rigid plant's (target ≥ 0.5);
 * **leg layer share** of the MuJoCo control step, ``leg_share_pct`` = Σ leg time / Σ step time
   (target ≤ 25 %), and the medians of the leg layer, the step and one ``mj_step`` [µs].
+
+These come from ``repeats`` (default 3) runs on each plant, interleaved (rigid, MuJoCo, rigid,
+...; the controller table's VF-FASA + QP MuJoCo run is the first MuJoCo one), and each plant's
+figures are those of its fastest run — the least disturbed, as ``timeit`` reports the best of
+its repeats: on a machine shared with other jobs a single pair swings the ratio by ±0.15 with
+whatever ran beside each run. Every repeat's wall and CPU time is in ``plants[...]["repeats"]``.
 """
 
 from __future__ import annotations
@@ -29,14 +34,16 @@ import numpy as np
 from vffasa.allocation import make_allocator
 from vffasa.bench import CONTROLLER_ORDER, WARMUP, machine_info, machine_line
 from vffasa.controllers import make_controller
-from vffasa.errors import PhysicalInertiaWarning
+from vffasa.errors import ConfigurationError, PhysicalInertiaWarning
 from vffasa.experiment import allocator_mu, build_robot
 from vffasa.metrics import step_time_stats
 from vffasa.sim import make_scenario, simulate
 
-__all__ = ["MUJOCO_BENCH_ROBOT", "format_mujoco_table", "run_mujoco_bench"]
+__all__ = ["MUJOCO_BENCH_ROBOT", "REPEATS", "format_mujoco_table", "run_mujoco_bench"]
 
 MUJOCO_BENCH_ROBOT = "crocodile-full"
+#: VF-FASA + QP runs on each plant behind the real-time factors and the leg share.
+REPEATS = 3
 _MU = 0.5
 
 
@@ -68,6 +75,7 @@ def run_mujoco_bench(
     noise: str = "low",
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
+    repeats: int | None = None,
 ) -> dict[str, Any]:
     """Measure everything ``vffasa bench --plant mujoco`` reports (module docstring).
 
@@ -77,11 +85,19 @@ def run_mujoco_bench(
         noise: Noise level of the runs.
         seed: Noise seed.
         progress: Called with a short label after each run.
+        repeats: VF-FASA + QP runs on each plant for the real-time factors and the leg share
+            (default 3; 1 with ``quick``).
+
+    Raises:
+        ConfigurationError: ``repeats`` < 1.
 
     Returns:
         A JSON-serializable dict.
     """
     note = progress or (lambda _label: None)
+    n_rep = (1 if quick else REPEATS) if repeats is None else int(repeats)
+    if n_rep < 1:
+        raise ConfigurationError(f"repeats = {repeats}; expected >= 1")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalInertiaWarning)
         robot = build_robot(MUJOCO_BENCH_ROBOT)
@@ -91,7 +107,7 @@ def run_mujoco_bench(
         [("vf-fasa", "qp")] if quick else [(c, a) for c in CONTROLLER_ORDER for a in ("qp", "pinv")]
     )
     rows: dict[str, dict[str, Any]] = {}
-    plants: dict[str, dict[str, Any]] = {}
+    timed: dict[str, list[tuple[Any, float, float]]] = {"mujoco": [], "rigid": []}
     for name, allocator in runs:
         run, wall, cpu = _run(robot, name, allocator, scenario, "mujoco", noise, seed)
         a = run.arrays
@@ -100,20 +116,25 @@ def run_mujoco_bench(
         row["leg_median_us"] = float(np.nanmedian(a["leg_time"][WARMUP:]) * 1e6)
         rows[f"{name}/{allocator}"] = row
         if name == "vf-fasa" and allocator == "qp":
-            plants["mujoco"] = _realtime(run, wall, cpu)
-            plants["mujoco"].update(
-                leg_share_pct=float(100.0 * np.nansum(a["leg_time"]) / np.nansum(a["step_time"])),
-                leg_median_us=row["leg_median_us"],
-                step_median_us=row["median_us"],
-                mj_step_median_us=float(np.nanmedian(a["mj_time"][WARMUP:]) * 1e6),
-            )
+            timed["mujoco"].append((run, wall, cpu))
         note(f"mujoco {name}/{allocator}")
-    run, wall, cpu = _run(robot, "vf-fasa", "qp", scenario, "rigid", noise, seed)
-    plants["rigid"] = _realtime(run, wall, cpu)
+    for i in range(n_rep):  # interleaved: rigid, MuJoCo, rigid, ... (the first MuJoCo ran above)
+        for plant in ("rigid", "mujoco") if i < n_rep - 1 else ("rigid",):
+            timed[plant].append(_run(robot, "vf-fasa", "qp", scenario, plant, noise, seed))
+            note(f"{plant} vf-fasa/qp")
+    plants = {plant: _fastest(timed[plant]) for plant in ("mujoco", "rigid")}
+    run = min(timed["mujoco"], key=lambda r: r[1])[0]
+    a = run.arrays
+    plants["mujoco"].update(
+        leg_share_pct=float(100.0 * np.nansum(a["leg_time"]) / np.nansum(a["step_time"])),
+        leg_median_us=float(np.nanmedian(a["leg_time"][WARMUP:]) * 1e6),
+        step_median_us=step_time_stats(a["step_time"], WARMUP)["median_us"],
+        mj_step_median_us=float(np.nanmedian(a["mj_time"][WARMUP:]) * 1e6),
+    )
+    run = min(timed["rigid"], key=lambda r: r[1])[0]
     plants["rigid"]["step_median_us"] = step_time_stats(run.arrays["step_time"], WARMUP)[
         "median_us"
     ]
-    note("rigid vf-fasa/qp")
     mj, rg = plants["mujoco"], plants["rigid"]
     return {
         "plant": "mujoco",
@@ -132,9 +153,18 @@ def run_mujoco_bench(
             "seed": seed,
             "warmup_steps": WARMUP,
             "quick": quick,
+            "repeats": n_rep,
         },
         "machine": machine_info(),
     }
+
+
+def _fastest(timed: list[tuple[Any, float, float]]) -> dict[str, Any]:
+    """:func:`_realtime` of the fastest (by wall time) of a plant's repeats, with all of them."""
+    run, wall, cpu = min(timed, key=lambda r: r[1])
+    out = _realtime(run, wall, cpu)
+    out["repeats"] = {"wall_s": [r[1] for r in timed], "cpu_s": [r[2] for r in timed]}
+    return out
 
 
 def _realtime(run: Any, wall: float, cpu: float) -> dict[str, Any]:
@@ -168,7 +198,7 @@ def format_mujoco_table(res: dict[str, Any]) -> str:
     mj, rg = res["plants"]["mujoco"], res["plants"]["rigid"]
     lines += [
         "",
-        "VF-FASA + QP, one run on each plant:",
+        f"VF-FASA + QP, the fastest of {s['repeats']} interleaved runs on each plant:",
         f"  real-time factor: MuJoCo {mj['realtime_factor']:.2f} "
         f"(CPU {mj['realtime_factor_cpu']:.2f}),"
         f" rigid {rg['realtime_factor']:.2f} (CPU {rg['realtime_factor_cpu']:.2f}); MuJoCo / rigid "

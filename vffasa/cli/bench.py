@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from vffasa.bench import CONTROLLER_ORDER, SCALING_SIZES, format_table, run_bench
-from vffasa.bench_mujoco import format_mujoco_table, run_mujoco_bench
+from vffasa.bench_mujoco import REPEATS, format_mujoco_table, run_mujoco_bench
 from vffasa.cli import _types as ct
 from vffasa.cli._common import add_observer_arguments, run_standalone
 from vffasa.errors import VFFASAError
@@ -55,7 +55,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if mujoco and args.observer != "none":
         raise VFFASAError("--observer is timed with --plant rigid (the floor is the rigid bench's)")
     if mujoco:
-        total = (1 if args.quick else 2 * len(CONTROLLER_ORDER)) + 1
+        total = 2 if args.quick else 2 * len(CONTROLLER_ORDER) + 2 * REPEATS - 1
     else:
         total = 2 * len(CONTROLLER_ORDER) + len(SCALING_SIZES)
     bar = ProgressBar(total, "bench", enabled=not args.no_progress)
