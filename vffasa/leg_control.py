@@ -263,6 +263,7 @@ class LegController:
         kv[np.arange(n_sel), sel_v] = kd
         nt = robot.n_torso
         self._f0 = nq + nv
+        self._nq = nq
         self._nz = nq + nv + 3 * k + nt
         # z ends with room for the PD joints' torques (n_sel,), written in place, so that one
         # gather of z puts them and the torso torques in velocity order.
@@ -419,7 +420,7 @@ class LegController:
         """
         t0 = time.perf_counter()
         model, data = self.model, self.data
-        k, nq, f0 = self.n_feet, self.model.nq, self._f0
+        k, nq, f0 = self.n_feet, self._nq, self._f0
         forces = np.asarray(forces, dtype=float)
         if forces.shape != self._f_shape:
             raise ConfigurationError(f"forces has shape {forces.shape}; expected ({k}, 3) [N]")
