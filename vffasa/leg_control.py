@@ -26,11 +26,16 @@ Every joint torque is then clipped at the URDF's effort limit; :attr:`LegCommand
 which were (the plant only ever sees what an actuator can give).
 
 Cost: everything fixed by the model, the gains and the posture is built once in the constructor
-(index maps, the gains as one (n_pd, nq + nv) matrix, the block mask of the legs' inertia, the
-[J | λI] buffer), so a step is two Pinocchio calls — CRBA in the WORLD convention, which also
-leaves the joint placements and Jacobians in {w}, and the bias forces — four frame placements,
-and ~20 numpy operations on stacked (n_feet, ...) arrays (one batched LAPACK solve), the same
-count for any number of legs. The legs must have equal joint counts.
+(index maps, the PD gains as one matrix on the stacked inputs, the gather of the legs' inertia
+blocks, the [[Jᵀ, y], [λI, 0]] buffer, live views of Pinocchio's M, J, nle and foot placements),
+so a step is three Pinocchio calls — CRBA in the WORLD convention, which also leaves the joint
+placements and Jacobians in {w}, the bias forces, and the frame placements — and ~20 numpy
+operations on stacked (n_feet, ...) arrays (one batched LAPACK solve), the same count for any
+number of legs: the inputs are one vector z = [q, v, f, τ_torso, 0, 1, τ_pd] (one finiteness
+test; the PD accelerations are one product with it; a swing foot's force row reads its 0; the
+PD joints' torques are built in its tail, so one gather of z orders every joint's torque). The
+legs must have equal joint counts. On the 2-core Xeon here one call costs ~26 µs in a tight
+loop (35 µs before these measures; ``bench --plant mujoco`` measures it inside the loop).
 """
 
 from __future__ import annotations
