@@ -428,17 +428,7 @@ class MomentumObserver:
         np.dot(M, v - last[1], out=x_row)
         u_row[...] = u
         _, _, _, w0, w1, w2, *_ = v.tolist()
-        x0, x1, x2, y0, y1, y2, *_ = rho_row.tolist()
-        _SIX.pack_into(
-            self._rows_mem,
-            self._srho_offset,
-            w1 * x2 - w2 * x1,
-            w2 * x0 - w0 * x2,
-            w0 * x1 - w1 * x0,
-            w1 * y2 - w2 * y1,
-            w2 * y0 - w0 * y2,
-            w0 * y1 - w1 * y0,
-        )  # row 5 = Ŝρ, written as six doubles (a slice assignment costs twice as much)
+        _pack_srho(self._rows_mem, self._srho_offset, w0, w1, w2, rho_row)  # row 5 = Ŝρ
         coef = self._coef
         if self._coef_vector:
             rho = coef.dot(self._rows)
@@ -446,9 +436,20 @@ class MomentumObserver:
             rho = (coef * self._rows).sum(axis=0)
         else:
             rho = self._rotated_gain(dynamics.rotation, self._rows)
+        return self._keep(rho, dynamics.rotation, rho_row, M, v, u)
+
+    def _keep(
+        self,
+        rho: np.ndarray,
+        R: np.ndarray,
+        rho_row: np.ndarray,
+        M: np.ndarray,
+        v: np.ndarray,
+        u: np.ndarray,
+    ) -> DisturbanceEstimate:
+        """Clip ρ into the bound, keep it and this tick's M, v for the next update."""
         n2 = rho.dot(rho)
         clipped = False
-        R = dynamics.rotation
         if not n2 <= self._bmin2:  # else inside the ball of radius min(b): inside the box
             if not math.isfinite(n2):
                 raise ObserverError(self._bad_input(u))
@@ -459,7 +460,7 @@ class MomentumObserver:
                 rho = _to_pinocchio(R, r)
                 clipped = True
         rho_row[...] = rho
-        self._parity = 1 - par
+        self._parity = 1 - self._parity
         self._last = (M, v)
         self._R = R
         self._d_hat = rho
@@ -549,35 +550,8 @@ class MomentumObserver:
         np.subtract(v, last[1], out=self._dv_col)
         np.dot(M, self._dvc, out=mvc)  # [M Δv, M c]
         u_row[...] = u
-        x0, x1, x2, y0, y1, y2, *_ = rho_row.tolist()
-        _SIX.pack_into(
-            self._dflat_mem,
-            self._dsrho_offset,
-            w1 * x2 - w2 * x1,
-            w2 * x0 - w0 * x2,
-            w0 * x1 - w1 * x0,
-            w1 * y2 - w2 * y1,
-            w2 * y0 - w0 * y2,
-            w0 * y1 - w1 * y0,
-        )
-        rho = self._gain.dot(self._dflat)
-        n2 = rho.dot(rho)
-        clipped = False
-        if not n2 <= self._bmin2:
-            if not math.isfinite(n2):
-                raise ObserverError(self._bad_input(u))
-            r = _to_paper(R, rho)
-            b = self._bound
-            if not (abs(r) <= b).all():
-                np.clip(r, -b, b, out=r)
-                rho = _to_pinocchio(R, r)
-                clipped = True
-        rho_row[...] = rho
-        self._parity = 1 - par
-        self._last = (M, v)
-        self._R = R
-        self._d_hat = rho
-        return DisturbanceEstimate(rho, R, self._bound, clipped, "updated")
+        _pack_srho(self._dflat_mem, self._dsrho_offset, w0, w1, w2, rho_row)
+        return self._keep(self._gain.dot(self._dflat), R, rho_row, M, v, u)
 
     def _start_diagonal(self, dyn: Dynamics) -> None:
         _, _, n_even, n_odd, rho_row = self._dviews
@@ -620,6 +594,26 @@ class MomentumObserver:
             "diagonal_inertia": self.diagonal_inertia,
             "limits": self.limits.as_dict(),
         }
+
+
+def _pack_srho(
+    mem: memoryview, offset: int, w0: float, w1: float, w2: float, rho: np.ndarray
+) -> None:
+    """Write Ŝρ = ([ω]× ρ_lin, [ω]× ρ_ang) as six doubles at ``offset`` of ``mem``.
+
+    (A slice assignment of the same six values costs about twice as much.)
+    """
+    x0, x1, x2, y0, y1, y2, *_ = rho.tolist()
+    _SIX.pack_into(
+        mem,
+        offset,
+        w1 * x2 - w2 * x1,
+        w2 * x0 - w0 * x2,
+        w0 * x1 - w1 * x0,
+        w1 * y2 - w2 * y1,
+        w2 * y0 - w0 * y2,
+        w0 * y1 - w1 * y0,
+    )
 
 
 def _to_paper(R: np.ndarray, x: np.ndarray) -> np.ndarray:
