@@ -47,6 +47,25 @@ def test_short_section_has_both_plants_rows_and_logs_carry_the_weight(tmp_path):
     assert "leg_share_pct" not in pm["runs"]["rigid"]["vf-fasa/qp"]
 
 
+def test_section_flags_the_paper_models_limit_cycle_on_mujoco(tmp_path):
+    """0.9-s QP runs with the paper's diagonal model and with the full M on both plants: only
+    the diagonal model on MuJoCo is in a Nyquist-frequency limit cycle (its 500-Hz loop's
+    alternating eigenvalue leaves the unit circle there, ``tests/test_nyquist_oscillation.py``),
+    and the section says so beside the table's share."""
+    rows = ["vf-fasa/qp", "vf-fasa-full-m/qp"]
+    specs = plant_specs(seed=0, duration=0.9, rows=rows, faults=False, crawl_cycles=None)
+    pm = plant_metrics([run_plant_job(s, str(plant_log_path(tmp_path, s))) for s in specs])
+    osc = {(p, r): pm["runs"][p][r]["nyquist_oscillation"] for p in PLANTS for r in rows}
+    assert osc[("mujoco", "vf-fasa/qp")]["nyquist_share"] > 0.9  # the limit cycle
+    assert not osc[("mujoco", "vf-fasa-full-m/qp")]["detected"]
+    assert not osc[("rigid", "vf-fasa-full-m/qp")]["detected"]
+    # On the rigid plant the same mode is stable (z = −0.64): excited by the low noise only.
+    assert osc[("rigid", "vf-fasa/qp")]["nyquist_share"] < 0.8
+    text = render_plant_section(pm)
+    assert f"- {ROWS['vf-fasa/qp'][0]} on MuJoCo: the command oscillates at the Nyquist" in text
+    assert "(oscillates)" in text
+
+
 @pytest.mark.slow
 def test_default_section_runs_every_row_on_both_plants(tmp_path):
     """The default set: every row, the fault runs and the crawl, on both plants."""

@@ -347,6 +347,18 @@ def _differences(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
                 f"- {ROWS[row][0]}: the QP is relaxed (demand outside the cones) in "
                 f"{_f(ra, 2)} % of the rigid plant's steps and {_f(rb, 2)} % of MuJoCo's."
             )
+        for plant, m in (("MuJoCo", m_m), ("the rigid plant", m_r)):
+            osc = m.get("nyquist_oscillation") or {}
+            if osc.get("detected"):
+                lines.append(
+                    f"- {ROWS[row][0]} on {plant}: the command oscillates at the Nyquist "
+                    f"frequency ({_f(100 * osc['nyquist_share'])} % of the {osc['channel']} "
+                    f"channel's power, ±{_f(osc['amplitude'])} per tick), which the run's status "
+                    "does not show: a limit cycle, or a lightly damped alternating mode excited "
+                    "by the noise. The paper's diagonal model over-counts the yaw–torso inertia "
+                    "and its 500-Hz loop has an eigenvalue near −1 "
+                    "(`docs/nyquist-oscillation.md`)."
+                )
     w = [
         m.get("weight_ratio")
         for plant in PLANTS
@@ -395,6 +407,15 @@ def _fault_crawl_differences(pm: Mapping[str, Any]) -> list[str]:
     return lines
 
 
+def _nyquist_cell(m: Mapping[str, Any]) -> str:
+    """The run's Nyquist-band share of û (:mod:`vffasa.nyquist_oscillation`), marked if flagged."""
+    osc = m.get("nyquist_oscillation") or {}
+    share = osc.get("nyquist_share")
+    if share is None:
+        return "—"
+    return f"**{share:.2f} (oscillates)**" if osc.get("detected") else f"{share:.2f}"
+
+
 def render_plant_section(pm: Mapping[str, Any]) -> str:
     """The report's section: rigid vs MuJoCo side by side."""
     runs = pm["runs"]
@@ -421,8 +442,8 @@ def render_plant_section(pm: Mapping[str, Any]) -> str:
             f"one seed and a {s['crawl_cycles']}-cycle crawl.",
         ]
     head = "| run | plant | state | " + " | ".join(c[0] for c in _COLUMNS)
-    head += " | relaxed [%] | Σf_z / m g before the push | max slip [mm] |"
-    lines += ["", head, "|" + " --- |" * (len(_COLUMNS) + 6)]
+    head += " | relaxed [%] | Σf_z / m g before the push | max slip [mm] | Nyquist share |"
+    lines += ["", head, "|" + " --- |" * (len(_COLUMNS) + 7)]
     for row, (label, *_rest) in ROWS.items():
         for plant in PLANTS:
             m = runs[plant].get(row)
@@ -433,7 +454,7 @@ def render_plant_section(pm: Mapping[str, Any]) -> str:
                 f"| {label} | {plant} | {_state(m)} | "
                 + " | ".join(cells)
                 + f" | {_f(m.get('relaxed_pct'), 2)} | {_f(m.get('weight_ratio'))} "
-                f"| {_f(m.get('max_slip_mm'))} |"
+                f"| {_f(m.get('max_slip_mm'))} | {_nyquist_cell(m)} |"
             )
     fault = pm.get("fault") or {}
     if fault:
