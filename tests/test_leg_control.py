@@ -11,6 +11,7 @@ import pytest
 import vffasa
 from vffasa.errors import ConfigurationError
 from vffasa.leg_control import LegController, LegGains, SwingTarget
+from vffasa.legs import LegKinematics
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -192,3 +193,95 @@ def test_every_non_finite_input_entry_is_refused_by_name() -> None:
     for label, (q, v, f, t) in cases:
         with pytest.raises(ConfigurationError, match=f"input {label} is not finite"):
             lc.command(q, v, swing, f, t)
+
+
+def _reference_torques(
+    robot: vffasa.Robot,
+    lc: LegController,
+    q: np.ndarray,
+    v: np.ndarray,
+    stance: np.ndarray,
+    forces: np.ndarray,
+    torso: np.ndarray,
+    swing: dict[int, SwingTarget],
+) -> np.ndarray:
+    """The module docstring's equations leg by leg, with dense linear algebra (no batching).
+
+    Pinocchio's public API only: the symmetric CRBA, nle, LWA frame Jacobians and the frame's
+    classical acceleration at v̇ = 0 (J̇ v); J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ and N = I − J⁺ J formed.
+    """
+    model = robot.full_model
+    data = model.createData()
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    h = pin.nonLinearEffects(model, data, q, v)
+    pin.computeJointJacobians(model, data, q)
+    pin.framesForwardKinematics(model, data, q)
+    q_ref = robot.reference_configuration
+    g = lc.gains
+    kp_p, kd_p = g.pd("posture")
+    kp_j, kd_j = g.pd("joint")
+    kp_s, kd_s = g.pd("swing")
+    tau = np.full(model.nv, np.nan)
+    for i, leg in enumerate(LegKinematics(robot).legs):
+        iv, iq = leg.idx_v, leg.idx_q
+        J6 = pin.getFrameJacobian(model, data, leg.frame_id, LWA)
+        J = J6[:3, iv]
+        J_pinv = J.T @ np.linalg.inv(J @ J.T + g.damping**2 * np.eye(3))
+        N = np.eye(len(iv)) - J_pinv @ J
+        M_ll = M[np.ix_(iv, iv)]
+        t = h[iv] + N @ M_ll @ (kp_p * (q_ref[iq] - q[iq]) - kd_p * v[iv])
+        if stance[i]:
+            t -= J.T @ forces[i]
+        elif i in swing:
+            target = swing[i]
+            p = data.oMf[leg.frame_id].translation.copy()
+            p_dot = J6[:3] @ v
+            d2 = model.createData()
+            pin.forwardKinematics(model, d2, q, v, np.zeros(model.nv))
+            drift = pin.getFrameClassicalAcceleration(model, d2, leg.frame_id, LWA).linear
+            a_cmd = (
+                target.acceleration
+                + kp_s * (target.position - p)
+                + kd_s * (target.velocity - p_dot)
+                - drift
+            )
+            t += M_ll @ J_pinv @ a_cmd
+        tau[iv] = t
+    torso_ids = [model.getJointId(n) for n in robot.torso_joints]
+    for n, jid in zip(robot.torso_joints, torso_ids, strict=True):
+        tau[model.joints[jid].idx_v] = torso[robot.torso_joints.index(n)]
+    for j in range(2, model.njoints):
+        iv, iq = model.joints[j].idx_v, model.joints[j].idx_q
+        if np.isnan(tau[iv]):  # neither leg nor torso: PD on its own inertia plus its bias row
+            tau[iv] = M[iv, iv] * (kp_j * (q_ref[iq] - q[iq]) - kd_j * v[iv]) + h[iv]
+    assert not np.isnan(tau[6:]).any()
+    return tau[6:]
+
+
+@pytest.mark.parametrize("name", ["crocodile-full", "solo12"])
+def test_torques_equal_the_equations_leg_by_leg(name: str) -> None:
+    """Random states, stance sets and swing targets: the batched layer equals a per-leg loop."""
+    robot = vffasa.robots.load(name)
+    lc = LegController(robot)
+    model = robot.full_model
+    rng = np.random.default_rng(7)
+    k = lc.n_feet
+    for trial in range(12):
+        q = robot.reference_configuration.copy()
+        q[2] = 0.3
+        q[3:7] = pin.Quaternion(pin.exp3(0.2 * rng.normal(size=3))).coeffs()
+        q[7:] += 0.2 * rng.normal(size=model.nq - 7)
+        v = rng.normal(size=model.nv)
+        stance = rng.random(k) < 0.6
+        stance[trial % k] = True
+        forces = rng.normal(size=(k, 3)) * 20.0
+        torso = rng.normal(size=robot.n_torso)
+        swing = {
+            i: SwingTarget(rng.normal(size=3) * 0.2, rng.normal(size=3), rng.normal(size=3))
+            for i in range(k)
+            if rng.random() < 0.7  # some swing feet have no target: posture only
+        }
+        cmd = lc.command(q, v, stance, forces, torso, swing)
+        ref = _reference_torques(robot, lc, q, v, stance, forces, torso, swing)
+        np.testing.assert_allclose(cmd.unclipped, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
