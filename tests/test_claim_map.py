@@ -229,8 +229,6 @@ def test_mujoco_row_rule_and_outputs_on_hand_made_metrics(tmp_path) -> None:
     assert [c.condition.key for c in result.cells] == [
         "qp/diagonal/100N/mu=0.5@mujoco",
         "qp/diagonal/100N/mu=1@mujoco",
-        "qp/full/100N/mu=0.5@mujoco",
-        "qp/full/100N/mu=1@mujoco",
     ]
     for cell in result.cells:  # the same seeds' verdicts as on the rigid plant's hand-made cell
         assert cell.complete and cell.counts["faster_standing_than_mfpd_and_vfmpc"] == 4

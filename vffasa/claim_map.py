@@ -223,20 +223,21 @@ FULL = ClaimGrid(mus=(0.5, 0.6, 0.7, 0.8, 1.0, IDEAL), pushes_n=(50.0, 75.0, 100
 #: The compact slice of the default ``vffasa reproduce``.
 COMPACT = ClaimGrid(mus=(0.5, 0.7, 1.0, IDEAL), pushes_n=(100.0,), seeds=(0,))
 #: The MuJoCo row of the full map: ``crocodile-full`` on MuJoCo at μ = 0.5 and 1.0 with a 100-N
-#: push, the QP (the baselines of the plant comparison, :mod:`vffasa.reproduce_mujoco`, run with
-#: the QP), 5 seeds, the paper's controller model and the full one: on MuJoCo at 500 Hz the
-#: paper's diagonal model is in a Nyquist-frequency limit cycle (``docs/nyquist-oscillation.md``),
-#: so the full model's row shows whether the verdict needs it.
+#: push, the QP and the paper's controller model (the baselines of the plant comparison,
+#: :mod:`vffasa.reproduce_mujoco`, run with the QP), 5 seeds. On MuJoCo at 500 Hz the paper's
+#: diagonal model is in a Nyquist-frequency limit cycle (``docs/nyquist-oscillation.md``); the
+#: same row with the full model, ``replace(MUJOCO_FULL, models=("diagonal", "full"))``, keeps the
+#: verdict (``docs/claim-map-full.md``) and is left out of ``--full`` to keep it under 15 min.
 MUJOCO_FULL = ClaimGrid(
     mus=(0.5, 1.0),
     pushes_n=(100.0,),
     allocators=("qp",),
-    models=("diagonal", "full"),
+    models=("diagonal",),
     robot=MUJOCO_ROBOT,
     plant="mujoco",
 )
-#: The MuJoCo row of the default ``vffasa reproduce``: the paper's model, seed 0.
-MUJOCO_COMPACT = replace(MUJOCO_FULL, seeds=(0,), models=("diagonal",))
+#: The MuJoCo row of the default ``vffasa reproduce``: :data:`MUJOCO_FULL` with seed 0.
+MUJOCO_COMPACT = replace(MUJOCO_FULL, seeds=(0,))
 
 
 def cell_specs(condition: Condition, seed: int, robot: str = "crocodile") -> dict[str, RunSpec]:
