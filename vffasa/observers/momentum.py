@@ -85,14 +85,15 @@ through (D̃ − M) v̇, and the plain filter's error would decay at the rates K
     ρ_k = ρ' + Γ P (δ_k − ρ')
         = ρ' + Γ (M (v_k − v_{k−1})/Δt − M c + P (M c − B̂u_{k−1} − ½ (ν_{k−1} + ν_k) − ρ')),
 
-which needs D̃ only inside P: the update is one product of a fixed (m, 7m) matrix with the stacked
-[M Δv, M c, B̂u, ν_{k−1}, ν_k, ρ, Ŝρ] — no Coriolis matrix and no attitude difference. P is
-refreshed with the bound (at a stance change and every :attr:`MomentumObserver.BOUND_EVERY`
-updates), not every tick: a stale P leaves the filter's fixed point at d_D computed with the stale
-D̃, an error (D̃_stale − D̃)(v̇ − c) of the order of the attitude change over 25 ticks (50 ms) times
-the inertia's anisotropy and the acceleration — measured on the paper's timeline without noise
-(rigid plant, the controller's own and the 28.6-kg model), the tracking RMSE and the push peak
-agree with a per-tick P within 1 %. This replaced the
+which needs D̃ only inside P: the update is one product of a fixed (m, 5m + 9) matrix with the
+stacked [M Δv, B̂u, ν_{k−1}, ν_k, ρ, Ŝρ, c] — no Coriolis matrix and no attitude difference (the
+M of the small frame term M c, |c| = |ω × v_lin|, is taken with P). P is refreshed with the bound
+(at a stance change and every :attr:`MomentumObserver.BOUND_EVERY` updates), not every tick: a
+stale P leaves the filter's fixed point at d_D computed with the stale D̃ (and M in M c), an error
+(D̃_stale − D̃)(v̇ − c) + (M_stale − M) c of the order of the attitude and torso-angle change over
+25 ticks (50 ms) times the inertia's anisotropy and the acceleration — measured on the paper's
+timeline without noise (rigid plant, the controller's own and the 28.6-kg model), the tracking
+RMSE and the push peak agree with a per-tick P within 1 %. This replaced the
 previous release's world-aligned momentum form (π = D T v with Pinocchio's Coriolis matrix in its
 rate), 4.5× the cost.
 
@@ -153,7 +154,7 @@ __all__ = ["DEFAULT_BANDWIDTH", "DisturbanceEstimate", "MomentumObserver"]
 #: Default observer bandwidth K [1/s] (time constant 20 ms).
 DEFAULT_BANDWIDTH = 50.0
 _SIX = struct.Struct("6d")
-_C_COLUMN = struct.Struct("d8xd8xd")  # every other double: a column of an (m, 2) array
+_THREE = struct.Struct("3d")
 
 
 class DisturbanceEstimate:
@@ -293,22 +294,13 @@ class MomentumObserver:
         self._views = (rows[0], rows[1], rows[2], rows[3], rows[4], rows[5, :6])
         self._rows_mem = rows.data
         self._srho_offset = 5 * m * rows.itemsize
-        # Diagonal model: the stacked vector S = [M [Δv, c] (m × 2, row-major), B̂u, ν at the
-        # last two ticks, ρ, Ŝρ] of the update ρ_k = B S (see _diagonal_gain), and [Δv, c].
-        self._dflat = np.zeros(7 * m)
+        # Diagonal model: the stacked vector S = [M Δv, B̂u, ν at the last two ticks, ρ, Ŝρ, c]
+        # of the update ρ_k = B S (see _diagonal_gain), c = −ω × v_lin.
+        self._dflat = np.zeros(5 * m + 9)
         flat = self._dflat
-        self._dviews = (
-            flat[: 2 * m].reshape(m, 2),
-            flat[2 * m : 3 * m],
-            flat[3 * m : 4 * m],
-            flat[4 * m : 5 * m],
-            flat[5 * m : 6 * m],
-        )
+        self._dviews = tuple(flat[i * m : (i + 1) * m] for i in range(5))
         self._dflat_mem = flat.data
-        self._dsrho_offset = 6 * m * flat.itemsize
-        self._dvc = np.zeros((m, 2))  # columns Δv, c = −[ω × v_lin, 0]
-        self._dvc_mem = self._dvc.data
-        self._dv_col = self._dvc[:, 0]
+        self._dsrho_offset = 5 * m * flat.itemsize  # then Ŝρ (6) and c (3)
         self._gain: np.ndarray | None = None
         self._coef: np.ndarray = np.zeros(6)
         self._coef_vector = bool(np.all(k == k[0]))
@@ -537,20 +529,19 @@ class MomentumObserver:
             return DisturbanceEstimate(self._d_hat, R, self._bound, False, "initialized")
         if fresh or self._gain is None:
             self._gain = self._diagonal_gain(dynamics)
-        mvc, u_row, n_even, n_odd, rho_row = self._dviews
+        mv_row, u_row, n_even, n_odd, rho_row = self._dviews
         M = dynamics.M
         v = dynamics.v
         par = self._parity
         np.subtract(dynamics.damping_force, dynamics.nle, out=n_odd if par else n_even)
-        v0, v1, v2, w0, w1, w2, *_ = v.tolist()
-        # c's three entries into the second column (the pad bytes zero Δv's, written next).
-        _C_COLUMN.pack_into(
-            self._dvc_mem, 8, w2 * v1 - w1 * v2, w0 * v2 - w2 * v0, w1 * v0 - w0 * v1
-        )
-        np.subtract(v, last[1], out=self._dv_col)
-        np.dot(M, self._dvc, out=mvc)  # [M Δv, M c]
+        np.dot(M, v - last[1], out=mv_row)
         u_row[...] = u
-        _pack_srho(self._dflat_mem, self._dsrho_offset, w0, w1, w2, rho_row)
+        v0, v1, v2, w0, w1, w2, *_ = v.tolist()
+        mem, offset = self._dflat_mem, self._dsrho_offset
+        _pack_srho(mem, offset, w0, w1, w2, rho_row)
+        _THREE.pack_into(  # c = −ω × v_lin, after Ŝρ
+            mem, offset + 48, w2 * v1 - w1 * v2, w0 * v2 - w2 * v0, w1 * v0 - w0 * v1
+        )
         return self._keep(self._gain.dot(self._dflat), R, rho_row, M, v, u)
 
     def _start_diagonal(self, dyn: Dynamics) -> None:
@@ -580,10 +571,10 @@ class MomentumObserver:
         G = np.diag(ga[self._perm]) if self._block_uniform else T.T.dot(ga[:, None] * T)
         GP = G.dot(P)
         Q = np.eye(m) - GP
-        mvc = np.empty((m, m, 2))  # the columns of [M Δv, M c], interleaved as S holds them
-        mvc[:, :, 0] = G / dt
-        mvc[:, :, 1] = GP - G
-        return np.hstack((mvc.reshape(m, 2 * m), -GP, -0.5 * GP, -0.5 * GP, Q, -dt * Q))
+        # M c through this tick's M (refreshed with the gain: M depends on the torso angles only).
+        return np.hstack(
+            (G / dt, -GP, -0.5 * GP, -0.5 * GP, Q, -dt * Q[:, :6], (GP - G).dot(M[:, :3]))
+        )
 
     def parameters(self) -> dict[str, object]:
         """Name, bandwidth [1/s], period [s], model and limits, JSON-serializable."""
