@@ -81,3 +81,23 @@ def test_default_section_runs_every_row_on_both_plants(tmp_path):
     for label, *_ in ROWS.values():
         for plant in PLANTS:
             assert f"| {label} | {plant} |" in text
+
+
+def test_fault_sentence_names_the_limit_cycle_when_the_nominal_run_oscillates():
+    """The W = I fault run's peak |τ_f1| on MuJoCo is blamed on the limit cycle when that run is
+    flagged, and on leg inertia and contact transients otherwise."""
+    from vffasa.reproduce_mujoco import _fault_crawl_differences
+
+    osc = {"detected": True, "amplitude": 12.6, "channel": "q_f1", "nyquist_share": 0.99}
+    pm = {
+        "fault": {
+            "rigid/fault-torso": {"tau_f1_peak_nominal_nm": 10.8},
+            "mujoco/fault-torso": {"tau_f1_peak_nominal_nm": 32.4},
+        },
+        "runs": {"mujoco": {"fault-nominal": {"nyquist_oscillation": osc}}},
+    }
+    (line,) = _fault_crawl_differences(pm)
+    assert "±12.6 N m per tick in the q_f1 channel" in line and "limit cycle" in line
+    osc["detected"] = False
+    (line,) = _fault_crawl_differences(pm)
+    assert "limit cycle" not in line and "legs' own inertia" in line

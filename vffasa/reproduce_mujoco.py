@@ -353,7 +353,8 @@ def _differences(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
                 lines.append(
                     f"- {ROWS[row][0]} on {plant}: the command oscillates at the Nyquist "
                     f"frequency ({_f(100 * osc['nyquist_share'])} % of the {osc['channel']} "
-                    f"channel's power, ±{_f(osc['amplitude'])} per tick), which the run's status "
+                    f"channel's power, ±{_f(osc['amplitude'])} {_unit(osc)} per tick), which the "
+                    "run's status "
                     "does not show: a limit cycle, or a lightly damped alternating mode excited "
                     "by the noise. The paper's diagonal model over-counts the yaw–torso inertia "
                     "and its 500-Hz loop has an eigenvalue near −1 "
@@ -389,10 +390,21 @@ def _fault_crawl_differences(pm: Mapping[str, Any]) -> list[str]:
     t_r = fault.get("rigid/fault-torso", {}).get("tau_f1_peak_nominal_nm")
     t_m = fault.get("mujoco/fault-torso", {}).get("tau_f1_peak_nominal_nm")
     if t_r and t_m:
+        osc = ((pm.get("runs") or {}).get("mujoco", {}).get("fault-nominal") or {}).get(
+            "nyquist_oscillation"
+        ) or {}
+        why = (
+            " That run's command oscillates at the Nyquist frequency on MuJoCo (±"
+            f"{_f(osc.get('amplitude'))} {_unit(osc)} per tick in the {osc.get('channel')}"
+            " channel), so its"
+            " peak is the limit cycle's, not the fault's (`docs/nyquist-oscillation.md`)."
+            if osc.get("detected")
+            else " The likely causes (not separated here) are the front legs' own inertia and"
+            " MuJoCo's contact transients, which the lumped model does not have."
+        )
         lines.append(
             f"- The W = I run's peak |τ_f1| is {_f(t_m)} N m on MuJoCo against {_f(t_r)} N m on "
-            "the rigid plant; the likely causes (not separated here) are the front legs' own "
-            "inertia and MuJoCo's contact transients, which the lumped model does not have."
+            f"the rigid plant.{why}"
         )
     c_r, c_m = (pm.get("crawl") or {}).get("rigid"), (pm.get("crawl") or {}).get("mujoco")
     if c_r and c_m:
@@ -405,6 +417,11 @@ def _fault_crawl_differences(pm: Mapping[str, Any]) -> list[str]:
             "legs with mass."
         )
     return lines
+
+
+def _unit(osc: Mapping[str, Any]) -> str:
+    """The unit of û's channel a Nyquist entry names: N for a position, N m otherwise."""
+    return "N" if osc.get("channel") in ("px", "py", "pz") else "N m"
 
 
 def _nyquist_cell(m: Mapping[str, Any]) -> str:
