@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from vffasa.errors import ScenarioError
-from vffasa.experiment import RunSpec, build_parts, build_scenario, execute
+from vffasa.experiment import RunSpec, build_parts, build_scenario, execute, simulate_options
 from vffasa.metrics import run_metrics
 from vffasa.sim import Run, simulate
 from vffasa.sim.branch import FORK_AVAILABLE, Brancher, LeafResult, plan
@@ -124,12 +124,8 @@ def _branched(specs: Sequence[RunSpec], finish: Finish) -> list[LeafResult]:
                 controller,
                 allocator,
                 brancher.root.scenario,
-                noise=spec0.noise,
-                seed=spec0.seed,
-                mu=spec0.mu,
-                ideal_contacts=spec0.ideal_contacts,
-                velocity=spec0.velocity,
                 branch=brancher,
+                **simulate_options(spec0),
             )
         except Exception as exc:  # in the shared part: every run below it fails alike
             mine = brancher.node.leaves if brancher is not None else range(len(specs))

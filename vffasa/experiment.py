@@ -47,6 +47,7 @@ __all__ = [
     "build_robot",
     "build_scenario",
     "execute",
+    "simulate_options",
 ]
 
 #: How far inside the ground's friction cone the QP allocator's cone is, as a fraction of μ: the
@@ -255,22 +256,27 @@ def execute(
         )
     else:
         run = simulate(
-            robot,
-            controller,
-            allocator,
-            scenario,
-            noise=spec.noise,
-            seed=spec.seed,
-            mu=spec.mu,
-            ideal_contacts=spec.ideal_contacts,
-            velocity=spec.velocity,
-            observers=observers,
+            robot, controller, allocator, scenario, observers=observers, **simulate_options(spec)
         )
     run.metadata["spec"] = spec.as_dict()
     metrics = run_metrics(run)
     if log_path is not None:
         run.save(log_path)
     return run, metrics
+
+
+def simulate_options(spec: RunSpec) -> dict[str, Any]:
+    """The keyword arguments of :func:`vffasa.sim.simulate` that ``spec`` sets.
+
+    They are the noise, the seed, μ, the ideal contacts and the velocity source.
+    """
+    return {
+        "noise": spec.noise,
+        "seed": spec.seed,
+        "mu": spec.mu,
+        "ideal_contacts": spec.ideal_contacts,
+        "velocity": spec.velocity,
+    }
 
 
 def build_parts(spec: RunSpec) -> tuple[Robot, Controller, Allocator]:
