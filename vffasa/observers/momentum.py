@@ -273,19 +273,13 @@ class MomentumObserver:
         self._shape = (m,)
         # Paper order [angular, linear, torso] <-> Pinocchio's [linear, angular, torso].
         self._perm = np.array([3, 4, 5, 0, 1, 2, *range(6, m)])
-        self._k_pin = k[self._perm]
         # The full model's local filter commutes with T when K is equal within each 3-block.
         self._block_uniform = bool(np.all(k[0:3] == k[0]) and np.all(k[3:6] == k[3]))
         T = np.zeros((m, m))
         T[6:, 6:] = np.eye(m - 6)
-        self._T = T
-        # Both R blocks of T (T[0:3, 3:6] and T[3:6, 0:3]) as one strided view, written at once.
-        self._Tblocks = np.lib.stride_tricks.as_strided(
-            T.reshape(-1)[3:], shape=(2, 3, 3), strides=((3 * m - 3) * 8, m * 8, 8)
-        )
+        self._T = T  # its R blocks are written by _rotation_map (every 25 updates, not per tick)
         self._dt_key = -1.0
         self._a = np.zeros(m)
-        self._g = np.zeros(m)
         self._ga = np.zeros(m)
         # Full model, rows: M Δv, B̂u, (f_r − nle) at the last two ticks, ρ, Ŝρ (see update).
         self._rows = np.zeros((6, m))
@@ -405,7 +399,7 @@ class MomentumObserver:
         key = self._bound_key
         age = self._bound_age
         if (stance is not key and stance != key) or age >= self.BOUND_EVERY:
-            self._refresh_bound(dynamics, None)
+            self._refresh_bound(dynamics)
             age = 0
         self._bound_age = age + 1
         last = self._last
@@ -467,7 +461,6 @@ class MomentumObserver:
     def _set_period(self, dt: float) -> None:
         k = self.bandwidth
         self._a = np.exp(-k * dt)
-        self._g = (1.0 - self._a) / dt
         self._ga = 1.0 - self._a
         self._dt_key = dt
         # Full model (Pinocchio order): ρ_k = a ρ' + (1 − a) (M Δv / Δt − B̂u − ν̄),
@@ -477,10 +470,15 @@ class MomentumObserver:
         coef = np.stack([ga / dt, -ga, -0.5 * ga, -0.5 * ga, a, -dt * a])
         self._coef = coef[:, 0].copy() if self._coef_vector else coef
 
-    def _refresh_bound(self, dynamics: Dynamics, T: np.ndarray | None) -> None:
-        if T is None:
-            T = self._T
-            self._Tblocks[...] = dynamics.rotation
+    def _rotation_map(self, R: np.ndarray) -> np.ndarray:
+        """T (m, m): Pinocchio's local [linear, angular, torso] to the paper's world order."""
+        T = self._T
+        T[0:3, 3:6] = R
+        T[3:6, 0:3] = R
+        return T
+
+    def _refresh_bound(self, dynamics: Dynamics) -> None:
+        T = self._rotation_map(dynamics.rotation)
         self._bound = self.limits.bound(T, dynamics.foot_jacobians, self.n_torso)
         self._bmin2 = float(self._bound.min()) ** 2
         self._bound_key = dynamics.stance
@@ -519,7 +517,7 @@ class MomentumObserver:
         R = dynamics.rotation
         fresh = (stance is not key and stance != key) or age >= self.BOUND_EVERY
         if fresh:
-            self._refresh_bound(dynamics, None)
+            self._refresh_bound(dynamics)
             age = 0
         self._bound_age = age + 1
         last = self._last
@@ -554,15 +552,15 @@ class MomentumObserver:
         self._gain = None
 
     def _diagonal_gain(self, dyn: Dynamics) -> np.ndarray:
-        """The update's matrix B (m, 7m) at this tick's M and attitude (module: "Diagonal model").
+        """The update's matrix B (m, 5m + 9) at this tick's M and attitude (module docstring).
 
         With P = M D̃⁻¹, D̃ = Tᵀ diag(T M Tᵀ) T, Γ = Tᵀ diag(1 − a) T (= diag(1 − a) when K is
-        equal within each 3-block) and Q = I − Γ P:
-        B = [Γ/Δt, Γ (P − I), −Γ P, −½ Γ P, −½ Γ P, Q, −Δt Q].
+        equal within each 3-block) and Q = I − Γ P, the columns that multiply
+        [M Δv, B̂u, ν_{k−1}, ν_k, ρ, Ŝρ (6), c (3)] are
+        B = [Γ/Δt, −Γ P, −½ Γ P, −½ Γ P, Q, −Δt Q[:, :6], (Γ P − Γ) M[:, :3]].
         """
         m = self._m
-        self._Tblocks[...] = dyn.rotation
-        T = self._T
+        T = self._rotation_map(dyn.rotation)
         M = dyn.M
         dw = (T.dot(M) * T).sum(axis=1)  # D = diag(T M Tᵀ), paper order
         P = M.dot(T.T / dw).dot(T)  # M D̃⁻¹ = M Tᵀ D⁻¹ T

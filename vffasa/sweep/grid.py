@@ -76,9 +76,7 @@ def _coerce(name: str, value: Any) -> Any:
         if name == "cycles" and f < 1:
             raise SweepError(f"cycles must be a positive integer, got {value!r}")
         return check_seed(int(f)) if name == "seed" else int(f)
-    if name in ("mu", "duration"):
-        if value is None and name == "duration":
-            return None
+    if name in ("mu", "duration", "start_fraction"):  # None was handled above (NULLABLE)
         try:
             f = float(value)
         except (TypeError, ValueError):
@@ -88,14 +86,6 @@ def _coerce(name: str, value: Any) -> Any:
         return f
     if name in BOOL_FIELDS:
         return parse_bool(name, value)
-    if name == "start_fraction":
-        try:
-            f = float(value)
-        except (TypeError, ValueError):
-            raise SweepError(f"start_fraction must be a number > 0, got {value!r}") from None
-        if not math.isfinite(f) or f <= 0.0:
-            raise SweepError(f"start_fraction must be a finite number > 0, got {value!r}")
-        return f
     if name == "cone_margin":
         try:
             f = float(value)
