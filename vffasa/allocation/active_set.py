@@ -22,16 +22,33 @@ calls ProxSuite only when the guess is rejected.
 The checks are strict (primal rows within their bounds up to rounding, multipliers of the right
 sign up to rounding), so an accepted answer satisfies every limit of the problem; a rejected guess
 costs one small solve.
+
+A rejected guess can be *exchanged* (:func:`exchange`): the row whose multiplier has the most wrong
+sign leaves, the row furthest outside its bounds enters — one step of the primal–dual active-set
+method (Hintermüller, Ito & Kunisch, SIAM J. Optim. 13(3), 2002), restricted to one row in and one
+out. The caller bounds how many exchanges it tries; it is a way to find a better guess, not a QP
+solver: whatever guess is tried, only a point that passes the KKT test is returned, and a caller
+whose guesses all fail calls a real solver (ProxSuite).
 """
 
 from __future__ import annotations
 
+import bisect
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import lapack
 
-__all__ = ["ActiveSet", "active_set", "solve_with_active_set"]
+__all__ = [
+    "ActiveSet",
+    "KKTPoint",
+    "active_set",
+    "exchange",
+    "kkt_point",
+    "misses",
+    "solve_with_active_set",
+]
 
 #: Rounding allowance of the checks, relative to the size of the quantities compared.
 _ROUND = 1e-9
@@ -43,7 +60,7 @@ class ActiveSet:
     """Rows of C u held at a bound.
 
     Attributes:
-        rows: Indices of the rows (na,).
+        rows: Indices of the rows, increasing (na,).
         upper: Whether each is at its upper bound (else its lower bound) (na,).
     """
 
@@ -55,6 +72,32 @@ class ActiveSet:
         """Number of active rows."""
         return int(self.rows.shape[0])
 
+    def same_as(self, other: ActiveSet) -> bool:
+        """Whether ``other`` holds the same rows at the same bounds."""
+        return bool(
+            self.rows.shape == other.rows.shape
+            and np.array_equal(self.rows, other.rows)
+            and np.array_equal(self.upper, other.upper)
+        )
+
+
+@dataclass(slots=True)
+class KKTPoint:
+    """The solution of a guess's KKT system, and whether it passed the optimality test.
+
+    Attributes:
+        u: The point (n,).
+        Cu: ``C u`` (n_in,), kept so that callers need not recompute it.
+        multipliers: Multipliers of the guess's rows, signed so that ≥ 0 means the row pushes
+            against its bound (na,) (λ at an upper bound, −λ at a lower bound).
+        optimal: Whether every KKT condition holds: then ``u`` is the QP's optimum.
+    """
+
+    u: np.ndarray
+    Cu: np.ndarray
+    multipliers: np.ndarray
+    optimal: bool
+
 
 def active_set(Cu: np.ndarray, lower: np.ndarray, upper: np.ndarray, tol: float) -> ActiveSet:
     """The rows of ``Cu`` within ``tol`` of a bound (upper bound first when both are)."""
@@ -64,7 +107,7 @@ def active_set(Cu: np.ndarray, lower: np.ndarray, upper: np.ndarray, tol: float)
     return ActiveSet(rows, up[rows])
 
 
-def solve_with_active_set(
+def kkt_point(
     H: np.ndarray,
     g: np.ndarray | None,
     E: np.ndarray | None,
@@ -73,8 +116,8 @@ def solve_with_active_set(
     lower: np.ndarray,
     upper: np.ndarray,
     guess: ActiveSet,
-) -> np.ndarray | None:
-    """The QP's optimum if ``guess`` is its active set, else None.
+) -> KKTPoint | None:
+    """Solve the KKT system of ``guess`` and test the point for optimality.
 
     Args:
         H: Hessian (n, n), positive definite on the null space of the equalities.
@@ -87,42 +130,117 @@ def solve_with_active_set(
         guess: The rows assumed held at a bound, and which bound.
 
     Returns:
-        The optimum u (n,), proven by the KKT conditions; None when the guess is not the active
-        set (a multiplier of the wrong sign, a row outside its bounds) or the KKT system is
-        singular or nearly so.
+        The point, with ``optimal`` True when the multipliers have the right signs and every
+        other row is within its bounds (then it is the optimum, proven by the KKT conditions);
+        None when the KKT system is singular or nearly so (its solve is not to be trusted).
     """
     n = H.shape[0]
     n_eq = 0 if E is None else E.shape[0]
     rows = guess.rows
-    size = n + n_eq + rows.shape[0]
+    m0 = n + n_eq
+    size = m0 + rows.shape[0]
     K = np.zeros((size, size))
     K[:n, :n] = H
     rhs = np.zeros(size)
     if g is not None:
-        rhs[:n] = -g
+        np.negative(g, out=rhs[:n])
     if E is not None and e is not None:
-        K[n : n + n_eq, :n] = E
-        K[:n, n : n + n_eq] = E.T
-        rhs[n : n + n_eq] = e
-    CA = C[rows]
-    K[n + n_eq :, :n] = CA
-    K[:n, n + n_eq :] = CA.T
-    rhs[n + n_eq :] = np.where(guess.upper, upper[rows], lower[rows])
+        K[n:m0, :n] = E
+        K[:n, n:m0] = E.T
+        rhs[n:m0] = e
+    CA = C.take(rows, 0)
+    K[m0:, :n] = CA
+    K[:n, m0:] = CA.T
+    up = guess.upper
+    rhs[m0:] = np.where(up, upper.take(rows), lower.take(rows))
     # LAPACK's LU solve directly (numpy's wrapper costs more than the solve at this size).
     _, _, x, info = _dgesv(K, rhs)
     # The residual of the solve: a NaN or overflow fails the test too (comparisons with NaN are
     # false), and a nearly singular KKT matrix, whose solve is not to be trusted, is rejected.
-    res = float(np.abs(K.dot(x) - rhs).max())
-    if info != 0 or not res <= _ROUND * (1.0 + float(np.abs(rhs).max())) * size:
+    # Euclidean norms (one dot product each) bound the largest entry's error from above.
+    r = K.dot(x)
+    r -= rhs
+    scale = _ROUND * size * (1.0 + math.sqrt(float(rhs.dot(rhs))))
+    if info != 0 or not float(r.dot(r)) <= scale * scale:
         return None
     u = x[:n]
-    lam = x[n + n_eq :]
-    if rows.shape[0]:  # ≥ 0 when the row wants to stay at its bound
-        signed = np.where(guess.upper, lam, -lam)
-        if float(signed.min()) < -_ROUND * (1.0 + float(np.abs(lam).max())):
-            return None
+    lam = x[m0:]
+    signed = np.where(up, lam, -lam)  # ≥ 0 when the row wants to stay at its bound
     Cu = C.dot(u)
-    slack_tol = _ROUND * (1.0 + float(np.abs(Cu).max(initial=0.0)))
-    if max(float((Cu - upper).max()), float((lower - Cu).max())) > slack_tol:
-        return None  # an inactive row outside its bounds: the guess misses it
-    return u
+    optimal = True
+    if rows.shape[0]:
+        lam_scale = 1.0 + math.sqrt(float(lam.dot(lam)))
+        optimal = float(signed.min()) >= -_ROUND * lam_scale
+    if optimal:
+        # An inactive row outside its bounds: the guess misses it (allowance: the largest |C u|).
+        tol = _ROUND * (1.0 + float(np.abs(Cu).max(initial=0.0)))
+        optimal = float(np.maximum(Cu - upper, lower - Cu).max()) <= tol
+    return KKTPoint(u, Cu, signed, optimal)
+
+
+def solve_with_active_set(
+    H: np.ndarray,
+    g: np.ndarray | None,
+    E: np.ndarray | None,
+    e: np.ndarray | None,
+    C: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    guess: ActiveSet,
+) -> np.ndarray | None:
+    """The QP's optimum if ``guess`` is its active set, else None (see :func:`kkt_point`).
+
+    Returns:
+        The optimum u (n,), proven by the KKT conditions; None when the guess is not the active
+        set (a multiplier of the wrong sign, a row outside its bounds) or the KKT system is
+        singular or nearly so.
+    """
+    point = kkt_point(H, g, E, e, C, lower, upper, guess)
+    return point.u if point is not None and point.optimal else None
+
+
+def exchange(
+    guess: ActiveSet, point: KKTPoint, lower: np.ndarray, upper: np.ndarray
+) -> ActiveSet | None:
+    """The next guess after ``point`` (the KKT point of ``guess``) failed the optimality test.
+
+    The guess's row whose multiplier has the most wrong sign leaves; the row furthest outside its
+    bounds at ``point`` enters, held at the bound it crosses. One row out and one in at most.
+
+    Returns:
+        The new guess, or None when there is nothing to exchange.
+    """
+    rows = guess.rows.tolist()
+    up = guess.upper.tolist()
+    signed = point.multipliers.tolist()
+    changed = False
+    if signed and min(signed) < 0.0:
+        j = signed.index(min(signed))
+        del rows[j], up[j]
+        changed = True
+    over = point.Cu - upper
+    under = lower - point.Cu
+    worst = np.maximum(over, under)
+    i = int(worst.argmax())
+    if float(worst[i]) > _ROUND * (1.0 + float(np.abs(point.Cu).max())) and i not in rows:
+        at = bisect.bisect_left(rows, i)
+        rows.insert(at, i)
+        up.insert(at, bool(over[i] >= under[i]))
+        changed = True
+    if not changed:
+        return None
+    return ActiveSet(np.array(rows, dtype=np.intp), np.array(up, dtype=bool))
+
+
+def misses(point: KKTPoint, lower: np.ndarray, upper: np.ndarray) -> tuple[int, int]:
+    """How far ``point``'s guess is from optimal.
+
+    Returns:
+        (rows of the guess with a multiplier of the wrong sign, rows outside their bounds), each
+        beyond the rounding allowance of :func:`kkt_point`.
+    """
+    lam = point.multipliers
+    wrong = int(np.count_nonzero(lam < -_ROUND * (1.0 + float(np.abs(lam).max(initial=0.0)))))
+    tol = _ROUND * (1.0 + float(np.abs(point.Cu).max(initial=0.0)))
+    outside = int(np.count_nonzero(np.maximum(point.Cu - upper, lower - point.Cu) > tol))
+    return wrong, outside

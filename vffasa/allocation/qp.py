@@ -62,7 +62,14 @@ from typing import Any
 import numpy as np
 
 from vffasa._proxsuite import proxsuite
-from vffasa.allocation.active_set import ActiveSet, active_set, solve_with_active_set
+from vffasa.allocation.active_set import (
+    ActiveSet,
+    KKTPoint,
+    active_set,
+    exchange,
+    kkt_point,
+    misses,
+)
 from vffasa.allocation.base import Allocation, AllocationStatus, Allocator, Weights
 from vffasa.allocation.friction import ConeKind, FrictionCone, check_normal
 from vffasa.allocation.mapping import MappingWorkspace
@@ -88,6 +95,20 @@ _UP = np.array([0.0, 0.0, 1.0])
 _LS_REGULARIZATION = 1e-8
 #: Its iteration cap: any direction is a valid certificate, so an unfinished iterate is tried too.
 _LS_MAX_ITER = 15
+#: ProxSuite's primal-infeasibility threshold for the problems that are feasible by construction
+#: (relaxed, least squares: inequalities only, inside a non-empty box of limits). Its default
+#: (1e-4) misfires on them now and then (PRIMAL_INFEASIBLE on 11 of the 373 relaxed solves of the
+#: paper run, each then solved again cold); at 1e-14 it never fires there.
+_NEVER_INFEASIBLE = 1e-14
+#: How many of the last distinct active sets are tried as hot starts (per problem: hard, relaxed).
+_HISTORY = 2
+#: Exchanges (one row out, one in) tried from a rejected hot start ...
+_EXCHANGES = 3
+#: ... when it misses by at most this many rows each way (wrong-sign multipliers, rows outside
+#: their bounds); a guess further off goes to ProxSuite directly.
+_EXCHANGE_REACH = 2
+#: Bound on the cache of active-constraint names per stance (one entry per distinct active set).
+_NAMES_CACHE = 512
 
 
 class _Solver:
@@ -102,6 +123,7 @@ class _Solver:
         diagonal: bool,
         max_iter: int | None = None,
         unfinished: bool = False,
+        feasible: bool = False,
     ) -> None:
         self.n, self.n_eq, self.n_in = n, n_eq, n_in
         self.owner = owner
@@ -109,9 +131,13 @@ class _Solver:
         # for a problem whose answer is only used as a certificate direction.
         self.max_iter = owner.max_iter if max_iter is None else max_iter
         self.unfinished = unfinished
+        # Feasible by construction: ProxSuite's infeasibility test can only misfire.
+        self.feasible = feasible
         self.hessian = _D.HessianType.Diagonal if diagonal else _D.HessianType.Dense
         self.qp: Any = None
         self.first = True
+        #: Multipliers of the inequality rows at the last returned answer (n_in,).
+        self.z = np.zeros(n_in)
 
     def solve(
         self,
@@ -135,6 +161,8 @@ class _Solver:
             s.max_iter = self.max_iter
             s.max_iter_in = self.owner.max_iter_in
             s.verbose = False
+            if self.feasible:
+                s.eps_primal_inf = _NEVER_INFEASIBLE
             # The first solve starts from zero: "warm start with the previous result" before any
             # result exists reads an uninitialized one.
             s.initial_guess = _COLD
@@ -159,11 +187,18 @@ class _Solver:
         if status == _SOLVED or self.unfinished:
             x = np.array(res.x)
             if math.isfinite(float(x @ x)):
+                self.z = np.array(res.z)
                 if status != _SOLVED:
                     self.qp = None  # cold restart: never warm-start from an unfinished iterate
                 return x, info.iter, ""
         self.qp = None  # cold restart: a fresh workspace at the next solve
         return None, int(info.iter), str(status).rsplit(".", 1)[-1]
+
+
+def remember(guesses: list[ActiveSet], guess: ActiveSet) -> None:
+    """Put ``guess`` first in ``guesses`` (in place; distinct, at most :data:`_HISTORY`)."""
+    kept = [g for g in guesses if not g.same_as(guess)]
+    guesses[:] = [guess, *kept[: _HISTORY - 1]]
 
 
 class _Problem:
@@ -197,6 +232,7 @@ class _Problem:
         self.lo_names, self.hi_names = lo_names, hi_names
         self.normals = np.tile(_UP, (k, 1))
         self.y_prev: np.ndarray | None = None
+        self.last_relaxed = False  # whether the last step ended RELAXED
         self.new_H_relaxed = True
         self._normals_key = b""
         self.set_normals(None)
@@ -209,16 +245,18 @@ class _Problem:
         # H_r = W + ρ B̂ᵀB̂, g_r = −ρ B̂ᵀû, inequalities only (always feasible).
         self.Hr = np.zeros((m, m))
         self.gr = np.zeros(m)
-        # Last solution's active sets (hot starts, :mod:`vffasa.allocation.active_set`).
-        self.guess_hard: ActiveSet | None = None
-        self.guess_relaxed: ActiveSet | None = None
+        # Last solutions' active sets (hot starts, :mod:`vffasa.allocation.active_set`): the hard
+        # problem's last one; the relaxed problem's last _HISTORY distinct ones, latest first.
+        self.guesses_hard: list[ActiveSet] = []
+        self.guesses_relaxed: list[ActiveSet] = []
+        self._names: dict[bytes, tuple[str, ...]] = {}
         self.hard = _Solver(m, nv, n_in, owner, diagonal=True)
-        self.relaxed = _Solver(m, 0, n_in, owner, diagonal=False)
+        self.relaxed = _Solver(m, 0, n_in, owner, diagonal=False, feasible=True)
         # Least-squares problem of the exact infeasibility certificate (QPAllocator._least_squares).
         self.Hl = np.zeros((m, m))
         self.gl = np.zeros(m)
         self.least_squares = _Solver(
-            m, 0, n_in, owner, diagonal=False, max_iter=_LS_MAX_ITER, unfinished=True
+            m, 0, n_in, owner, diagonal=False, max_iter=_LS_MAX_ITER, unfinished=True, feasible=True
         )
         self.new_C_least_squares = True
         self.new_C_hard = self.new_C_relaxed = True
@@ -287,10 +325,106 @@ class _Problem:
         self.new_H = self.new_H_relaxed = True
 
     def active(self, Cu: np.ndarray, tol: float) -> tuple[str, ...]:
-        lo = (Cu - self.l <= tol).nonzero()[0]
-        hi = (self.ub - Cu <= tol).nonzero()[0]
-        names = [self.lo_names[i] for i in lo] + [self.hi_names[i] for i in hi]
-        return tuple(dict.fromkeys(n for n in names if n))
+        """Names of the limits within ``tol`` of a bound at ``Cu`` (lower bounds first)."""
+        lo = Cu - self.l <= tol
+        hi = self.ub - Cu <= tol
+        key = lo.tobytes() + hi.tobytes()
+        names = self._names.get(key)
+        if names is None:
+            listed = [self.lo_names[i] for i in lo.nonzero()[0]]
+            listed += [self.hi_names[i] for i in hi.nonzero()[0]]
+            names = tuple(dict.fromkeys(n for n in listed if n))
+            if len(self._names) >= _NAMES_CACHE:
+                self._names.clear()
+            self._names[key] = names
+        return names
+
+    def hot_start(
+        self,
+        guesses: list[ActiveSet],
+        H: np.ndarray,
+        g: np.ndarray | None,
+        E: np.ndarray | None,
+        e: np.ndarray | None,
+    ) -> KKTPoint | None:
+        """The optimum from a recent active set, or None (then ProxSuite solves).
+
+        The guesses (latest first) are tried in turn; then up to :data:`_EXCHANGES` exchanges
+        from the latest, when its KKT point misses by at most :data:`_EXCHANGE_REACH` rows each
+        way. Every answer is proven optimal by its KKT conditions
+        (:func:`vffasa.allocation.active_set.kkt_point`); the guess that gave it moves first.
+        """
+        return self.hot_start_from(guesses, guesses, H, g, E, e)
+
+    def polish(
+        self,
+        guesses: list[ActiveSet],
+        x: np.ndarray,
+        z: np.ndarray,
+        H: np.ndarray,
+        g: np.ndarray | None,
+        E: np.ndarray | None,
+        e: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray, bool]:
+        """ProxSuite's answer ``x`` (multipliers ``z``) made exact when its active set is found.
+
+        ProxSuite stops on its primal and dual residuals; it does not test complementarity, so
+        a warm-started solve can stop short of the optimum (measured: 0.17 N off, objective
+        +0.5, on one relaxed step of a DC-PD run, with dual residual 9e-8). The rows its
+        multipliers hold, and the rows within ``active_tol`` of a bound, are tried as active
+        sets (then exchanges, as in :meth:`hot_start`); the first that passes the KKT test gives
+        the exact optimum, and becomes the latest hot start. Else ``x`` is kept.
+
+        Returns:
+            The answer, C times it, and whether it is proven optimal.
+        """
+        C, lo, hi = self.C, self.l, self.ub
+        Cx = C.dot(x)
+        by_z = np.flatnonzero(z)
+        candidates = [
+            ActiveSet(by_z, z[by_z] > 0.0),
+            active_set(Cx, lo, hi, self.owner.active_tol),
+        ]
+        point = self.hot_start_from(candidates, guesses, H, g, E, e)
+        if point is not None:
+            return point.u, point.Cu, True
+        remember(guesses, candidates[1])
+        return x, Cx, False
+
+    def hot_start_from(
+        self,
+        candidates: list[ActiveSet],
+        guesses: list[ActiveSet],
+        H: np.ndarray,
+        g: np.ndarray | None,
+        E: np.ndarray | None,
+        e: np.ndarray | None,
+    ) -> KKTPoint | None:
+        """:meth:`hot_start` on ``candidates``; the one accepted goes first in ``guesses``."""
+        C, lo, hi = self.C, self.l, self.ub
+        first: tuple[ActiveSet, KKTPoint] | None = None
+        for guess in candidates:
+            point = kkt_point(H, g, E, e, C, lo, hi, guess)
+            if point is not None and point.optimal:
+                remember(guesses, guess)
+                return point
+            if first is None and point is not None:
+                first = (guess, point)
+        if first is None or max(misses(first[1], lo, hi)) > _EXCHANGE_REACH:
+            return None
+        guess, point = first
+        for _ in range(_EXCHANGES):
+            nxt = exchange(guess, point, lo, hi)
+            if nxt is None:
+                return None
+            found = kkt_point(H, g, E, e, C, lo, hi, nxt)
+            if found is None:
+                return None
+            guess, point = nxt, found
+            if point.optimal:
+                remember(guesses, guess)
+                return point
+        return None
 
 
 class QPAllocator(Allocator):
@@ -430,47 +564,54 @@ class QPAllocator(Allocator):
         if p.w_key is not self.weights:  # immutable weights: identity is the version
             p.set_weights(self.weights.vector(stance), self.weights)
         tol = self.active_tol
-        if self.shortcut and p.k > 0:
+        # Infeasible demands come in runs (a push, a noisy stretch). Right after a relaxed step,
+        # the last unmet demand is tried as a Farkas certificate first: when it proves this
+        # demand out of reach, the closed form cannot meet every limit either, and is skipped.
+        # (After other steps the closed form goes first: it is what usually ends the step.)
+        y_prev = p.y_prev
+        early = p.last_relaxed and y_prev is not None
+        certified = early and y_prev is not None and p.certifies_infeasible(Bt, u_hat, y_prev)
+        p.last_relaxed = False
+        if self.shortcut and p.k > 0 and not certified:
             try:
                 u, _, _ = weighted_pinv(Bt, p.w_inv, u_hat, self.rcond, None, p.BtW)
             except SingularMappingError:
                 u = None
             # A non-finite B̂ᵀ entry makes u non-finite (every entry of B̂ᵀ enters u).
             if u is not None and math.isfinite(sum(u.tolist())):
-                slack = min((p.D @ u - p.e).tolist())  # every row of l ≤ C u ≤ u_bound
+                slack = min((p.D.dot(u) - p.e).tolist())  # every row of l ≤ C u ≤ u_bound
                 if slack >= 0.0:
-                    active = p.active(p.C @ u, tol) if slack <= tol else ()
+                    active = p.active(p.C.dot(u), tol) if slack <= tol else ()
                     return finish(dynamics, u, Bt, u_hat, AllocationStatus.SOLVED, t0, 0, active)
         if not math.isfinite(float(Bt.sum())):
             raise AllocationError("foot Jacobians of the dynamics have non-finite entries")
-        # Infeasible demands come in runs (a push, a noisy stretch). After a relaxed step, the
-        # last unmet demand is tried as a Farkas certificate first; failing that, the relaxed
-        # problem is solved first and its own unmet demand tried. Only a demand not proven
-        # infeasible goes to the hard problem, so a feasible one is always solved exactly and
-        # the hard workspace stays warm through an infeasible run.
+        # Failing that, the relaxed problem is solved first and its own unmet demand tried.
+        # Only a demand not proven infeasible goes to the hard problem, so a feasible one is
+        # always solved exactly and the hard workspace stays warm through an infeasible run.
         B = Bt.T
         xr: np.ndarray | None = None
-        iters_r, status_r, status = 0, "", "not solved"
-        if p.y_prev is not None:
-            if p.certifies_infeasible(Bt, u_hat, p.y_prev):
+        Cur: np.ndarray | None = None
+        iters_r, status_r = 0, ""
+        if not early and y_prev is not None:
+            certified = p.certifies_infeasible(Bt, u_hat, y_prev)
+        status = "infeasible (certificate)" if certified else "not solved"
+        if y_prev is not None and not certified:
+            xr, Cur, iters_r, status_r = self._relaxed(p, Bt, u_hat)
+            if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xr)):
                 status = "infeasible (certificate)"
-            else:
-                xr, iters_r, status_r = self._relaxed(p, Bt, u_hat)
-                if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B @ xr):
-                    status = "infeasible (certificate)"
-        if status == "not solved" and p.guess_hard is not None:
-            u_hot = solve_with_active_set(p.H, None, B, u_hat, p.C, p.l, p.ub, p.guess_hard)
-            if u_hot is not None:  # last solution's active set is this one's: proven optimal
+        if status == "not solved" and p.guesses_hard:
+            hot = p.hot_start(p.guesses_hard, p.H, None, B, u_hat)
+            if hot is not None:  # a recent solution's active set is this one's
                 p.y_prev = None
                 return finish(
                     dynamics,
-                    u_hot,
+                    hot.u,
                     Bt,
                     u_hat,
                     AllocationStatus.SOLVED,
                     t0,
                     iters_r,
-                    p.active(p.C @ u_hot, tol),
+                    p.active(hot.Cu, tol),
                 )
         if status == "not solved" and xr is not None:
             # The relaxed residual is a Farkas direction only up to W u / ρ; the residual of the
@@ -479,7 +620,7 @@ class QPAllocator(Allocator):
             # an infeasibility by a hair (2-3 ms, max_iter reached).
             xl, it = self._least_squares(p, Bt, u_hat)
             iters_r += it
-            if xl is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B @ xl):
+            if xl is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xl)):
                 status = "infeasible (certificate)"
         if status == "not solved":
             x, iters, status = p.hard.solve(
@@ -488,7 +629,13 @@ class QPAllocator(Allocator):
             p.new_H = p.new_C_hard = False
             if x is not None:
                 p.y_prev = None
-                p.guess_hard = active_set(p.C @ x, p.l, p.ub, tol)
+                x, Cx, exact = p.polish(p.guesses_hard, x, p.hard.z, p.H, None, B, u_hat)
+                if not exact:  # solved again from cold: a warm start can stop short
+                    p.hard.qp = None
+                    xc, it, _ = p.hard.solve(p.H, None, B, u_hat, p.C, p.l, p.ub, True, True)
+                    iters += it
+                    if xc is not None:
+                        x, Cx, _ = p.polish(p.guesses_hard, xc, p.hard.z, p.H, None, B, u_hat)
                 return finish(
                     dynamics,
                     x,
@@ -497,29 +644,29 @@ class QPAllocator(Allocator):
                     AllocationStatus.SOLVED,
                     t0,
                     iters + iters_r,
-                    p.active(p.C @ x, tol) if float((p.D @ x - p.e).min()) <= tol else (),
+                    p.active(Cx, tol),
                 )
             iters_r += iters
         # Relaxed problem: closest feasible input.
         if xr is None:
-            xr, it, status_r = self._relaxed(p, Bt, u_hat)
+            xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
             iters_r += it
-        if xr is not None:
-            u = xr
-            res = B @ u - u_hat
+        if xr is not None and Cur is not None:
+            res = B.dot(xr) - u_hat
             p.y_prev = -res  # the unmet demand: next step's infeasibility test direction
+            p.last_relaxed = True
             return finish(
                 dynamics,
-                u,
+                xr,
                 Bt,
                 u_hat,
                 AllocationStatus.RELAXED,
                 t0,
                 iters_r,
-                p.active(p.C @ u, tol),
+                p.active(Cur, tol),
                 message=(
                     f"B̂u = û is infeasible inside the limits (ProxSuite: {status}); closest "
-                    f"feasible input, |B̂u − û| = {math.sqrt(float(res @ res)):.4g}"
+                    f"feasible input, |B̂u − û| = {math.sqrt(float(res.dot(res))):.4g}"
                 ),
             )
         p.y_prev = None
@@ -532,7 +679,7 @@ class QPAllocator(Allocator):
             AllocationStatus.FALLBACK,
             t0,
             iters_r,
-            p.active(p.C @ u, tol),
+            p.active(p.C.dot(u), tol),
             message=(
                 f"ProxSuite failed on the hard ({status}) and relaxed ({status_r}) problems; "
                 "pseudoinverse clipped into the limits"
@@ -541,34 +688,47 @@ class QPAllocator(Allocator):
 
     def _relaxed(
         self, p: _Problem, Bt: np.ndarray, u_hat: np.ndarray
-    ) -> tuple[np.ndarray | None, int, str]:
+    ) -> tuple[np.ndarray | None, np.ndarray | None, int, str]:
         """The relaxed problem: H_r = W + ρ B̂ᵀB̂, g_r = −ρ B̂ᵀû, inequalities only.
 
-        It is always feasible; when ProxSuite still reports a failure (its infeasibility test
-        misfires now and then on a warm start), one cold retry on a fresh workspace follows.
+        Hot starts first (the last :data:`_HISTORY` distinct active sets, then up to
+        :data:`_EXCHANGES` exchanges from the latest; each answer proven by its KKT
+        conditions), then ProxSuite. The problem is always feasible; when ProxSuite still
+        reports a failure, one cold retry on a fresh workspace follows.
+
+        Returns:
+            The answer u (or None), C u, ProxSuite's iterations (0 for a hot start) and its
+            status text on a failure.
         """
         rho = self.slack_weight
-        np.matmul(Bt, Bt.T, out=p.Hr)
-        p.Hr *= rho
-        p.Hr.flat[:: p.m + 1] += p.w
-        np.matmul(Bt, u_hat, out=p.gr)
-        p.gr *= -rho
-        if p.guess_relaxed is not None:
-            x = solve_with_active_set(p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.guess_relaxed)
-            if x is not None:  # last relaxed solution's active set is this one's
-                return x, 0, ""
+        Hr, gr, C, lo, hi = p.Hr, p.gr, p.C, p.l, p.ub
+        np.matmul(Bt, Bt.T, out=Hr)
+        Hr *= rho
+        Hr.flat[:: p.m + 1] += p.w
+        np.matmul(Bt, u_hat, out=gr)
+        gr *= -rho
+        hot = p.hot_start(p.guesses_relaxed, Hr, gr, None, None)
+        if hot is not None:
+            return hot.u, hot.Cu, 0, ""
         # H_r changes every step with B̂, but slowly: the equilibration is recomputed only when
         # the weights or the cone rows change (or on a fresh workspace), not on every update.
         xr, iters, status = p.relaxed.solve(
-            p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.new_H_relaxed, p.new_C_relaxed
+            Hr, gr, None, None, C, lo, hi, p.new_H_relaxed, p.new_C_relaxed
         )
         p.new_C_relaxed = p.new_H_relaxed = False
         if xr is None:  # the workspace was dropped: this solve starts cold
-            xr, it, status = p.relaxed.solve(p.Hr, p.gr, None, None, p.C, p.l, p.ub, True, True)
+            xr, it, status = p.relaxed.solve(Hr, gr, None, None, C, lo, hi, True, True)
             iters += it
-        if xr is not None:
-            p.guess_relaxed = active_set(p.C @ xr, p.l, p.ub, self.active_tol)
-        return xr, iters, status
+        if xr is None:
+            return None, None, iters, status
+        xr, Cx, exact = p.polish(p.guesses_relaxed, xr, p.relaxed.z, Hr, gr, None, None)
+        if not exact:  # solved again from cold: a warm start can stop short of the optimum
+            p.relaxed.qp = None
+            xc, it, _ = p.relaxed.solve(Hr, gr, None, None, C, lo, hi, True, True)
+            iters += it
+            if xc is not None:
+                xr, Cx, _ = p.polish(p.guesses_relaxed, xc, p.relaxed.z, Hr, gr, None, None)
+        return xr, Cx, iters, status
 
     def _least_squares(
         self, p: _Problem, Bt: np.ndarray, u_hat: np.ndarray
