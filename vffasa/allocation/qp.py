@@ -370,8 +370,8 @@ class _Problem:
 
         ProxSuite stops on its primal and dual residuals; it does not test complementarity, so
         a warm-started solve can stop short of the optimum (measured: 0.17 N off, objective
-        +0.5, on one relaxed step of a DC-PD run, with dual residual 9e-8). The rows its
-        multipliers hold, and the rows within ``active_tol`` of a bound, are tried as active
+        +0.5, on one relaxed step of a DC-PD run, with dual residual 9e-8). The rows
+        within ``active_tol`` of a bound, and the rows its multipliers hold, are tried as active
         sets (then exchanges, as in :meth:`hot_start`); the first that passes the KKT test gives
         the exact optimum, and becomes the latest hot start. Else ``x`` is kept.
 
@@ -381,14 +381,16 @@ class _Problem:
         C, lo, hi = self.C, self.l, self.ub
         Cx = C.dot(x)
         by_z = np.flatnonzero(z)
+        # The rows near a bound first: ProxSuite's multipliers are rarely exactly zero on the
+        # inactive rows, so their set is often too large (a singular KKT system).
         candidates = [
-            ActiveSet(by_z, z[by_z] > 0.0),
             active_set(Cx, lo, hi, self.owner.active_tol),
+            ActiveSet(by_z, z[by_z] > 0.0),
         ]
         point = self.hot_start_from(candidates, guesses, H, g, E, e)
         if point is not None:
             return point.u, point.Cu, True
-        remember(guesses, candidates[1])
+        remember(guesses, candidates[0])
         return x, Cx, False
 
     def hot_start_from(
