@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import lapack
@@ -66,6 +66,11 @@ class ActiveSet:
 
     rows: np.ndarray
     upper: np.ndarray
+    #: +1 for a row at its upper bound, −1 at its lower bound (na,); derived from ``upper``.
+    sign: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sign", np.where(self.upper, 1.0, -1.0))
 
     @property
     def size(self) -> int:
@@ -165,7 +170,7 @@ def kkt_point(
         return None
     u = x[:n]
     lam = x[m0:]
-    signed = np.where(up, lam, -lam)  # ≥ 0 when the row wants to stay at its bound
+    signed = lam * guess.sign  # ≥ 0 when the row wants to stay at its bound
     Cu = C.dot(u)
     optimal = True
     if rows.shape[0]:

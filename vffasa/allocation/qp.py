@@ -197,7 +197,9 @@ class _Solver:
 
 def remember(guesses: list[ActiveSet], guess: ActiveSet) -> None:
     """Put ``guess`` first in ``guesses`` (in place; distinct, at most :data:`_HISTORY`)."""
-    kept = [g for g in guesses if not g.same_as(guess)]
+    if guesses and guesses[0] is guess:
+        return
+    kept = [g for g in guesses if g is not guess and not g.same_as(guess)]
     guesses[:] = [guess, *kept[: _HISTORY - 1]]
 
 
@@ -250,6 +252,8 @@ class _Problem:
         self.guesses_hard: list[ActiveSet] = []
         self.guesses_relaxed: list[ActiveSet] = []
         self._names: dict[bytes, tuple[str, ...]] = {}
+        # Whether the last relaxed answer needed ProxSuite (see QPAllocator._relaxed).
+        self.relaxed_by_solver = False
         self.hard = _Solver(m, nv, n_in, owner, diagonal=True)
         self.relaxed = _Solver(m, 0, n_in, owner, diagonal=False, feasible=True)
         # Least-squares problem of the exact infeasibility certificate (QPAllocator._least_squares).
@@ -401,6 +405,7 @@ class _Problem:
         g: np.ndarray | None,
         E: np.ndarray | None,
         e: np.ndarray | None,
+        exchanges: int = _EXCHANGES,
     ) -> KKTPoint | None:
         """:meth:`hot_start` on ``candidates``; the one accepted goes first in ``guesses``."""
         C, lo, hi = self.C, self.l, self.ub
@@ -412,10 +417,10 @@ class _Problem:
                 return point
             if first is None and point is not None:
                 first = (guess, point)
-        if first is None or max(misses(first[1], lo, hi)) > _EXCHANGE_REACH:
+        if not exchanges or first is None or max(misses(first[1], lo, hi)) > _EXCHANGE_REACH:
             return None
         guess, point = first
-        for _ in range(_EXCHANGES):
+        for _ in range(exchanges):
             nxt = exchange(guess, point, lo, hi)
             if nxt is None:
                 return None
@@ -629,6 +634,13 @@ class QPAllocator(Allocator):
                 p.H, None, B, u_hat, p.C, p.l, p.ub, p.new_H, p.new_C_hard
             )
             p.new_H = p.new_C_hard = False
+            if x is None:
+                # No certificate, and a warm-started ProxSuite says infeasible: its test misfires
+                # near the boundary (fault-leg run: a demand an LP solver finds feasible). Once
+                # more from cold, on a fresh workspace, before the demand counts as infeasible.
+                xc, it, status = p.hard.solve(p.H, None, B, u_hat, p.C, p.l, p.ub, True, True)
+                iters += it
+                x = xc
             if x is not None:
                 p.y_prev = None
                 x, Cx, exact = p.polish(p.guesses_hard, x, p.hard.z, p.H, None, B, u_hat)
@@ -709,9 +721,17 @@ class QPAllocator(Allocator):
         Hr.flat[:: p.m + 1] += p.w
         np.matmul(Bt, u_hat, out=gr)
         gr *= -rho
-        hot = p.hot_start(p.guesses_relaxed, Hr, gr, None, None)
+        # Right after a step ProxSuite had to solve, the active set is on the move (paper run:
+        # 21 of 101 such steps hot-started, against 274 of 296 after a hot-started one): only
+        # the latest set is tried then, with no exchanges.
+        if p.relaxed_by_solver:
+            hot = p.hot_start_from(p.guesses_relaxed[:1], p.guesses_relaxed, Hr, gr, None, None, 0)
+        else:
+            hot = p.hot_start(p.guesses_relaxed, Hr, gr, None, None)
         if hot is not None:
+            p.relaxed_by_solver = False
             return hot.u, hot.Cu, 0, ""
+        p.relaxed_by_solver = True
         # H_r changes every step with B̂, but slowly: the equilibration is recomputed only when
         # the weights or the cone rows change (or on a fresh workspace), not on every update.
         xr, iters, status = p.relaxed.solve(
