@@ -635,12 +635,16 @@ class QPAllocator(Allocator):
             )
             p.new_H = p.new_C_hard = False
             if x is None:
-                # No certificate, and a warm-started ProxSuite says infeasible: its test misfires
-                # near the boundary (fault-leg run: a demand an LP solver finds feasible). Once
-                # more from cold, on a fresh workspace, before the demand counts as infeasible.
-                xc, it, status = p.hard.solve(p.H, None, B, u_hat, p.C, p.l, p.ub, True, True)
-                iters += it
-                x = xc
+                # ProxSuite's infeasibility test misfires near the boundary (fault-leg run: a
+                # warm-started solve called infeasible a demand HiGHS finds feasible). The
+                # relaxed answer (needed next anyway) is tried as a certificate first; only a
+                # demand it does not prove infeasible is solved once more, from cold.
+                if xr is None:
+                    xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
+                    iters_r += it
+                if xr is None or not p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xr)):
+                    x, it, status = p.hard.solve(p.H, None, B, u_hat, p.C, p.l, p.ub, True, True)
+                    iters += it
             if x is not None:
                 p.y_prev = None
                 x, Cx, exact = p.polish(p.guesses_hard, x, p.hard.z, p.H, None, B, u_hat)
