@@ -43,6 +43,7 @@ from scipy.linalg import lapack
 __all__ = [
     "ActiveSet",
     "KKTPoint",
+    "KKTTemplates",
     "active_set",
     "exchange",
     "kkt_point",
@@ -104,6 +105,63 @@ class KKTPoint:
     optimal: bool
 
 
+class KKTTemplates:
+    """The parts of a guess's KKT system that do not change from step to step, kept for reuse.
+
+    For a guess, the rows C_A, their transposed block and the bound values they are held at
+    depend only on C and the bounds; only H, g and the equality rows change with the state. The
+    templates belong to one C and one set of bounds: :meth:`clear` them when either changes.
+
+    Args:
+        capacity: Most guesses kept (the store is emptied when it is full).
+    """
+
+    def __init__(self, capacity: int = 16) -> None:
+        self.capacity = int(capacity)
+        self._store: dict[int, tuple[ActiveSet, int, np.ndarray, np.ndarray]] = {}
+
+    def clear(self) -> None:
+        """Forget every template (C or the bounds changed)."""
+        self._store.clear()
+
+    def get(
+        self,
+        guess: ActiveSet,
+        n: int,
+        n_eq: int,
+        C: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The KKT matrix and right-hand side of ``guess`` with H, g and E left at zero.
+
+        Returns:
+            Copies, to be filled in and solved.
+        """
+        hit = self._store.get(id(guess))
+        if hit is None or hit[0] is not guess or hit[1] != n_eq:
+            K, rhs = _template(guess, n, n_eq, C, lower, upper)
+            if len(self._store) >= self.capacity:
+                self._store.clear()
+            self._store[id(guess)] = hit = (guess, n_eq, K, rhs)
+        return hit[2].copy(), hit[3].copy()
+
+
+def _template(
+    guess: ActiveSet, n: int, n_eq: int, C: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    rows = guess.rows
+    m0 = n + n_eq
+    size = m0 + rows.shape[0]
+    K = np.zeros((size, size))
+    CA = C.take(rows, 0)
+    K[m0:, :n] = CA
+    K[:n, m0:] = CA.T
+    rhs = np.zeros(size)
+    rhs[m0:] = np.where(guess.upper, upper.take(rows), lower.take(rows))
+    return K, rhs
+
+
 def active_set(Cu: np.ndarray, lower: np.ndarray, upper: np.ndarray, tol: float) -> ActiveSet:
     """The rows of ``Cu`` within ``tol`` of a bound (upper bound first when both are)."""
     up = upper - Cu <= tol
@@ -121,6 +179,7 @@ def kkt_point(
     lower: np.ndarray,
     upper: np.ndarray,
     guess: ActiveSet,
+    templates: KKTTemplates | None = None,
 ) -> KKTPoint | None:
     """Solve the KKT system of ``guess`` and test the point for optimality.
 
@@ -133,6 +192,8 @@ def kkt_point(
         lower: Lower bounds (n_in,) (−1e20 or less stands for −∞).
         upper: Upper bounds (n_in,).
         guess: The rows assumed held at a bound, and which bound.
+        templates: Where the guess's constant blocks are kept between calls (for this C and
+            these bounds only); None builds them every call.
 
     Returns:
         The point, with ``optimal`` True when the multipliers have the right signs and every
@@ -144,20 +205,17 @@ def kkt_point(
     rows = guess.rows
     m0 = n + n_eq
     size = m0 + rows.shape[0]
-    K = np.zeros((size, size))
+    if templates is None:
+        K, rhs = _template(guess, n, n_eq, C, lower, upper)
+    else:
+        K, rhs = templates.get(guess, n, n_eq, C, lower, upper)
     K[:n, :n] = H
-    rhs = np.zeros(size)
     if g is not None:
         np.negative(g, out=rhs[:n])
     if E is not None and e is not None:
         K[n:m0, :n] = E
         K[:n, n:m0] = E.T
         rhs[n:m0] = e
-    CA = C.take(rows, 0)
-    K[m0:, :n] = CA
-    K[:n, m0:] = CA.T
-    up = guess.upper
-    rhs[m0:] = np.where(up, upper.take(rows), lower.take(rows))
     # LAPACK's LU solve directly (numpy's wrapper costs more than the solve at this size).
     _, _, x, info = _dgesv(K, rhs)
     # The residual of the solve: a NaN or overflow fails the test too (comparisons with NaN are
@@ -175,7 +233,7 @@ def kkt_point(
     optimal = True
     if rows.shape[0]:
         lam_scale = 1.0 + math.sqrt(float(lam.dot(lam)))
-        optimal = float(signed.min()) >= -_ROUND * lam_scale
+        optimal = min(signed.tolist()) >= -_ROUND * lam_scale
     if optimal:
         # An inactive row outside its bounds: the guess misses it (allowance: the largest |C u|).
         tol = _ROUND * (1.0 + float(np.abs(Cu).max(initial=0.0)))

@@ -65,6 +65,7 @@ from vffasa._proxsuite import proxsuite
 from vffasa.allocation.active_set import (
     ActiveSet,
     KKTPoint,
+    KKTTemplates,
     active_set,
     exchange,
     kkt_point,
@@ -95,11 +96,6 @@ _UP = np.array([0.0, 0.0, 1.0])
 _LS_REGULARIZATION = 1e-8
 #: Its iteration cap: any direction is a valid certificate, so an unfinished iterate is tried too.
 _LS_MAX_ITER = 15
-#: ProxSuite's primal-infeasibility threshold for the problems that are feasible by construction
-#: (relaxed, least squares: inequalities only, inside a non-empty box of limits). Its default
-#: (1e-4) misfires on them now and then (PRIMAL_INFEASIBLE on 11 of the 373 relaxed solves of the
-#: paper run, each then solved again cold); at 1e-14 it never fires there.
-_NEVER_INFEASIBLE = 1e-14
 #: How many of the last distinct active sets are tried as hot starts (per problem: hard, relaxed).
 _HISTORY = 2
 #: Exchanges (one row out, one in) tried from a rejected hot start ...
@@ -109,6 +105,9 @@ _EXCHANGES = 3
 _EXCHANGE_REACH = 2
 #: Bound on the cache of active-constraint names per stance (one entry per distinct active set).
 _NAMES_CACHE = 512
+#: Second, wider distance to a bound [N, N m] at which polish counts a row of ProxSuite's
+#: answer as active.
+_POLISH_WIDE = 1e-4
 
 
 class _Solver:
@@ -123,7 +122,6 @@ class _Solver:
         diagonal: bool,
         max_iter: int | None = None,
         unfinished: bool = False,
-        feasible: bool = False,
     ) -> None:
         self.n, self.n_eq, self.n_in = n, n_eq, n_in
         self.owner = owner
@@ -131,13 +129,9 @@ class _Solver:
         # for a problem whose answer is only used as a certificate direction.
         self.max_iter = owner.max_iter if max_iter is None else max_iter
         self.unfinished = unfinished
-        # Feasible by construction: ProxSuite's infeasibility test can only misfire.
-        self.feasible = feasible
         self.hessian = _D.HessianType.Diagonal if diagonal else _D.HessianType.Dense
         self.qp: Any = None
         self.first = True
-        #: Multipliers of the inequality rows at the last returned answer (n_in,).
-        self.z = np.zeros(n_in)
 
     def solve(
         self,
@@ -161,8 +155,6 @@ class _Solver:
             s.max_iter = self.max_iter
             s.max_iter_in = self.owner.max_iter_in
             s.verbose = False
-            if self.feasible:
-                s.eps_primal_inf = _NEVER_INFEASIBLE
             # The first solve starts from zero: "warm start with the previous result" before any
             # result exists reads an uninitialized one.
             s.initial_guess = _COLD
@@ -187,7 +179,6 @@ class _Solver:
         if status == _SOLVED or self.unfinished:
             x = np.array(res.x)
             if math.isfinite(float(x @ x)):
-                self.z = np.array(res.z)
                 if status != _SOLVED:
                     self.qp = None  # cold restart: never warm-start from an unfinished iterate
                 return x, info.iter, ""
@@ -237,6 +228,7 @@ class _Problem:
         self.last_relaxed = False  # whether the last step ended RELAXED
         self.new_H_relaxed = True
         self._normals_key = b""
+        self.kkt = KKTTemplates()  # constant blocks of the guesses' KKT systems, for this C
         self.set_normals(None)
         self.H = np.zeros((m, m))
         self.w_key: Weights | None = None
@@ -252,15 +244,17 @@ class _Problem:
         self.guesses_hard: list[ActiveSet] = []
         self.guesses_relaxed: list[ActiveSet] = []
         self._names: dict[bytes, tuple[str, ...]] = {}
-        # Whether the last relaxed answer needed ProxSuite (see QPAllocator._relaxed).
+        # Whether the last relaxed answer needed ProxSuite (see QPAllocator._relaxed), and
+        # whether this step's has yet to be made exact (QPAllocator._exact_relaxed).
         self.relaxed_by_solver = False
+        self.relaxed_unpolished = False
         self.hard = _Solver(m, nv, n_in, owner, diagonal=True)
-        self.relaxed = _Solver(m, 0, n_in, owner, diagonal=False, feasible=True)
+        self.relaxed = _Solver(m, 0, n_in, owner, diagonal=False)
         # Least-squares problem of the exact infeasibility certificate (QPAllocator._least_squares).
         self.Hl = np.zeros((m, m))
         self.gl = np.zeros(m)
         self.least_squares = _Solver(
-            m, 0, n_in, owner, diagonal=False, max_iter=_LS_MAX_ITER, unfinished=True, feasible=True
+            m, 0, n_in, owner, diagonal=False, max_iter=_LS_MAX_ITER, unfinished=True
         )
         self.new_C_least_squares = True
         self.new_C_hard = self.new_C_relaxed = True
@@ -294,6 +288,7 @@ class _Problem:
         self.D = np.vstack([-self.C, self.C[fin]])
         self.e = np.concatenate([-self.ub, self.l[fin]])
         self.new_C_hard = self.new_C_relaxed = self.new_C_least_squares = True
+        self.kkt.clear()  # the guesses' KKT blocks hold rows of the old C
         # Vertices of each foot's admissible set are f_min r_j and f_max r_j for the pyramid's
         # edge rays r_j scaled to n·r_j = 1 (block-diagonal rows, one block per foot).
         cone = self.owner.cone
@@ -364,37 +359,40 @@ class _Problem:
         self,
         guesses: list[ActiveSet],
         x: np.ndarray,
-        z: np.ndarray,
         H: np.ndarray,
         g: np.ndarray | None,
         E: np.ndarray | None,
         e: np.ndarray | None,
     ) -> tuple[np.ndarray, np.ndarray, bool]:
-        """ProxSuite's answer ``x`` (multipliers ``z``) made exact when its active set is found.
+        """ProxSuite's answer ``x`` made exact when its active set is found.
 
         ProxSuite stops on its primal and dual residuals; it does not test complementarity, so
         a warm-started solve can stop short of the optimum (measured: 0.17 N off, objective
-        +0.5, on one relaxed step of a DC-PD run, with dual residual 9e-8). The rows
-        within ``active_tol`` of a bound, and the rows its multipliers hold, are tried as active
-        sets (then exchanges, as in :meth:`hot_start`); the first that passes the KKT test gives
-        the exact optimum, and becomes the latest hot start. Else ``x`` is kept.
+        +0.5, on one relaxed step of a DC-PD run, with dual residual 9e-8). The rows within
+        ``active_tol`` of a bound at ``x`` are tried as the active set, then those within
+        :data:`_POLISH_WIDE` (a hard answer's active rows can sit up to ~1e-5 inside their
+        bounds); the first set that passes the KKT test gives the exact optimum and becomes the
+        latest hot start.
+        (ProxSuite's multipliers are no better a guess: they are rarely exactly zero on the
+        inactive rows, and their set mostly gives a singular KKT system.)
 
         Returns:
             The answer, C times it, and whether it is proven optimal.
         """
         C, lo, hi = self.C, self.l, self.ub
         Cx = C.dot(x)
-        by_z = np.flatnonzero(z)
-        # The rows near a bound first: ProxSuite's multipliers are rarely exactly zero on the
-        # inactive rows, so their set is often too large (a singular KKT system).
-        candidates = [
-            active_set(Cx, lo, hi, self.owner.active_tol),
-            ActiveSet(by_z, z[by_z] > 0.0),
-        ]
-        point = self.hot_start_from(candidates, guesses, H, g, E, e)
-        if point is not None:
-            return point.u, point.Cu, True
-        remember(guesses, candidates[0])
+        first: ActiveSet | None = None
+        for tol in (self.owner.active_tol, _POLISH_WIDE):
+            guess = active_set(Cx, lo, hi, tol)
+            if first is not None and guess.same_as(first):
+                continue
+            point = kkt_point(H, g, E, e, C, lo, hi, guess, self.kkt)
+            if point is not None and point.optimal:
+                remember(guesses, guess)
+                return point.u, point.Cu, True
+            first = first or guess
+        assert first is not None
+        remember(guesses, first)
         return x, Cx, False
 
     def hot_start_from(
@@ -411,7 +409,7 @@ class _Problem:
         C, lo, hi = self.C, self.l, self.ub
         first: tuple[ActiveSet, KKTPoint] | None = None
         for guess in candidates:
-            point = kkt_point(H, g, E, e, C, lo, hi, guess)
+            point = kkt_point(H, g, E, e, C, lo, hi, guess, self.kkt)
             if point is not None and point.optimal:
                 remember(guesses, guess)
                 return point
@@ -424,7 +422,7 @@ class _Problem:
             nxt = exchange(guess, point, lo, hi)
             if nxt is None:
                 return None
-            found = kkt_point(H, g, E, e, C, lo, hi, nxt)
+            found = kkt_point(H, g, E, e, C, lo, hi, nxt, self.kkt)
             if found is None:
                 return None
             guess, point = nxt, found
@@ -607,7 +605,10 @@ class QPAllocator(Allocator):
             if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xr)):
                 status = "infeasible (certificate)"
         if status == "not solved" and p.guesses_hard:
-            hot = p.hot_start(p.guesses_hard, p.H, None, B, u_hat)
+            # The latest active set only: the hard problem is tried on the few steps near the
+            # feasible boundary, where older sets and exchanges rarely pay for their KKT solves
+            # (a larger system: 8 more rows).
+            hot = p.hot_start_from(p.guesses_hard[:1], p.guesses_hard, p.H, None, B, u_hat, 0)
             if hot is not None:  # a recent solution's active set is this one's
                 p.y_prev = None
                 return finish(
@@ -647,13 +648,13 @@ class QPAllocator(Allocator):
                     iters += it
             if x is not None:
                 p.y_prev = None
-                x, Cx, exact = p.polish(p.guesses_hard, x, p.hard.z, p.H, None, B, u_hat)
+                x, Cx, exact = p.polish(p.guesses_hard, x, p.H, None, B, u_hat)
                 if not exact:  # solved again from cold: a warm start can stop short
                     p.hard.qp = None
                     xc, it, _ = p.hard.solve(p.H, None, B, u_hat, p.C, p.l, p.ub, True, True)
                     iters += it
                     if xc is not None:
-                        x, Cx, _ = p.polish(p.guesses_hard, xc, p.hard.z, p.H, None, B, u_hat)
+                        x, Cx, _ = p.polish(p.guesses_hard, xc, p.H, None, B, u_hat)
                 return finish(
                     dynamics,
                     x,
@@ -670,6 +671,8 @@ class QPAllocator(Allocator):
             xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
             iters_r += it
         if xr is not None and Cur is not None:
+            xr, Cur, it = self._exact_relaxed(p, xr, Cur)
+            iters_r += it
             res = B.dot(xr) - u_hat
             p.y_prev = -res  # the unmet demand: next step's infeasibility test direction
             p.last_relaxed = True
@@ -719,6 +722,7 @@ class QPAllocator(Allocator):
             status text on a failure.
         """
         rho = self.slack_weight
+        p.relaxed_unpolished = False
         Hr, gr, C, lo, hi = p.Hr, p.gr, p.C, p.l, p.ub
         np.matmul(Bt, Bt.T, out=Hr)
         Hr *= rho
@@ -747,14 +751,33 @@ class QPAllocator(Allocator):
             iters += it
         if xr is None:
             return None, None, iters, status
-        xr, Cx, exact = p.polish(p.guesses_relaxed, xr, p.relaxed.z, Hr, gr, None, None)
-        if not exact:  # solved again from cold: a warm start can stop short of the optimum
-            p.relaxed.qp = None
-            xc, it, _ = p.relaxed.solve(Hr, gr, None, None, C, lo, hi, True, True)
-            iters += it
-            if xc is not None:
-                xr, Cx, _ = p.polish(p.guesses_relaxed, xc, p.relaxed.z, Hr, gr, None, None)
+        # Made exact only if it is returned (_exact_relaxed): on most steps that solve the
+        # relaxed problem and then the hard one, it serves only as a certificate direction.
+        p.relaxed_unpolished = True
+        Cx = C.dot(xr)
+        remember(p.guesses_relaxed, active_set(Cx, lo, hi, self.active_tol))
         return xr, Cx, iters, status
+
+    def _exact_relaxed(
+        self, p: _Problem, xr: np.ndarray, Cx: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """The relaxed answer of this step made exact, if ProxSuite gave it (see polish).
+
+        Returns:
+            The answer, C times it, and ProxSuite's iterations spent here.
+        """
+        if not p.relaxed_unpolished:
+            return xr, Cx, 0
+        p.relaxed_unpolished = False
+        x, Cx, exact = p.polish(p.guesses_relaxed, xr, p.Hr, p.gr, None, None)
+        if exact:
+            return x, Cx, 0
+        # Solved again from cold: a warm start can stop short of the optimum.
+        p.relaxed.qp = None
+        xc, iters, _ = p.relaxed.solve(p.Hr, p.gr, None, None, p.C, p.l, p.ub, True, True)
+        if xc is not None:
+            x, Cx, _ = p.polish(p.guesses_relaxed, xc, p.Hr, p.gr, None, None)
+        return x, Cx, iters
 
     def _least_squares(
         self, p: _Problem, Bt: np.ndarray, u_hat: np.ndarray
