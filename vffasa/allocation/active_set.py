@@ -69,9 +69,16 @@ class ActiveSet:
     upper: np.ndarray
     #: +1 for a row at its upper bound, −1 at its lower bound (na,); derived from ``upper``.
     sign: np.ndarray = field(init=False, repr=False, compare=False)
+    #: The rows and bounds as bytes: equal keys, same set (see :meth:`same_as`).
+    key: bytes = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "sign", np.where(self.upper, 1.0, -1.0))
+        rows = np.ascontiguousarray(self.rows, dtype=np.intp)
+        upper = np.ascontiguousarray(self.upper, dtype=bool)
+        object.__setattr__(self, "rows", rows)
+        object.__setattr__(self, "upper", upper)
+        object.__setattr__(self, "sign", np.where(upper, 1.0, -1.0))
+        object.__setattr__(self, "key", rows.tobytes() + b"|" + upper.tobytes())
 
     @property
     def size(self) -> int:
@@ -80,11 +87,7 @@ class ActiveSet:
 
     def same_as(self, other: ActiveSet) -> bool:
         """Whether ``other`` holds the same rows at the same bounds."""
-        return bool(
-            self.rows.shape == other.rows.shape
-            and np.array_equal(self.rows, other.rows)
-            and np.array_equal(self.upper, other.upper)
-        )
+        return self.key == other.key
 
 
 @dataclass(slots=True)

@@ -604,11 +604,16 @@ class QPAllocator(Allocator):
             xr, Cur, iters_r, status_r = self._relaxed(p, Bt, u_hat)
             if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xr)):
                 status = "infeasible (certificate)"
-        if status == "not solved" and p.guesses_hard:
-            # The latest active set only: the hard problem is tried on the few steps near the
-            # feasible boundary, where older sets and exchanges rarely pay for their KKT solves
-            # (a larger system: 8 more rows).
-            hot = p.hot_start_from(p.guesses_hard[:1], p.guesses_hard, p.H, None, B, u_hat, 0)
+        if status == "not solved" and (p.guesses_hard or xr is not None):
+            # The hard problem's latest active set; when this step solved the relaxed problem
+            # without proving the demand infeasible, also that answer's active set (a demand
+            # just inside the limits shares it). Only these: the hard problem comes up on the
+            # few steps near the feasible boundary, where older sets and exchanges rarely pay
+            # for their KKT solves (a larger system: 8 more rows).
+            candidates = p.guesses_hard[:1]
+            if xr is not None and p.guesses_relaxed:
+                candidates = candidates + p.guesses_relaxed[:1]
+            hot = p.hot_start_from(candidates, p.guesses_hard, p.H, None, B, u_hat, 0)
             if hot is not None:  # a recent solution's active set is this one's
                 p.y_prev = None
                 return finish(
@@ -639,12 +644,12 @@ class QPAllocator(Allocator):
                 # ProxSuite's infeasibility test misfires near the boundary (fault-leg run: a
                 # warm-started solve called infeasible a demand HiGHS finds feasible). The
                 # relaxed answer (needed next anyway) is tried as a certificate first; only a
-                # demand it does not prove infeasible is solved once more, from cold.
+                # demand it does not prove infeasible gets a second look.
                 if xr is None:
                     xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
                     iters_r += it
                 if xr is None or not p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xr)):
-                    x, it, status = p.hard.solve(p.H, None, B, u_hat, p.C, p.l, p.ub, True, True)
+                    x, it, status = self._hard_again(p, B, u_hat)
                     iters += it
             if x is not None:
                 p.y_prev = None
@@ -706,6 +711,22 @@ class QPAllocator(Allocator):
                 "pseudoinverse clipped into the limits"
             ),
         )
+
+    def _hard_again(
+        self, p: _Problem, B: np.ndarray, u_hat: np.ndarray
+    ) -> tuple[np.ndarray | None, int, str]:
+        """A second look at the hard problem, after ProxSuite called it infeasible, unproven.
+
+        The relaxed answer's active set is tried as a hot start of the hard problem: one KKT
+        solve, where a cold ProxSuite re-solve costs ~200 µs. A demand just inside the limits
+        shares the relaxed optimum's active set: on the logged runs this finds the four steps
+        a warm-started ProxSuite called infeasible although HiGHS finds them feasible.
+        """
+        if p.guesses_relaxed:
+            hot = p.hot_start_from(p.guesses_relaxed[:1], p.guesses_hard, p.H, None, B, u_hat, 0)
+            if hot is not None:
+                return hot.u, 0, ""
+        return None, 0, "PROXQP_PRIMAL_INFEASIBLE"
 
     def _relaxed(
         self, p: _Problem, Bt: np.ndarray, u_hat: np.ndarray
