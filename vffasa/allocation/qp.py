@@ -626,7 +626,32 @@ class QPAllocator(Allocator):
                     iters_r,
                     p.active(hot.Cu, tol),
                 )
-        if status == "not solved" and xr is not None:
+        after_relaxed_run = xr is not None
+        if status == "not solved" and xr is None:
+            # The first step of what may be an infeasible run: the relaxed problem (usually a
+            # hot start) and its certificate before any ProxSuite solve of the hard problem,
+            # which on an infeasible demand costs 100-300 µs only to report it.
+            xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
+            iters_r += it
+            if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xr)):
+                status = "infeasible (certificate)"
+            elif xr is not None and p.guesses_relaxed:
+                hot = p.hot_start_from(
+                    p.guesses_relaxed[:1], p.guesses_hard, p.H, None, B, u_hat, 0
+                )
+                if hot is not None:
+                    p.y_prev = None
+                    return finish(
+                        dynamics,
+                        hot.u,
+                        Bt,
+                        u_hat,
+                        AllocationStatus.SOLVED,
+                        t0,
+                        iters_r,
+                        p.active(hot.Cu, tol),
+                    )
+        if status == "not solved" and after_relaxed_run:
             # The relaxed residual is a Farkas direction only up to W u / ρ; the residual of the
             # least-squares problem (no input cost) is an exact one when û is out of reach, and
             # costs one small solve instead of a hard solve that can neither finish nor detect
