@@ -13,37 +13,66 @@ Solution strategy per step, every branch bounded in time:
 1. The weighted pseudoinverse (eq. 37) is the optimum of the equality-constrained problem. When it
    satisfies every inequality it is also the optimum of eq. (31) (the KKT conditions hold with zero
    inequality multipliers), so it is returned exactly, without calling the solver (``shortcut``).
-2. Otherwise ProxSuite solves the hard problem, warm-started from the previous solution, on one
-   workspace per stance set that is updated in place (B̂, û; W_n and the cone rows when they change).
+2. Otherwise the hard problem (eq. 31) is solved on one workspace per stance set that is updated
+   in place (B̂, û; W_n and the cone rows when they change): from a hot start when the last
+   active set is still this demand's, else by ProxSuite, warm-started from its previous result.
 3. If the hard problem is infeasible (a push beyond friction, a demand needing a pulling foot, too
    few feet), a slack s enters the equality, B̂ u − s = û, with cost ½ ρ sᵀ s (ρ ≫ W_n); the slack
    is eliminated (cost ½ uᵀWu + ½ ρ |B̂ u − û|², inequalities only, so the problem is always
-   feasible and ProxSuite's infeasibility test cannot misfire): the result is the input inside
+   feasible; ProxSuite's infeasibility test still misfires on it now and then, 8 of 140 relaxed
+   solves on the published-table run, and a cold retry follows): the result is the input inside
    every limit whose B̂ u comes closest to û in the least-squares sense, status RELAXED, with the
-   residual B̂ u − û. A feasible problem never gets the slack.
+   residual B̂ u − û. A feasible problem never gets the slack. Keeping the slack explicit
+   instead (variables (u, s), a diagonal Hessian diag(W, ρI), equality B̂u − s = û) was
+   measured on the 373 relaxed steps of that run: more ProxSuite iterations (median 7 against
+   5, p90 23 against 19) and more misfires (43), so it is not used. Neither is turning the
+   infeasibility test off (eps_primal_inf = 1e-14): it raised the iterations of the stand-up
+   transient's solves (38 against 17 on one tick).
 
    Which demands are infeasible is decided by Farkas certificates (``certifies_infeasible``):
-   the last unmet demand, the relaxed answer's residual, and — when those fail, as they do for a
-   demand out of reach by a few centinewtons, whose hard problem ProxSuite can neither solve nor
+   the last unmet demand (right after a relaxed step it is tried before the closed form, which
+   cannot succeed on a demand it certifies), the relaxed answer's residual (at the first step
+   of a run it is tried before any ProxSuite solve of the hard problem, which on an infeasible
+   demand costs 100-300 µs only to report it), and — when those fail, as they do for a demand
+   out of reach by a few centinewtons, whose hard problem ProxSuite can neither solve nor
    detect within its iteration cap (2–3 ms) — the residual of the least-squares problem
    min |B̂u − û|² inside the limits (``_least_squares``, 15 iterations at most: any direction
-   is a valid certificate, so an unfinished iterate is tried too).
+   is a valid certificate, so an unfinished iterate is tried too). A demand no certificate
+   proves infeasible is first tried on the hard problem with the relaxed answer's active set
+   (a demand just inside the limits shares it): ProxSuite's own infeasibility verdict misfires
+   near the boundary (a warm-started solve called demands infeasible that HiGHS finds feasible,
+   on the fault-leg run), and this finds them.
 
    ProxSuite's own closest-feasible mode (``primal_infeasibility_solving``) is not used here: on
-   the 373 infeasible steps of the paper run (VF-FASA, low noise, seed 0) it returned status
-   PRIMAL_INFEASIBLE on 371, and on all 373 its answer leaves a cone or a limit, by up to 445 N,
+   the 357 infeasible steps of the paper run (VF-FASA, low noise, seed 0) it returned status
+   PRIMAL_INFEASIBLE on 354, and on 356 its answer leaves a cone or a limit, by up to 445 N,
    because it shifts every constraint at once — the friction cones with the equality — where this
    path keeps the limits hard and relaxes only B̂ u = û (``benchmarks/relaxed_vs_proxsuite.py``).
 
 4. If ProxSuite fails on both, the pseudoinverse clipped into the limits is returned, status
    FALLBACK.
 
-*Hot start.* Before ProxSuite runs on the hard or the relaxed problem, the last solution's active
-set is tried (:mod:`vffasa.allocation.active_set`): one KKT solve with those rows held at their
-bounds, accepted only when the multipliers have the right signs and every other row is within its
-bounds — then it is the optimum exactly. Infeasible demands and active limits come in runs, so
-about half of the relaxed steps end there (paper run, VF-FASA + QP, low noise: 164 of 357, within
-2e-7 N of ProxSuite's answer; ProxSuite then runs on 245 of the 2000 steps instead of about 400).
+*Hot starts.* Before ProxSuite runs on the hard or the relaxed problem, recent active sets are
+tried (:mod:`vffasa.allocation.active_set`): one KKT solve with those rows held at their bounds,
+accepted only when the multipliers have the right signs and every other row is within its bounds
+— then it is the optimum exactly. Infeasible demands and active limits come in runs, and under
+noise the active set flips between two neighbours: the relaxed problem tries the last two
+distinct sets, then up to three exchanges (one row out, one in) from the latest when its KKT
+point misses by at most two rows each way; right after a step ProxSuite had to solve, only the
+latest set (the active set is on the move). The hard problem tries its latest set. Paper run
+(VF-FASA + QP, low noise, seed 0, the paper's model ``crocodile``): 246 of the 357 relaxed steps
+end without ProxSuite (164 before these guesses and exchanges), and 133 of the 2000 steps call
+ProxSuite (215 before): 135 relaxed, 4 hard and 4 least-squares solves (203, 31, 11). Most of the
+remaining relaxed solves are the stand-up transient's (first 0.2 s: the demand asks the feet to
+pull, every foot sits at f_min with its force on a pyramid edge that changes every tick), where
+ProxSuite needs 15-40 iterations, 200-350 µs on a shared 2-core Xeon.
+
+*Polish.* ProxSuite stops on its primal and dual residuals and does not test complementarity, so
+a warm-started solve can stop short of the optimum (measured once: 0.17 N off, objective +0.5,
+dual residual 9e-8). Every ProxSuite answer that is returned is therefore solved once more on
+its own active set (rows within 1e-6, then 1e-4, of a bound) and replaced by that exact KKT
+point; when neither passes, ProxSuite solves again from cold. On the logged runs every
+returned answer is an exact KKT point.
 
 ProxSuite is loaded through :mod:`vffasa._proxsuite` (its SSE build), whose answers are a
 deterministic function of the problem, so seeded runs are bit-reproducible.
