@@ -25,7 +25,10 @@ difference of the noisy measured configuration through a first-order low-pass fi
 cut-off). Metrics are always computed on the true state.
 
 All draws come from one ``numpy.random.Generator`` seeded by the run's seed, in a fixed order
-per control step, so the same seed gives a bit-identical run.
+per control step, so the same seed gives a bit-identical run. A loop that knows how many draws a
+tick takes asks for them at once (:meth:`NoiseModel.reserve`): the reserved numbers are the next
+numbers of the same stream, taken in order by the next draws, so the values do not change — only
+the count of generator calls (one a tick instead of four).
 """
 
 from __future__ import annotations
@@ -86,6 +89,40 @@ class NoiseModel:
         self.rng = np.random.default_rng(self.seed)
         s = {k: v * self.scale for k, v in PAPER_NOISE_STD.items()}
         self.std = s
+        self._reserved: np.ndarray | None = None  # drawn ahead (reserve), not yet taken
+        self._taken = 0
+
+    def reserve(self, n: int) -> None:
+        """Draw the next ``n`` standard normals of the stream now, in one generator call.
+
+        The draws that follow (:meth:`measure_configuration`, :meth:`measure_feet`,
+        :meth:`actuate`) take them in order before drawing more, so every value is the one the
+        unreserved draws would give: ``standard_normal(n)`` then ``standard_normal(m)`` is
+        ``standard_normal(n + m)`` split, and ``normal(0, σ)`` is ``0 + σ z`` of such a z.
+        """
+        if not self.active or n <= 0:
+            return
+        fresh = self.rng.standard_normal(n)
+        left = self._reserved
+        if left is not None:  # numbers reserved before and not taken come first
+            fresh = np.concatenate((left[self._taken :], fresh))
+        self._reserved, self._taken = fresh, 0
+
+    def _standard_normal(self, n: int) -> np.ndarray:
+        """The next ``n`` standard normals of the stream: reserved ones first."""
+        pool = self._reserved
+        if pool is None:
+            return self.rng.standard_normal(n)
+        i = self._taken
+        j = i + n
+        size = pool.shape[0]
+        if j < size:
+            self._taken = j
+            return pool[i:j]
+        self._reserved = None
+        if j == size:
+            return pool[i:j]
+        return np.concatenate((pool[i:], self.rng.standard_normal(j - size)))
 
     @property
     def active(self) -> bool:
@@ -99,10 +136,11 @@ class NoiseModel:
         # One draw for the three signals: the stream and the values of three normal() calls
         # (position, attitude, torso), each loc + scale z with loc = 0.
         n = q.shape[0] - 1
-        z = self.rng.standard_normal(n).tolist()
-        # Python floats are IEEE doubles: these scalar sums and products are numpy's float64
-        # ones, bit for bit, for one array built at the end instead of a dozen small-array ops.
-        d = [0.0 + s * x for s, x in zip(self._configuration_std(n).tolist(), z, strict=True)]
+        # σ z per draw (normal(0, σ)'s product; its "0 +" only turns a -0.0 into +0.0, which the
+        # sums below absorb). Python floats are IEEE doubles: the scalar sums and products below
+        # are numpy's float64 ones, bit for bit, for one array built at the end instead of a
+        # dozen small-array ops.
+        d = (self._configuration_std(n) * self._standard_normal(n)).tolist()
         ql = q.tolist()
         x, y, z_, w = perturbed_quaternion(ql[3:7], d[3:6])
         torso = [a + b for a, b in zip(ql[7:], d[6:], strict=True)]
@@ -139,18 +177,27 @@ class NoiseModel:
             self._std_configuration = sig
         return sig
 
-    def measure_feet(self, positions: np.ndarray) -> np.ndarray:
-        """The controller's knowledge of the world foot points (k, 3)."""
+    def measure_feet(self, positions: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The controller's knowledge of the world foot points (k, 3) [m].
+
+        Args:
+            positions: The true points (k, 3) [m].
+            out: Where to write them (may be ``positions`` itself, when the caller owns it).
+        """
         if not self.active:
             return positions
-        return positions + self.rng.normal(0.0, self.std["foot_position"], positions.shape)
+        z = self._standard_normal(positions.size).reshape(positions.shape)
+        noise = z * self.std["foot_position"]
+        return np.add(positions, noise, out=out)
 
     def actuate(self, forces: np.ndarray, torques: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Commanded foot forces (k, 3) and torso torques with actuation noise."""
+        """Commanded foot forces (k, 3) [N] and torso torques [N m] with actuation noise."""
         if not self.active:
             return forces, torques
-        f = forces + self.rng.normal(0.0, self.std["contact_force"], forces.shape)
-        t = torques + self.rng.normal(0.0, self.std["joint_torque"], torques.shape)
+        m = forces.size
+        z = self._standard_normal(m + torques.size)
+        f = forces + z[:m].reshape(forces.shape) * self.std["contact_force"]
+        t = torques + z[m:].reshape(torques.shape) * self.std["joint_torque"]
         return f, t
 
 

@@ -181,7 +181,10 @@ class RigidPlant:
         return MeasuredState.from_arrays(self.q, self.v, self.robot.torso_joints)
 
     def contacts(self) -> Contacts:
-        """The stance feet the plant has now, with their true world points and normals."""
+        """The stance feet the plant has now, with their true world points and normals.
+
+        The arrays are fresh copies, the caller's to keep or change.
+        """
         mask = self.stance
         flags = tuple(mask.tolist())
         names = self._stance_names.get(flags)
