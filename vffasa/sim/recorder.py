@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Protocol
 
 import numpy as np
+import pinocchio as pin
 
 from vffasa.allocation.base import AllocationStatus, Weights
 from vffasa.control_step import ControlStep
@@ -21,7 +22,7 @@ from vffasa.robot import Robot
 from vffasa.sim.log import Run
 from vffasa.sim.plant import PlantStep
 from vffasa.sim.scenarios import Scenario
-from vffasa.state import base_rotation, paper_configuration, paper_from_pinocchio, state_names
+from vffasa.state import state_names
 
 __all__ = ["STATUS_CODES", "RunRecorder", "run_metadata"]
 
@@ -87,13 +88,25 @@ class RunRecorder:
         if com_of is not None:
             self.arrays["com"] = np.zeros((n_steps, 3))
         self.steps = 0
+        # Rows [0, _settled) hold their copied columns (below); run() fills the rest.
+        self._settled = 0
         self._weights_row = np.ones(n_feet + nj)
         self._weights_of: Weights | None = None
+        self._weights_since: list[tuple[int, np.ndarray]] = []  # (first step, row) per change
+        a = self.arrays  # the arrays written every step, bound once (one lookup less each)
+        self._rows = tuple(
+            a[name]
+            for name in (
+                "t", "q", "v", "x", "xd", "x_ref", "xd_ref", "u_hat", "u_hat_paper",
+                "forces_cmd", "torques_cmd", "forces", "torques", "slip", "stance", "anchors",
+            )
+        )  # fmt: skip
+        self._status, self._step_time = a["status"], a["step_time"]
 
     def control_tick(self, k: int, status: AllocationStatus, compute_time: float) -> None:
         """Log the allocation status and the step's compute time [s] at plant step ``k``."""
-        self.arrays["status"][k] = _STATUS_INDEX[status]
-        self.arrays["step_time"][k] = compute_time
+        self._status[k] = _STATUS_INDEX[status]
+        self._step_time[k] = compute_time
 
     def record(
         self,
@@ -109,6 +122,10 @@ class RunRecorder:
     ) -> np.ndarray:
         """Log plant step ``k`` and return the base rotation ^wR_b at q (for the fall check).
 
+        The columns of ``x``, ``xd`` that copy q, v (base position, torso angles and rates) and
+        the weights between their changes are filled for many steps at once when the log is
+        read (:meth:`run`): the same values, fewer calls a step.
+
         Args:
             k: Plant step index.
             t: Time [s].
@@ -120,35 +137,59 @@ class RunRecorder:
             plant: The plant after the step (its stance set and foot points are logged).
             weights: The allocation weights in force.
         """
-        a = self.arrays
-        R = base_rotation(q)
-        a["t"][k] = t
-        a["q"][k] = q
-        a["v"][k] = v
-        paper_configuration(q, R, out=a["x"][k])  # written into the log's rows
-        paper_from_pinocchio(R, v, out=a["xd"][k])
-        a["x_ref"][k] = reference.q_d
-        a["xd_ref"][k] = reference.v_d
-        a["u_hat"][k], a["u_hat_paper"][k], a["forces_cmd"][k], a["torques_cmd"][k] = command
-        a["forces"][k], a["torques"][k], a["slip"][k] = (
-            applied.forces,
-            applied.torques,
-            applied.slipping,
-        )
-        a["stance"][k], a["anchors"][k] = plant.stance, plant.anchors
+        (t_, q_, v_, x, xd, x_ref, xd_ref, u_hat, u_paper, f_cmd, tq_cmd, forces, torques, slip,
+         stance, anchors) = self._rows  # fmt: skip
+        # ^wR_b from the unit quaternion: Eigen's conversion, the same products as
+        # vffasa.state.base_rotation (bit for bit), in one call.
+        R = pin.Quaternion(q[3:7]).toRotationMatrix()
+        t_[k] = t
+        q_[k] = q
+        v_[k] = v
+        x[k, 0:3] = pin.rpy.matrixToRpy(R)  # ZYX Euler angles (vffasa.state.paper_configuration)
+        row = xd[k]  # [R ω, R v] (vffasa.state.paper_from_pinocchio)
+        row[0:3] = R @ v[3:6]
+        row[3:6] = R @ v[0:3]
+        x_ref[k] = reference.q_d
+        xd_ref[k] = reference.v_d
+        u_hat[k], u_paper[k], f_cmd[k], tq_cmd[k] = command
+        forces[k] = applied.forces
+        torques[k] = applied.torques
+        slip[k] = applied.slipping
+        stance[k] = plant.stance
+        anchors[k] = plant.anchors
         if self.com_of is not None:
-            a["com"][k] = self.com_of.center_of_mass(q)
+            self.arrays["com"][k] = self.com_of.center_of_mass(q)
         if weights is not self._weights_of:  # weights are immutable: identity is the version
             n_feet = len(self.feet)
-            self._weights_row[:n_feet] = [weights.feet[f][2] for f in self.feet]
-            self._weights_row[n_feet:] = weights.torso
-            self._weights_of = weights
-        a["weights"][k] = self._weights_row
+            row = np.empty(self._weights_row.shape[0])
+            row[:n_feet] = [weights.feet[f][2] for f in self.feet]
+            row[n_feet:] = weights.torso
+            self._weights_row, self._weights_of = row, weights
+            self._weights_since.append((k, row))
         self.steps = k + 1
         return R
 
+    def _settle(self) -> None:
+        """Fill the copied columns of the steps recorded since the last call."""
+        start, end = self._settled, self.steps
+        if end <= start:
+            return
+        a = self.arrays
+        q, v = a["q"][start:end], a["v"][start:end]
+        a["x"][start:end, 3:6] = q[:, 0:3]
+        a["x"][start:end, 6:] = q[:, 7:]
+        a["xd"][start:end, 6:] = v[:, 6:]
+        changes = self._weights_since
+        for i, (first, row) in enumerate(changes):
+            last = changes[i + 1][0] if i + 1 < len(changes) else end
+            lo, hi = max(first, start), min(last, end)
+            if lo < hi:
+                a["weights"][lo:hi] = row
+        self._settled = end
+
     def run(self, metadata: dict[str, object] | None = None) -> Run:
         """The log of the steps recorded so far (views of the preallocated arrays)."""
+        self._settle()
         return Run({name: arr[: self.steps] for name, arr in self.arrays.items()}, metadata or {})
 
 
