@@ -211,8 +211,11 @@ class Scenario:
 
         The standing height, the torso reference, the shift offsets and the sine amplitudes are
         per-run constants; the simulator asks for the reference every step. The returned
-        function gives exactly the values of :meth:`reference` (same operations, same order) and
-        fresh arrays on every call.
+        function gives exactly the values of :meth:`reference` (same operations, same order).
+        Where the reference is constant — no sine in its window, each shift not started or
+        done, the same height steps passed (most of a run: standing, pushes) — it is computed
+        once per such segment and the same :class:`Reference` returned, its arrays read-only;
+        elsewhere every call returns fresh arrays.
         """
         if self.gait is not None:
             return self.gait.reference
@@ -235,7 +238,7 @@ class Scenario:
             # (amp w) cos and ((-amp) w w) sin are what reference() evaluates, left to right.
             sines.append((sine.start, sine.end, w, amp, amp * w, -amp * w * w))
 
-        def reference(t: float) -> Reference:
+        def evaluate(t: float) -> Reference:
             q = q0.copy()
             v = np.zeros(n)
             a = np.zeros(n)
@@ -256,6 +259,30 @@ class Scenario:
                     v += amp_w * math.cos(ph)
                     a += amp_ww * sin_ph
             return Reference.from_euler_rates(q, v, a)
+
+        segments: dict[tuple[bool, ...], Reference] = {}
+
+        def reference(t: float) -> Reference:
+            # The segment: which height steps have passed and where each shift's ramp is (not
+            # started, done: _smoothstep's 0 and 1, zero rates); None while anything moves.
+            for start, end, *_ in sines:
+                if start <= t <= end:
+                    return evaluate(t)
+            key: list[bool] = [t >= time for time, _ in heights]
+            for start, ramp, _ in shifts:
+                if ramp > 0:
+                    u = (t - start) / ramp
+                    if 0.0 < u < 1.0:
+                        return evaluate(t)
+                    key.append(u >= 1.0)
+            frozen = tuple(key)
+            ref = segments.get(frozen)
+            if ref is None:
+                ref = evaluate(t)
+                for x in (ref.q_d, ref.v_d, ref.a_d):
+                    x.flags.writeable = False
+                segments[frozen] = ref
+            return ref
 
         return reference
 
