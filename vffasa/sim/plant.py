@@ -155,6 +155,9 @@ class RigidPlant:
         self.anchors = robot.nominal_foot_positions()
         self.stance = np.ones(self.n_feet, dtype=bool)
         self._foot_jacobians = PointJacobians(robot.support_mask(self._foot_joints))
+        self._up = [[0.0, 0.0, 1.0]] * self.n_feet  # every normal +z: level ground
+        self._no_slip = np.zeros(self.n_feet, dtype=bool)
+        self._no_slip.flags.writeable = False  # shared by the steps where no foot slips
 
     # ------------------------------------------------------------------ state
     def reset(
@@ -240,11 +243,14 @@ class RigidPlant:
             on = np.asarray(flags, dtype=bool)[:, None]
             applied = np.where(on, np.asarray(forces, dtype=float).reshape(self.n_feet, 3), 0.0)
             return applied, np.zeros(self.n_feet, dtype=bool), False
+        mu = self.mu
+        normals = self.normals.tolist()
+        if normals == self._up:
+            return self._realizable_level(forces, flags)
         rows: list[tuple[float, float, float]] = []
         slips: list[bool] = []
-        mu = self.mu
         # A few feet: scalar arithmetic is cheaper than a dozen small-array numpy calls.
-        for on, f, nrm in zip(flags, forces.tolist(), self.normals.tolist(), strict=True):
+        for on, f, nrm in zip(flags, forces.tolist(), normals, strict=True):
             slip = False
             row = (0.0, 0.0, 0.0)
             if on:
@@ -263,6 +269,39 @@ class RigidPlant:
                     )
             rows.append(row)
             slips.append(slip)
+        applied = np.array(rows, dtype=float).reshape(self.n_feet, 3)
+        return applied, np.array(slips, dtype=bool), any(slips)
+
+    def _realizable_level(
+        self, forces: np.ndarray, flags: list[bool]
+    ) -> tuple[np.ndarray, np.ndarray, bool]:
+        """:meth:`_realizable` with every normal +z: f_n = f_z, the tangential part (f_x, f_y, 0).
+
+        The general rule's products with the normal's 0 and 1 are exact, so this gives its
+        values (up to the sign of a zero); a foot in stance that neither pulls nor slips
+        applies its command as it is, and when every foot does, the command is copied whole.
+        """
+        mu = self.mu
+        rows = forces.tolist()
+        slips = None
+        for i, on in enumerate(flags):
+            f = rows[i]
+            fz = f[2]
+            if not (on and fz > 0.0):  # a swing foot, or a foot that would pull
+                rows[i] = [0.0, 0.0, 0.0]
+                if slips is None:
+                    slips = [False] * len(flags)
+                continue
+            fx, fy = f[0], f[1]
+            ft = math.sqrt(fx * fx + fy * fy)
+            if ft > mu * fz:  # beyond the cone: saturate at μ f_n, in the commanded direction
+                scale = mu * fz / ft
+                rows[i] = [scale * fx, scale * fy, fz]
+                if slips is None:
+                    slips = [False] * len(flags)
+                slips[i] = True
+        if slips is None:  # every foot down, inside its cone
+            return forces.copy(), self._no_slip, False
         applied = np.array(rows, dtype=float).reshape(self.n_feet, 3)
         return applied, np.array(slips, dtype=bool), any(slips)
 
@@ -294,23 +333,22 @@ class RigidPlant:
         """
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)  # also the forward kinematics
-        if external:
-            joints = self._foot_joints + tuple(e.joint_id for e in external)
-            pushed = [data.oMi[e.joint_id].act(e.local_point) for e in external]
-            points = np.vstack([self.anchors, *pushed])
-            ext_forces = [e.force for e in external]
-        else:
-            joints, points, ext_forces = self._foot_joints, self.anchors, []
-        if external:
-            jac = point_jacobians(data.J, points, self.robot.support_mask(joints))
-        else:  # the feet alone: their buffers are kept between steps
-            jac = self._foot_jacobians(data.J, points)
-        all_forces = np.vstack([forces, *ext_forces]) if ext_forces else forces
+        if not external:  # the feet alone: their buffers are kept between steps
+            jac = self._foot_jacobians(data.J, self.anchors)
+            tau = np.einsum("kin,ki->n", jac, forces)
+            tau[6:] += torques
+            generalized = tau.copy()  # B̂ u of the feet and torso alone
+            tau -= self.damping * v
+            return tau, jac, generalized
+        joints = self._foot_joints + tuple(e.joint_id for e in external)
+        pushed = [data.oMi[e.joint_id].act(e.local_point) for e in external]
+        points = np.vstack([self.anchors, *pushed])
+        jac = point_jacobians(data.J, points, self.robot.support_mask(joints))
+        all_forces = np.vstack([forces, *(e.force for e in external)])
         tau = np.einsum("kin,ki->n", jac, all_forces)
         tau[6:] += torques
-        generalized = None if ext_forces else tau.copy()  # B̂ u of the feet and torso alone
         tau -= self.damping * v
-        return tau, jac[: self.n_feet], generalized
+        return tau, jac[: self.n_feet], None  # with pushes: the caller forms B̂ u
 
     def _acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         return np.array(pin.aba(self.model, self.data, q, v, tau), dtype=float)  # a copy
@@ -339,7 +377,7 @@ class RigidPlant:
         q, v, dt = self.q, self.v, self.dt
         tau, jac, generalized = self._forces(q, v, applied, tq, external)
         if self.integrator is Integrator.SEMI_IMPLICIT:
-            a = self._acceleration(q, v, tau)
+            a = pin.aba(self.model, self.data, q, v, tau)  # read once, before the next call
             v_next = v + a * dt
             q_next = pin.integrate(self.model, q, v_next * dt)
         else:
