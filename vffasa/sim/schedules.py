@@ -34,6 +34,9 @@ class PushSchedule:
         self.robot = plant_robot
         self.windows = [(p.start, p.end) for p in scenario.of(Push)]
         self._targets: dict[str | None, tuple[int, np.ndarray]] = {}
+        # The forces of each set of pushes acting together, built the first time it acts;
+        # their arrays are read-only, shared by every step of the set.
+        self._sets: dict[tuple[bool, ...], tuple[ExternalForce, ...]] = {}
 
     def at(self, t: float) -> Sequence[ExternalForce]:
         """The forces acting at ``t`` [s] (none outside every push window)."""
@@ -42,6 +45,14 @@ class PushSchedule:
                 break
         else:
             return ()
+        key = tuple([start <= t < end for start, end in self.windows])
+        forces = self._sets.get(key)
+        if forces is None:
+            forces = tuple(self._build(t))
+            self._sets[key] = forces
+        return forces
+
+    def _build(self, t: float) -> list[ExternalForce]:
         out = []
         for p in self.scenario.pushes_at(t):
             if p.link not in self._targets:
@@ -49,7 +60,9 @@ class PushSchedule:
                 self._targets[p.link] = self.robot.link_com(link)
             joint, com = self._targets[p.link]
             point = com if p.point is None else np.asarray(p.point, dtype=float)
-            out.append(ExternalForce(joint, point, np.asarray(p.force, dtype=float)))
+            force = np.asarray(p.force, dtype=float)
+            point.flags.writeable = force.flags.writeable = False
+            out.append(ExternalForce(joint, point, force))
         return out
 
 
