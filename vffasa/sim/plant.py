@@ -45,9 +45,13 @@ from vffasa.sim.terrain import Terrain
 
 __all__ = ["ExternalForce", "Plant", "PlantStep", "RigidPlant"]
 
-try:  # the ufunc np.clip dispatches to (NumPy >= 2, then 1.x)
+# The ufunc np.clip dispatches to, and the C function np.einsum calls when not asked to optimize:
+# the same results without their Python dispatch, a few microseconds a step (NumPy >= 2, 1.x).
+try:
+    from numpy._core.multiarray import c_einsum as _einsum
     from numpy._core.umath import clip as _clip  # type: ignore[attr-defined]
 except ImportError:  # pragma: no cover
+    from numpy.core.multiarray import c_einsum as _einsum  # type: ignore[no-redef]
     from numpy.core.umath import clip as _clip  # type: ignore[no-redef]
 
 
@@ -335,7 +339,7 @@ class RigidPlant:
         pin.computeJointJacobians(model, data, q)  # also the forward kinematics
         if not external:  # the feet alone: their buffers are kept between steps
             jac = self._foot_jacobians(data.J, self.anchors)
-            tau = np.einsum("kin,ki->n", jac, forces)
+            tau = _einsum("kin,ki->n", jac, forces)
             tau[6:] += torques
             generalized = tau.copy()  # B̂ u of the feet and torso alone
             tau -= self.damping * v
@@ -345,7 +349,7 @@ class RigidPlant:
         points = np.vstack([self.anchors, *pushed])
         jac = point_jacobians(data.J, points, self.robot.support_mask(joints))
         all_forces = np.vstack([forces, *(e.force for e in external)])
-        tau = np.einsum("kin,ki->n", jac, all_forces)
+        tau = _einsum("kin,ki->n", jac, all_forces)
         tau[6:] += torques
         tau -= self.damping * v
         return tau, jac[: self.n_feet], None  # with pushes: the caller forms B̂ u
@@ -384,9 +388,9 @@ class RigidPlant:
             v_next, q_next = self._rk4(q, v, applied, tq, external)
         if slips:
             # A slipping foot follows the tangential velocity of the link point it loads.
-            point_vel = np.einsum("kin,n->ki", jac, v_next)
+            point_vel = _einsum("kin,n->ki", jac, v_next)
             n = self.normals
-            tangential = point_vel - np.einsum("ki,ki->k", point_vel, n)[:, None] * n
+            tangential = point_vel - _einsum("ki,ki->k", point_vel, n)[:, None] * n
             self.anchors = self.anchors + np.where(slipping[:, None], tangential * dt, 0.0)
             if self.terrain is not None:
                 # A sliding foot stays on the ground and takes the normal of where it is.
@@ -395,7 +399,7 @@ class RigidPlant:
                     self.normals[i] = self.terrain.normal(*self.anchors[i][:2])
         self.q, self.v = q_next, v_next
         if generalized is None:  # with pushes: the feet's and torso's part on its own
-            generalized = np.einsum("kin,ki->n", jac, applied)
+            generalized = _einsum("kin,ki->n", jac, applied)
             generalized[6:] += tq
         return PlantStep(applied, tq, slipping, saturated, generalized)
 
