@@ -1,40 +1,59 @@
-"""Noise: draws reserved ahead give the values of the generator's own per-signal draws."""
+"""Noise: a tick's draws taken at once give the values of the generator's per-signal draws."""
 
 import numpy as np
 import pytest
 
-from vffasa.sim import NoiseModel
+from vffasa.sim import NoiseModel, Plant
+from vffasa.sim.noise import VelocitySource
+from vffasa.sim.sensors import Sensors
 
 
-def _oracle_tick(rng, model, positions, forces, torques):
-    """One tick's noise drawn the plain way: one ``normal(0, σ)`` call per signal, in order."""
-    s = model.std
-    z_config = rng.standard_normal(8)  # position ×3, attitude ×3, two torso angles
-    feet = positions + rng.normal(0.0, s["foot_position"], positions.shape)
-    f = forces + rng.normal(0.0, s["contact_force"], forces.shape)
-    t = torques + rng.normal(0.0, s["joint_torque"], torques.shape)
-    return z_config, feet, f, t
+def _oracle_tick(rng, std, q, positions, forces, torques):
+    """One tick drawn the plain way: ``normal(0, σ)`` calls per signal, in the documented order."""
+    sigma = [std["base_position"]] * 3 + [std["base_attitude"]] * 3 + [std["torso_angle"]] * 2
+    dq = rng.normal(0.0, sigma)
+    feet = positions + rng.normal(0.0, std["foot_position"], positions.shape)
+    f = forces + rng.normal(0.0, std["contact_force"], forces.shape)
+    t = torques + rng.normal(0.0, std["joint_torque"], torques.shape)
+    return q[0:3] + dq[0:3], q[7:] + dq[6:], feet, f, t
 
 
-@pytest.mark.parametrize("ahead", [0, 7, 8 + 9 + 12 + 2, 60])
-def test_reserved_draws_are_the_streams_next_values(croc, ahead):
-    """Reserving too few, exactly enough or too many draws changes no value over three ticks."""
+def test_sensors_tick_equals_the_per_signal_draws(croc):
+    """Over ticks with 4 and then 3 stance feet, and an actuation of other sizes."""
+    plant = Plant(croc)
+    sensors = Sensors(croc, NoiseModel("high", 11), VelocitySource.TRUE, 0.002, 20.0)
+    sensors.start(plant)
     rng = np.random.default_rng(11)
-    model = NoiseModel("high", 11)
-    q = croc.standing_configuration()
-    positions = croc.nominal_foot_positions()[:3]  # three stance feet
+    std = sensors.noise.std
     forces = np.arange(12.0).reshape(4, 3)
     torques = np.array([0.5, -0.25])
-    for _ in range(3):
-        z, feet, f, t = _oracle_tick(rng, model, positions, forces, torques)
-        model.reserve(ahead)
-        qm = model.measure_configuration(q)
-        np.testing.assert_array_equal(qm[0:3], q[0:3] + model.std["base_position"] * z[0:3])
-        np.testing.assert_array_equal(qm[7:], q[7:] + model.std["torso_angle"] * z[6:8])
-        np.testing.assert_array_equal(model.measure_feet(positions), feet)
-        f_m, t_m = model.actuate(forces, torques)
+    for tick in range(5):
+        if tick == 2:
+            plant.lift_off(1)
+        true = plant.contacts()
+        p, torso, feet, f, t = _oracle_tick(rng, std, plant.q, true.positions, forces, torques)
+        state, contacts = sensors.measure(plant)
+        np.testing.assert_array_equal(state.base_position, p)
+        np.testing.assert_array_equal(state.joint_positions, torso)
+        np.testing.assert_array_equal(contacts.positions, feet)
+        assert contacts.stance == true.stance
+        if tick == 4:  # forces of two feet only: the model draws them, in the same stream
+            f2, _ = sensors.actuate(forces[:2], torques)
+            np.testing.assert_array_equal(f2, f[:2])
+            continue
+        f_m, t_m = sensors.actuate(forces, torques)
         np.testing.assert_array_equal(f_m, f)
         np.testing.assert_array_equal(t_m, t)
+
+
+@pytest.mark.parametrize("split", [0, 3, 10, 40])
+def test_draws_put_back_come_first(split):
+    plain = np.random.default_rng(4).standard_normal(40)
+    model = NoiseModel("low", 4)
+    first = model.draw(split)
+    model.put_back(first[split // 2 :])
+    rest = model.draw(40 - split // 2)
+    np.testing.assert_array_equal(np.concatenate((first[: split // 2], rest)), plain)
 
 
 def test_measure_feet_in_place_and_no_noise(croc):
@@ -43,6 +62,11 @@ def test_measure_feet_in_place_and_no_noise(croc):
     out = NoiseModel("low", 2).measure_feet(mine, out=mine)
     assert out is mine
     np.testing.assert_array_equal(mine, NoiseModel("low", 2).measure_feet(positions))
-    quiet = NoiseModel("none", 2)
-    quiet.reserve(40)  # nothing drawn at level none
-    assert quiet.measure_feet(positions) is positions
+    plant = Plant(croc)
+    quiet = Sensors(croc, NoiseModel("none", 2), VelocitySource.TRUE, 0.002, 20.0)
+    quiet.start(plant)
+    state, contacts = quiet.measure(plant)
+    np.testing.assert_array_equal(contacts.positions, plant.anchors)
+    np.testing.assert_array_equal(state.base_position, plant.q[0:3])
+    f = np.ones((4, 3))
+    assert quiet.actuate(f, np.zeros(2))[0] is f

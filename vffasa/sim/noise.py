@@ -26,9 +26,8 @@ cut-off). Metrics are always computed on the true state.
 
 All draws come from one ``numpy.random.Generator`` seeded by the run's seed, in a fixed order
 per control step, so the same seed gives a bit-identical run. A loop that knows how many draws a
-tick takes asks for them at once (:meth:`NoiseModel.reserve`): the reserved numbers are the next
-numbers of the same stream, taken in order by the next draws, so the values do not change — only
-the count of generator calls (one a tick instead of four).
+tick takes asks for them at once (:meth:`NoiseModel.draw`) and scales them itself: the values do
+not change, only the count of generator calls (one a tick instead of four).
 """
 
 from __future__ import annotations
@@ -44,7 +43,15 @@ from vffasa.measurement import MeasuredState
 from vffasa.option import Option
 from vffasa.paper import NOISE_LEVELS, NOISE_STD
 
-__all__ = ["NOISE_LEVELS", "PAPER_NOISE_STD", "NoiseModel", "VelocityFilter", "VelocitySource"]
+__all__ = [
+    "NOISE_LEVELS",
+    "PAPER_NOISE_STD",
+    "NoiseModel",
+    "VelocityFilter",
+    "VelocitySource",
+    "perturbed_configuration",
+    "perturbed_quaternion",
+]
 
 
 class VelocitySource(Option):
@@ -89,40 +96,31 @@ class NoiseModel:
         self.rng = np.random.default_rng(self.seed)
         s = {k: v * self.scale for k, v in PAPER_NOISE_STD.items()}
         self.std = s
-        self._reserved: np.ndarray | None = None  # drawn ahead (reserve), not yet taken
-        self._taken = 0
+        self._back: np.ndarray | None = None  # draws put back (put_back), taken first
 
-    def reserve(self, n: int) -> None:
-        """Draw the next ``n`` standard normals of the stream now, in one generator call.
+    def draw(self, n: int) -> np.ndarray:
+        """The stream's next ``n`` standard normals (those put back first).
 
-        The draws that follow (:meth:`measure_configuration`, :meth:`measure_feet`,
-        :meth:`actuate`) take them in order before drawing more, so every value is the one the
-        unreserved draws would give: ``standard_normal(n)`` then ``standard_normal(m)`` is
+        Every draw of this model takes its numbers here, so a loop may take a tick's draws in
+        one call and scale them itself: ``standard_normal(n)`` then ``standard_normal(m)`` is
         ``standard_normal(n + m)`` split, and ``normal(0, σ)`` is ``0 + σ z`` of such a z.
         """
-        if not self.active or n <= 0:
-            return
-        fresh = self.rng.standard_normal(n)
-        left = self._reserved
-        if left is not None:  # numbers reserved before and not taken come first
-            fresh = np.concatenate((left[self._taken :], fresh))
-        self._reserved, self._taken = fresh, 0
-
-    def _standard_normal(self, n: int) -> np.ndarray:
-        """The next ``n`` standard normals of the stream: reserved ones first."""
-        pool = self._reserved
-        if pool is None:
+        back = self._back
+        if back is None:
             return self.rng.standard_normal(n)
-        i = self._taken
-        j = i + n
-        size = pool.shape[0]
-        if j < size:
-            self._taken = j
-            return pool[i:j]
-        self._reserved = None
-        if j == size:
-            return pool[i:j]
-        return np.concatenate((pool[i:], self.rng.standard_normal(j - size)))
+        size = back.shape[0]
+        if n < size:
+            self._back = back[n:]
+            return back[:n]
+        self._back = None
+        if n == size:
+            return back
+        return np.concatenate((back, self.rng.standard_normal(n - size)))
+
+    def put_back(self, z: np.ndarray) -> None:
+        """Return draws taken (:meth:`draw`) and not used: the next draws take them first."""
+        back = self._back
+        self._back = z if back is None else np.concatenate((z, back))
 
     @property
     def active(self) -> bool:
@@ -137,14 +135,8 @@ class NoiseModel:
         # (position, attitude, torso), each loc + scale z with loc = 0.
         n = q.shape[0] - 1
         # σ z per draw (normal(0, σ)'s product; its "0 +" only turns a -0.0 into +0.0, which the
-        # sums below absorb). Python floats are IEEE doubles: the scalar sums and products below
-        # are numpy's float64 ones, bit for bit, for one array built at the end instead of a
-        # dozen small-array ops.
-        d = (self._configuration_std(n) * self._standard_normal(n)).tolist()
-        ql = q.tolist()
-        x, y, z_, w = perturbed_quaternion(ql[3:7], d[3:6])
-        torso = [a + b for a, b in zip(ql[7:], d[6:], strict=True)]
-        return np.array([ql[0] + d[0], ql[1] + d[1], ql[2] + d[2], x, y, z_, w, *torso])
+        # sums absorb)
+        return perturbed_configuration(q, (self.configuration_std(n) * self.draw(n)).tolist())
 
     def measure(self, state: MeasuredState) -> MeasuredState:
         """A noisy measurement of ``state``: base position and attitude, joint angles.
@@ -166,7 +158,7 @@ class NoiseModel:
             state.joint_velocities,
         )
 
-    def _configuration_std(self, n: int) -> np.ndarray:
+    def configuration_std(self, n: int) -> np.ndarray:
         """σ of each draw of :meth:`measure_configuration`: position ×3, attitude ×3, torso."""
         sig = self.__dict__.get("_std_configuration")
         if sig is None or sig.shape[0] != n:
@@ -186,7 +178,7 @@ class NoiseModel:
         """
         if not self.active:
             return positions
-        z = self._standard_normal(positions.size).reshape(positions.shape)
+        z = self.draw(positions.size).reshape(positions.shape)
         noise = z * self.std["foot_position"]
         return np.add(positions, noise, out=out)
 
@@ -195,10 +187,24 @@ class NoiseModel:
         if not self.active:
             return forces, torques
         m = forces.size
-        z = self._standard_normal(m + torques.size)
+        z = self.draw(m + torques.size)
         f = forces + z[:m].reshape(forces.shape) * self.std["contact_force"]
         t = torques + z[m:].reshape(torques.shape) * self.std["joint_torque"]
         return f, t
+
+
+def perturbed_configuration(q: np.ndarray, d: list[float]) -> np.ndarray:
+    """A configuration ``[p, quaternion xyzw, torso]`` with errors ``d`` (nq - 1) added.
+
+    ``d`` is ``[δp (3) [m], δ attitude (3) [rad] in {w}, δ torso (nq - 7) [rad]]``: the position
+    and torso angles add, the attitude multiplies (:func:`perturbed_quaternion`). Python floats
+    are IEEE doubles: these scalar sums and products are numpy's float64 ones, bit for bit, for
+    one array built at the end instead of a dozen small-array ops.
+    """
+    ql = q.tolist()
+    x, y, z, w = perturbed_quaternion(ql[3:7], d[3:6])
+    torso = [a + b for a, b in zip(ql[7:], d[6:], strict=True)]
+    return np.array([ql[0] + d[0], ql[1] + d[1], ql[2] + d[2], x, y, z, w, *torso])
 
 
 def perturbed_quaternion(quat: list[float], delta: list[float]) -> tuple[float, ...]:
