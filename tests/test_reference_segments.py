@@ -6,9 +6,11 @@ import pytest
 from vffasa.sim import make_scenario
 
 
-@pytest.mark.parametrize("name", ["paper", "fault-leg", "fault-nominal"])
+@pytest.mark.parametrize("name", ["paper", "fault-leg", "paper+fault-nominal"])
 def test_segment_reference_equals_a_fresh_evaluation(croc, name):
-    sc = make_scenario(name, croc)
+    """Standing, a push, sine tracking, a base shift, and the shift under the sines."""
+    parts = [make_scenario(part, croc) for part in name.split("+")]
+    sc = parts[0] if len(parts) == 1 else parts[0] + parts[1]
     reference = sc.reference_function(croc)  # one function for the run: its segments cached
     seen = {}
     for k in range(0, round(sc.duration / 0.002), 7):

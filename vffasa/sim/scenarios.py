@@ -238,7 +238,8 @@ class Scenario:
             # (amp w) cos and ((-amp) w w) sin are what reference() evaluates, left to right.
             sines.append((sine.start, sine.end, w, amp, amp * w, -amp * w * w))
 
-        def evaluate(t: float) -> Reference:
+        def steps_and_shifts(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            """q, v, a of the height steps and shifts at t (fresh arrays), before any sine."""
             q = q0.copy()
             v = np.zeros(n)
             a = np.zeros(n)
@@ -251,38 +252,55 @@ class Scenario:
                 if ramp > 0:
                     v[3:6] += ds / ramp * off
                     a[3:6] += dds / ramp**2 * off
-            for start, end, w, amp, amp_w, amp_ww in sines:
-                if start <= t <= end:
-                    ph = w * (t - start)
-                    sin_ph = math.sin(ph)
-                    q += amp * sin_ph
-                    v += amp_w * math.cos(ph)
-                    a += amp_ww * sin_ph
-            return Reference.from_euler_rates(q, v, a)
+            return q, v, a
 
         segments: dict[tuple[bool, ...], Reference] = {}
 
         def reference(t: float) -> Reference:
             # The segment: which height steps have passed and where each shift's ramp is (not
-            # started, done: _smoothstep's 0 and 1, zero rates); None while anything moves.
-            for start, end, *_ in sines:
-                if start <= t <= end:
-                    return evaluate(t)
+            # started or done: _smoothstep's 0 and 1, zero rates). A shift under way: afresh.
             key: list[bool] = [t >= time for time, _ in heights]
             for start, ramp, _ in shifts:
                 if ramp > 0:
                     u = (t - start) / ramp
                     if 0.0 < u < 1.0:
-                        return evaluate(t)
+                        q, v, a = steps_and_shifts(t)
+                        for start_, end, w, amp, amp_w, amp_ww in sines:
+                            if start_ <= t <= end:
+                                ph = w * (t - start_)
+                                sin_ph = math.sin(ph)
+                                q += amp * sin_ph
+                                v += amp_w * math.cos(ph)
+                                a += amp_ww * sin_ph
+                        return Reference.from_euler_rates(q, v, a)
                     key.append(u >= 1.0)
             frozen = tuple(key)
             ref = segments.get(frozen)
             if ref is None:
-                ref = evaluate(t)
+                ref = Reference.from_euler_rates(*steps_and_shifts(t))
                 for x in (ref.q_d, ref.v_d, ref.a_d):
                     x.flags.writeable = False
                 segments[frozen] = ref
-            return ref
+            # Sines on a constant segment: its q plus each sine; its rates are zero, so v and a
+            # are the sines' alone (0 + x is x).
+            q_s: np.ndarray | None = None
+            for start, end, w, amp, amp_w, amp_ww in sines:
+                if start <= t <= end:
+                    ph = w * (t - start)
+                    sin_ph = math.sin(ph)
+                    if q_s is None:
+                        q_s, v_s, a_s = (
+                            ref.q_d + amp * sin_ph,
+                            amp_w * math.cos(ph),
+                            amp_ww * sin_ph,
+                        )
+                    else:
+                        q_s += amp * sin_ph
+                        v_s += amp_w * math.cos(ph)
+                        a_s += amp_ww * sin_ph
+            if q_s is None:
+                return ref
+            return Reference.from_euler_rates(q_s, v_s, a_s)
 
         return reference
 
