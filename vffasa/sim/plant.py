@@ -162,6 +162,8 @@ class RigidPlant:
         self._up = [[0.0, 0.0, 1.0]] * self.n_feet  # every normal +z: level ground
         self._no_slip = np.zeros(self.n_feet, dtype=bool)
         self._no_slip.flags.writeable = False  # shared by the steps where no foot slips
+        self._no_saturation = np.zeros(robot.n_torso, dtype=bool)
+        self._no_saturation.flags.writeable = False  # shared by the steps where none saturates
 
     # ------------------------------------------------------------------ state
     def reset(
@@ -376,8 +378,13 @@ class RigidPlant:
         applied, slipping, slips = self._realizable(np.asarray(forces, dtype=float), self.stance)
         tq = np.asarray(torques, dtype=float)
         limit = self.torque_limit
-        saturated = np.abs(tq) > limit
-        tq = _clip(tq, -limit, limit)  # np.clip's ufunc, without its Python dispatch
+        # A few joints: the comparison in scalars; the arrays only when a torque saturates.
+        if any([abs(x) > lim for x, lim in zip(tq.tolist(), limit.tolist(), strict=True)]):
+            saturated = np.abs(tq) > limit
+            tq = _clip(tq, -limit, limit)  # np.clip's ufunc, without its Python dispatch
+        else:
+            saturated = self._no_saturation
+            tq = tq.copy()
         q, v, dt = self.q, self.v, self.dt
         tau, jac, generalized = self._forces(q, v, applied, tq, external)
         if self.integrator is Integrator.SEMI_IMPLICIT:
