@@ -2,6 +2,9 @@
 
 :class:`RunRecorder` preallocates the arrays of a :class:`vffasa.sim.log.Run` for the whole run
 and fills one row per plant step; :meth:`RunRecorder.run` returns the log cut to the steps done.
+Columns that only copy another logged signal (the base position and torso angles of ``x``, the
+torso rates of ``xd``) and the weights between their changes are filled for many rows at once
+when the log is read (:meth:`RunRecorder.run`): read the log there, not ``arrays`` mid-run.
 The arrays are those :class:`vffasa.sim.log.Run` documents (true state, reference, û, commanded
 and applied foot forces and torques, allocation status, slip, stance, foot points, weights, step
 times; ``com`` when asked for).
@@ -52,6 +55,7 @@ class RunRecorder:
         robot: The controller's model (sizes).
         n_steps: Number of plant steps of the run.
         com_of: When given, the robot whose whole-body CoM is logged as ``com`` (N, 3) [m].
+        dt: Plant step [s] (the log's size check).
     """
 
     def __init__(
