@@ -25,7 +25,9 @@ difference of the noisy measured configuration through a first-order low-pass fi
 cut-off). Metrics are always computed on the true state.
 
 All draws come from one ``numpy.random.Generator`` seeded by the run's seed, in a fixed order
-per control step, so the same seed gives a bit-identical run.
+per control step, so the same seed gives a bit-identical run. A loop that knows how many draws a
+tick takes asks for them at once (:meth:`NoiseModel.draw`) and scales them itself: the values do
+not change, only the count of generator calls (one a tick instead of four).
 """
 
 from __future__ import annotations
@@ -41,7 +43,15 @@ from vffasa.measurement import MeasuredState
 from vffasa.option import Option
 from vffasa.paper import NOISE_LEVELS, NOISE_STD
 
-__all__ = ["NOISE_LEVELS", "PAPER_NOISE_STD", "NoiseModel", "VelocityFilter", "VelocitySource"]
+__all__ = [
+    "NOISE_LEVELS",
+    "PAPER_NOISE_STD",
+    "NoiseModel",
+    "VelocityFilter",
+    "VelocitySource",
+    "perturbed_configuration",
+    "perturbed_quaternion",
+]
 
 
 class VelocitySource(Option):
@@ -86,6 +96,31 @@ class NoiseModel:
         self.rng = np.random.default_rng(self.seed)
         s = {k: v * self.scale for k, v in PAPER_NOISE_STD.items()}
         self.std = s
+        self._back: np.ndarray | None = None  # draws put back (put_back), taken first
+
+    def draw(self, n: int) -> np.ndarray:
+        """The stream's next ``n`` standard normals (those put back first).
+
+        Every draw of this model takes its numbers here, so a loop may take a tick's draws in
+        one call and scale them itself: ``standard_normal(n)`` then ``standard_normal(m)`` is
+        ``standard_normal(n + m)`` split, and ``normal(0, σ)`` is ``0 + σ z`` of such a z.
+        """
+        back = self._back
+        if back is None:
+            return self.rng.standard_normal(n)
+        size = back.shape[0]
+        if n < size:
+            self._back = back[n:]
+            return back[:n]
+        self._back = None
+        if n == size:
+            return back
+        return np.concatenate((back, self.rng.standard_normal(n - size)))
+
+    def put_back(self, z: np.ndarray) -> None:
+        """Return draws taken (:meth:`draw`) and not used: the next draws take them first."""
+        back = self._back
+        self._back = z if back is None else np.concatenate((z, back))
 
     @property
     def active(self) -> bool:
@@ -99,14 +134,9 @@ class NoiseModel:
         # One draw for the three signals: the stream and the values of three normal() calls
         # (position, attitude, torso), each loc + scale z with loc = 0.
         n = q.shape[0] - 1
-        z = self.rng.standard_normal(n).tolist()
-        # Python floats are IEEE doubles: these scalar sums and products are numpy's float64
-        # ones, bit for bit, for one array built at the end instead of a dozen small-array ops.
-        d = [0.0 + s * x for s, x in zip(self._configuration_std(n).tolist(), z, strict=True)]
-        ql = q.tolist()
-        x, y, z_, w = perturbed_quaternion(ql[3:7], d[3:6])
-        torso = [a + b for a, b in zip(ql[7:], d[6:], strict=True)]
-        return np.array([ql[0] + d[0], ql[1] + d[1], ql[2] + d[2], x, y, z_, w, *torso])
+        # σ z per draw (normal(0, σ)'s product; its "0 +" only turns a -0.0 into +0.0, which the
+        # sums absorb)
+        return perturbed_configuration(q, (self.configuration_std(n) * self.draw(n)).tolist())
 
     def measure(self, state: MeasuredState) -> MeasuredState:
         """A noisy measurement of ``state``: base position and attitude, joint angles.
@@ -128,7 +158,7 @@ class NoiseModel:
             state.joint_velocities,
         )
 
-    def _configuration_std(self, n: int) -> np.ndarray:
+    def configuration_std(self, n: int) -> np.ndarray:
         """σ of each draw of :meth:`measure_configuration`: position ×3, attitude ×3, torso."""
         sig = self.__dict__.get("_std_configuration")
         if sig is None or sig.shape[0] != n:
@@ -139,19 +169,42 @@ class NoiseModel:
             self._std_configuration = sig
         return sig
 
-    def measure_feet(self, positions: np.ndarray) -> np.ndarray:
-        """The controller's knowledge of the world foot points (k, 3)."""
+    def measure_feet(self, positions: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The controller's knowledge of the world foot points (k, 3) [m].
+
+        Args:
+            positions: The true points (k, 3) [m].
+            out: Where to write them (may be ``positions`` itself, when the caller owns it).
+        """
         if not self.active:
             return positions
-        return positions + self.rng.normal(0.0, self.std["foot_position"], positions.shape)
+        z = self.draw(positions.size).reshape(positions.shape)
+        noise = z * self.std["foot_position"]
+        return np.add(positions, noise, out=out)
 
     def actuate(self, forces: np.ndarray, torques: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Commanded foot forces (k, 3) and torso torques with actuation noise."""
+        """Commanded foot forces (k, 3) [N] and torso torques [N m] with actuation noise."""
         if not self.active:
             return forces, torques
-        f = forces + self.rng.normal(0.0, self.std["contact_force"], forces.shape)
-        t = torques + self.rng.normal(0.0, self.std["joint_torque"], torques.shape)
+        m = forces.size
+        z = self.draw(m + torques.size)
+        f = forces + z[:m].reshape(forces.shape) * self.std["contact_force"]
+        t = torques + z[m:].reshape(torques.shape) * self.std["joint_torque"]
         return f, t
+
+
+def perturbed_configuration(q: np.ndarray, d: list[float]) -> np.ndarray:
+    """A configuration ``[p, quaternion xyzw, torso]`` with errors ``d`` (nq - 1) added.
+
+    ``d`` is ``[δp (3) [m], δ attitude (3) [rad] in {w}, δ torso (nq - 7) [rad]]``: the position
+    and torso angles add, the attitude multiplies (:func:`perturbed_quaternion`). Python floats
+    are IEEE doubles: these scalar sums and products are numpy's float64 ones, bit for bit, for
+    one array built at the end instead of a dozen small-array ops.
+    """
+    ql = q.tolist()
+    x, y, z, w = perturbed_quaternion(ql[3:7], d[3:6])
+    torso = [a + b for a, b in zip(ql[7:], d[6:], strict=True)]
+    return np.array([ql[0] + d[0], ql[1] + d[1], ql[2] + d[2], x, y, z, w, *torso])
 
 
 def perturbed_quaternion(quat: list[float], delta: list[float]) -> tuple[float, ...]:

@@ -45,9 +45,13 @@ from vffasa.sim.terrain import Terrain
 
 __all__ = ["ExternalForce", "Plant", "PlantStep", "RigidPlant"]
 
-try:  # the ufunc np.clip dispatches to (NumPy >= 2, then 1.x)
+# The ufunc np.clip dispatches to, and the C function np.einsum calls when not asked to optimize:
+# the same results without their Python dispatch, a few microseconds a step (NumPy >= 2, 1.x).
+try:
+    from numpy._core.multiarray import c_einsum as _einsum
     from numpy._core.umath import clip as _clip  # type: ignore[attr-defined]
 except ImportError:  # pragma: no cover
+    from numpy.core.multiarray import c_einsum as _einsum  # type: ignore[no-redef]
     from numpy.core.umath import clip as _clip  # type: ignore[no-redef]
 
 
@@ -155,6 +159,11 @@ class RigidPlant:
         self.anchors = robot.nominal_foot_positions()
         self.stance = np.ones(self.n_feet, dtype=bool)
         self._foot_jacobians = PointJacobians(robot.support_mask(self._foot_joints))
+        self._up = [[0.0, 0.0, 1.0]] * self.n_feet  # every normal +z: level ground
+        self._no_slip = np.zeros(self.n_feet, dtype=bool)
+        self._no_slip.flags.writeable = False  # shared by the steps where no foot slips
+        self._no_saturation = np.zeros(robot.n_torso, dtype=bool)
+        self._no_saturation.flags.writeable = False  # shared by the steps where none saturates
 
     # ------------------------------------------------------------------ state
     def reset(
@@ -181,7 +190,10 @@ class RigidPlant:
         return MeasuredState.from_arrays(self.q, self.v, self.robot.torso_joints)
 
     def contacts(self) -> Contacts:
-        """The stance feet the plant has now, with their true world points and normals."""
+        """The stance feet the plant has now, with their true world points and normals.
+
+        The arrays are fresh copies, the caller's to keep or change.
+        """
         mask = self.stance
         flags = tuple(mask.tolist())
         names = self._stance_names.get(flags)
@@ -237,11 +249,14 @@ class RigidPlant:
             on = np.asarray(flags, dtype=bool)[:, None]
             applied = np.where(on, np.asarray(forces, dtype=float).reshape(self.n_feet, 3), 0.0)
             return applied, np.zeros(self.n_feet, dtype=bool), False
+        mu = self.mu
+        normals = self.normals.tolist()
+        if normals == self._up:
+            return self._realizable_level(forces, flags)
         rows: list[tuple[float, float, float]] = []
         slips: list[bool] = []
-        mu = self.mu
         # A few feet: scalar arithmetic is cheaper than a dozen small-array numpy calls.
-        for on, f, nrm in zip(flags, forces.tolist(), self.normals.tolist(), strict=True):
+        for on, f, nrm in zip(flags, forces.tolist(), normals, strict=True):
             slip = False
             row = (0.0, 0.0, 0.0)
             if on:
@@ -260,6 +275,39 @@ class RigidPlant:
                     )
             rows.append(row)
             slips.append(slip)
+        applied = np.array(rows, dtype=float).reshape(self.n_feet, 3)
+        return applied, np.array(slips, dtype=bool), any(slips)
+
+    def _realizable_level(
+        self, forces: np.ndarray, flags: list[bool]
+    ) -> tuple[np.ndarray, np.ndarray, bool]:
+        """:meth:`_realizable` with every normal +z: f_n = f_z, the tangential part (f_x, f_y, 0).
+
+        The general rule's products with the normal's 0 and 1 are exact, so this gives its
+        values (up to the sign of a zero); a foot in stance that neither pulls nor slips
+        applies its command as it is, and when every foot does, the command is copied whole.
+        """
+        mu = self.mu
+        rows = forces.tolist()
+        slips = None
+        for i, on in enumerate(flags):
+            f = rows[i]
+            fz = f[2]
+            if not (on and fz > 0.0):  # a swing foot, or a foot that would pull
+                rows[i] = [0.0, 0.0, 0.0]
+                if slips is None:
+                    slips = [False] * len(flags)
+                continue
+            fx, fy = f[0], f[1]
+            ft = math.sqrt(fx * fx + fy * fy)
+            if ft > mu * fz:  # beyond the cone: saturate at μ f_n, in the commanded direction
+                scale = mu * fz / ft
+                rows[i] = [scale * fx, scale * fy, fz]
+                if slips is None:
+                    slips = [False] * len(flags)
+                slips[i] = True
+        if slips is None:  # every foot down, inside its cone
+            return forces.copy(), self._no_slip, False
         applied = np.array(rows, dtype=float).reshape(self.n_feet, 3)
         return applied, np.array(slips, dtype=bool), any(slips)
 
@@ -291,23 +339,22 @@ class RigidPlant:
         """
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)  # also the forward kinematics
-        if external:
-            joints = self._foot_joints + tuple(e.joint_id for e in external)
-            pushed = [data.oMi[e.joint_id].act(e.local_point) for e in external]
-            points = np.vstack([self.anchors, *pushed])
-            ext_forces = [e.force for e in external]
-        else:
-            joints, points, ext_forces = self._foot_joints, self.anchors, []
-        if external:
-            jac = point_jacobians(data.J, points, self.robot.support_mask(joints))
-        else:  # the feet alone: their buffers are kept between steps
-            jac = self._foot_jacobians(data.J, points)
-        all_forces = np.vstack([forces, *ext_forces]) if ext_forces else forces
-        tau = np.einsum("kin,ki->n", jac, all_forces)
+        if not external:  # the feet alone: their buffers are kept between steps
+            jac = self._foot_jacobians(data.J, self.anchors)
+            tau = _einsum("kin,ki->n", jac, forces)
+            tau[6:] += torques
+            generalized = tau.copy()  # B̂ u of the feet and torso alone
+            tau -= self.damping * v
+            return tau, jac, generalized
+        joints = self._foot_joints + tuple(e.joint_id for e in external)
+        pushed = [data.oMi[e.joint_id].act(e.local_point) for e in external]
+        points = np.vstack([self.anchors, *pushed])
+        jac = point_jacobians(data.J, points, self.robot.support_mask(joints))
+        all_forces = np.vstack([forces, *(e.force for e in external)])
+        tau = _einsum("kin,ki->n", jac, all_forces)
         tau[6:] += torques
-        generalized = None if ext_forces else tau.copy()  # B̂ u of the feet and torso alone
         tau -= self.damping * v
-        return tau, jac[: self.n_feet], generalized
+        return tau, jac[: self.n_feet], None  # with pushes: the caller forms B̂ u
 
     def _acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         return np.array(pin.aba(self.model, self.data, q, v, tau), dtype=float)  # a copy
@@ -331,21 +378,26 @@ class RigidPlant:
         applied, slipping, slips = self._realizable(np.asarray(forces, dtype=float), self.stance)
         tq = np.asarray(torques, dtype=float)
         limit = self.torque_limit
-        saturated = np.abs(tq) > limit
-        tq = _clip(tq, -limit, limit)  # np.clip's ufunc, without its Python dispatch
+        # A few joints: the comparison in scalars; the arrays only when a torque saturates.
+        if any([abs(x) > lim for x, lim in zip(tq.tolist(), limit.tolist(), strict=True)]):
+            saturated = np.abs(tq) > limit
+            tq = _clip(tq, -limit, limit)  # np.clip's ufunc, without its Python dispatch
+        else:
+            saturated = self._no_saturation
+            tq = tq.copy()
         q, v, dt = self.q, self.v, self.dt
         tau, jac, generalized = self._forces(q, v, applied, tq, external)
         if self.integrator is Integrator.SEMI_IMPLICIT:
-            a = self._acceleration(q, v, tau)
+            a = pin.aba(self.model, self.data, q, v, tau)  # read once, before the next call
             v_next = v + a * dt
             q_next = pin.integrate(self.model, q, v_next * dt)
         else:
             v_next, q_next = self._rk4(q, v, applied, tq, external)
         if slips:
             # A slipping foot follows the tangential velocity of the link point it loads.
-            point_vel = np.einsum("kin,n->ki", jac, v_next)
+            point_vel = _einsum("kin,n->ki", jac, v_next)
             n = self.normals
-            tangential = point_vel - np.einsum("ki,ki->k", point_vel, n)[:, None] * n
+            tangential = point_vel - _einsum("ki,ki->k", point_vel, n)[:, None] * n
             self.anchors = self.anchors + np.where(slipping[:, None], tangential * dt, 0.0)
             if self.terrain is not None:
                 # A sliding foot stays on the ground and takes the normal of where it is.
@@ -354,7 +406,7 @@ class RigidPlant:
                     self.normals[i] = self.terrain.normal(*self.anchors[i][:2])
         self.q, self.v = q_next, v_next
         if generalized is None:  # with pushes: the feet's and torso's part on its own
-            generalized = np.einsum("kin,ki->n", jac, applied)
+            generalized = _einsum("kin,ki->n", jac, applied)
             generalized[6:] += tq
         return PlantStep(applied, tq, slipping, saturated, generalized)
 
