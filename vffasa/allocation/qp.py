@@ -59,13 +59,15 @@ accepted only when the multipliers have the right signs and every other row is w
 noise the active set flips between two neighbours: the relaxed problem tries the last two
 distinct sets, then up to three exchanges (one row out, one in) from the latest when its KKT
 point misses by at most two rows each way; right after a step ProxSuite had to solve, only the
-latest set (the active set is on the move). The hard problem tries its latest set. Paper run
-(VF-FASA + QP, low noise, seed 0, the paper's model ``crocodile``): 246 of the 357 relaxed steps
-end without ProxSuite (164 before these guesses and exchanges), and 133 of the 2000 steps call
-ProxSuite (215 before): 135 relaxed, 4 hard and 4 least-squares solves (203, 31, 11). Most of the
-remaining relaxed solves are the stand-up transient's (first 0.2 s: the demand asks the feet to
-pull, every foot sits at f_min with its force on a pyramid edge that changes every tick), where
-ProxSuite needs 15-40 iterations, 200-350 µs on a shared 2-core Xeon.
+latest set (the active set is on the move). When every foot sat at a vertex of its admissible
+set at the last relaxed step (a demand far out of reach, as in the stand-up transient, where
+the demand asks the feet to pull), the set the cost's gradient predicts is tried too
+(:meth:`_Problem.vertex_guess`). The hard problem tries its latest set and, near the
+boundary, the relaxed answer's. Paper run (VF-FASA + QP, low noise, seed 0, the paper's model
+``crocodile``): 292 of the 357 relaxed steps end without ProxSuite (164 before these guesses),
+and 87 of the 2000 steps call ProxSuite (215 before): 89 relaxed, 4 hard and 4 least-squares
+solves (before: 203, 31, 11). Of the stand-up transient's 73 relaxed steps (first 0.2 s), 23
+still need ProxSuite, at 15-40 iterations, 200-350 µs each on a shared 2-core Xeon.
 
 *Polish.* ProxSuite stops on its primal and dual residuals and does not test complementarity, so
 a warm-started solve can stop short of the optimum (measured once: 0.17 N off, objective +0.5,
