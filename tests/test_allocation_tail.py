@@ -203,3 +203,52 @@ def test_solved_steps_are_exact_optima(logged):
             n += 1
             np.testing.assert_allclose(a.u, exact, atol=1e-6)
     assert n >= 1
+
+
+def test_pulling_demands_end_at_the_vertex_guess_without_proxsuite(croc, monkeypatch) -> None:
+    """A demand asking the feet to pull (every foot then at f_min, its force on a pyramid edge),
+    its lateral part turning from tick to tick so that the last active set is never this one's:
+    the vertex guess of the cost's gradient ends the step without ProxSuite, and its answer is
+    the relaxed minimizer (Clarabel's active set, solved exactly)."""
+    import vffasa.allocation.qp as qp_module
+
+    q = croc.standing_configuration()
+    d = croc.dynamics(q, np.zeros(croc.nv), foot_positions=croc.nominal_foot_positions())
+    alloc = QPAllocator(croc)
+    calls: list[int] = []
+    solve = qp_module._Solver.solve
+
+    def counting(self, *args, **kwargs):
+        calls.append(self.n_eq)
+        return solve(self, *args, **kwargs)
+
+    monkeypatch.setattr(qp_module._Solver, "solve", counting)
+    B = _mapping(np.asarray(d.foot_jacobians), d.n_torso)
+    G, h = _rows(alloc, d.stance, d.nv, None)
+    m = B.shape[1]
+    n_vertex, steps = 0, 12
+    for i in range(steps):
+        a = 2.0 * np.pi * i / steps
+        u_hat = d.gravity.copy()
+        u_hat[:3] = [40.0 * np.cos(a), 40.0 * np.sin(a), -150.0]  # pull down, lateral turning
+        calls.clear()
+        out = alloc.allocate(d, u_hat)
+        assert out.status is AllocationStatus.RELAXED
+        n_vertex += i > 0 and not calls
+        _, z = _clarabel(
+            np.diag(np.concatenate([np.ones(m), RHO * np.ones(B.shape[0])])),
+            np.zeros(m + B.shape[0]),
+            np.hstack([G, np.zeros((G.shape[0], B.shape[0]))]),
+            h,
+            np.hstack([B, -np.eye(B.shape[0])]),
+            u_hat,
+        )
+        active = np.flatnonzero(z > 1e-6 * (1.0 + z.max()))
+        exact = _kkt_from_active(
+            np.eye(m) + RHO * B.T @ B, -RHO * B.T @ u_hat, G, h, None, None, active
+        )
+        assert exact is not None
+        np.testing.assert_allclose(out.u, exact, atol=1e-6)
+        fz = out.forces[:, 2]
+        np.testing.assert_allclose(fz, alloc.f_min, atol=1e-9)  # every foot at f_min
+    assert n_vertex >= steps - 3, n_vertex
