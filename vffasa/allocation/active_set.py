@@ -100,12 +100,24 @@ class KKTPoint:
         multipliers: Multipliers of the guess's rows, signed so that ≥ 0 means the row pushes
             against its bound (na,) (λ at an upper bound, −λ at a lower bound).
         optimal: Whether every KKT condition holds: then ``u`` is the QP's optimum.
+        guess: The active set whose KKT system gave the point.
     """
 
     u: np.ndarray
     Cu: np.ndarray
     multipliers: np.ndarray
     optimal: bool
+    guess: ActiveSet
+
+    def z(self, n_in: int) -> np.ndarray:
+        """The multipliers of all n_in rows in ProxSuite's convention.
+
+        H u + g + Cᵀz (+ Eᵀy) = 0, z > 0 at an upper bound, z < 0 at a lower bound, 0 off the
+        guess.
+        """
+        z = np.zeros(n_in)
+        z[self.guess.rows] = self.multipliers * self.guess.sign
+        return z
 
 
 class KKTTemplates:
@@ -241,7 +253,7 @@ def kkt_point(
         # An inactive row outside its bounds: the guess misses it (allowance: the largest |C u|).
         tol = _ROUND * (1.0 + float(np.abs(Cu).max(initial=0.0)))
         optimal = float(np.maximum(Cu - upper, lower - Cu).max()) <= tol
-    return KKTPoint(u, Cu, signed, optimal)
+    return KKTPoint(u, Cu, signed, optimal, guess)
 
 
 def solve_with_active_set(

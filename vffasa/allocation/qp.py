@@ -120,6 +120,7 @@ _D = _P.dense
 _SOLVED = _P.QPSolverOutput.PROXQP_SOLVED
 _WARM = _P.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 _COLD = _P.InitialGuess.NO_INITIAL_GUESS
+_WARM_GIVEN = _P.InitialGuess.WARM_START
 #: Stand-in for an infinite lower bound (ProxSuite is given finite numbers only).
 _NEG_INF = -1e20
 _UP = np.array([0.0, 0.0, 1.0])
@@ -175,7 +176,14 @@ class _Solver:
         hi: np.ndarray,
         new_H: bool,
         new_C: bool,
+        start: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray | None, int, str]:
+        """Update the workspace and solve it, warm-started.
+
+        The warm start is the previous result or, when given, ``start`` = (x, z): an exact KKT
+        point (optimal, complementary) of a recent step's problem. ProxSuite's stopping test
+        does not check complementarity: a start that breaks it can stop at once on a wrong point.
+        """
         qp = self.qp
         g0 = np.zeros(self.n) if g is None else g
         if qp is None:
@@ -198,7 +206,12 @@ class _Solver:
             qp.update(g=g0, A=A, b=b, update_preconditioner=False)
         else:
             qp.update(H=H, g=g0, update_preconditioner=False)
-        qp.solve()
+        if start is not None and not self.first:
+            qp.settings.initial_guess = _WARM_GIVEN
+            qp.solve(start[0], None, start[1])
+            qp.settings.initial_guess = _WARM
+        else:
+            qp.solve()
         if self.first:
             # Only now is there a previous result to warm-start from (no box constraints here,
             # so switching after the first solve is safe).
@@ -279,6 +292,9 @@ class _Problem:
         # whether this step's has yet to be made exact (QPAllocator._exact_relaxed).
         self.relaxed_by_solver = False
         self.relaxed_unpolished = False
+        # The latest hot-started relaxed answer and its multipliers, when newer than ProxSuite's
+        # last result: the next relaxed solve starts from it.
+        self.relaxed_start: tuple[np.ndarray, np.ndarray] | None = None
         self.hard = _Solver(m, nv, n_in, owner, diagonal=True)
         self.relaxed = _Solver(m, 0, n_in, owner, diagonal=False)
         # Least-squares problem of the exact infeasibility certificate (QPAllocator._least_squares).
@@ -858,15 +874,21 @@ class QPAllocator(Allocator):
             # Every foot at a vertex at the last relaxed step: a demand far out of reach, whose
             # active set the gradient predicts (vertex_guess).
             candidate = [p.vertex_guess(Hr, gr)]
-            hot = p.hot_start_from(candidate, p.guesses_relaxed, Hr, gr, None, None)
+            exchanges = 0 if p.relaxed_by_solver else _EXCHANGES
+            hot = p.hot_start_from(candidate, p.guesses_relaxed, Hr, gr, None, None, exchanges)
         if hot is not None:
             p.relaxed_by_solver = False
+            p.relaxed_start = (hot.u, hot.z(C.shape[0]))
             return hot.u, hot.Cu, 0, ""
         p.relaxed_by_solver = True
         # H_r changes every step with B̂, but slowly: the equilibration is recomputed only when
         # the weights or the cone rows change (or on a fresh workspace), not on every update.
+        # From the latest hot-started answer when there is one since ProxSuite's last solve:
+        # the workspace's own last result can be many steps old by then (measured: a stand-up
+        # transient's solves take twice as long from it).
+        start, p.relaxed_start = p.relaxed_start, None
         xr, iters, status = p.relaxed.solve(
-            Hr, gr, None, None, C, lo, hi, p.new_H_relaxed, p.new_C_relaxed
+            Hr, gr, None, None, C, lo, hi, p.new_H_relaxed, p.new_C_relaxed, start
         )
         p.new_C_relaxed = p.new_H_relaxed = False
         if xr is None:  # the workspace was dropped: this solve starts cold
