@@ -67,7 +67,9 @@ boundary, the relaxed answer's. Paper run (VF-FASA + QP, low noise, seed 0, the 
 ``crocodile``): 292 of the 357 relaxed steps end without ProxSuite (164 before these guesses),
 and 87 of the 2000 steps call ProxSuite (215 before): 89 relaxed, 4 hard and 4 least-squares
 solves (before: 203, 31, 11). Of the stand-up transient's 73 relaxed steps (first 0.2 s), 23
-still need ProxSuite, at 15-40 iterations, 200-350 µs each on a shared 2-core Xeon.
+still need ProxSuite, at 15-40 iterations, 200-350 µs each on a shared 2-core Xeon. A relaxed
+ProxSuite solve starts from the latest hot-started answer and its multipliers (an exact,
+complementary KKT point) when there is one since its own last result.
 
 *Polish.* ProxSuite stops on its primal and dual residuals and does not test complementarity, so
 a warm-started solve can stop short of the optimum (measured once: 0.17 N off, objective +0.5,
