@@ -17,17 +17,18 @@ Solution strategy per step, every branch bounded in time:
    in place (B̂, û; W_n and the cone rows when they change): from a hot start when the last
    active set is still this demand's, else by ProxSuite, warm-started from its previous result.
 3. If the hard problem is infeasible (a push beyond friction, a demand needing a pulling foot, too
-   few feet), a slack s enters the equality, B̂ u − s = û, with cost ½ ρ sᵀ s (ρ ≫ W_n); the slack
-   is eliminated (cost ½ uᵀWu + ½ ρ |B̂ u − û|², inequalities only, so the problem is always
-   feasible; ProxSuite's infeasibility test still misfires on it now and then, 8 of 140 relaxed
-   solves on the published-table run, and a cold retry follows): the result is the input inside
-   every limit whose B̂ u comes closest to û in the least-squares sense, status RELAXED, with the
-   residual B̂ u − û. A feasible problem never gets the slack. Keeping the slack explicit
-   instead (variables (u, s), a diagonal Hessian diag(W, ρI), equality B̂u − s = û) was
-   measured on the 373 relaxed steps of that run: more ProxSuite iterations (median 7 against
-   5, p90 23 against 19) and more misfires (43), so it is not used. Neither is turning the
-   infeasibility test off (eps_primal_inf = 1e-14): it raised the iterations of the stand-up
-   transient's solves (38 against 17 on one tick).
+   few feet), a slack s enters the equality, B̂ u − s = û, with cost ½ ρ sᵀ s (ρ ≫ W_n); the
+   slack is eliminated (cost ½ uᵀWu + ½ ρ |B̂ u − û|², inequalities only, so the problem is
+   always feasible; ProxSuite's infeasibility test still misfires on it now and then, 2 of the 97
+   relaxed solves of the published-table paper run, and a cold retry follows): the result is the
+   input inside every limit whose B̂ u comes closest to û in the least-squares sense, status
+   RELAXED, with the residual B̂ u − û. A feasible problem never gets the slack. Keeping the
+   slack explicit instead (variables (u, s), a diagonal Hessian diag(W, ρI), equality B̂u − s =
+   û) was measured on the 373 relaxed steps of that run (before the hot starts below, each solve
+   warm-started from the previous one): more ProxSuite iterations (median 7 against 5, p90 23
+   against 19) and more misfires (43), so it is not used. Neither is turning the infeasibility
+   test off (eps_primal_inf = 1e-14): it raised the iterations of the stand-up transient's solves
+   (38 against 17 on one tick).
 
    Which demands are infeasible is decided by Farkas certificates (``certifies_infeasible``):
    the last unmet demand (right after a relaxed step it is tried before the closed form, which
@@ -71,12 +72,12 @@ still need ProxSuite, at 15-40 iterations, 200-350 µs each on a shared 2-core X
 ProxSuite solve starts from the latest hot-started answer and its multipliers (an exact,
 complementary KKT point) when there is one since its own last result.
 
-*Polish.* ProxSuite stops on its primal and dual residuals and does not test complementarity, so
-a warm-started solve can stop short of the optimum (measured once: 0.17 N off, objective +0.5,
-dual residual 9e-8). Every ProxSuite answer that is returned is therefore solved once more on
-its own active set (rows within 1e-6, then 1e-4, of a bound) and replaced by that exact KKT
-point; when neither passes, ProxSuite solves again from cold. On the logged runs every
-returned answer is an exact KKT point.
+*Polish.* ProxSuite stops on its primal and dual residuals and does not test complementarity, so a
+warm-started solve can stop short of the optimum (measured once, on a DC-PD run while this path was
+being built: 0.17 N off, objective +0.5, dual residual 9e-8). Every ProxSuite answer that is
+returned is therefore solved once more on its own active set (rows within 1e-6, then 1e-4, of a
+bound) and replaced by that exact KKT point; when neither passes, ProxSuite solves again from cold.
+On the logged runs every returned answer is an exact KKT point.
 
 ProxSuite is loaded through :mod:`vffasa._proxsuite` (its SSE build), whose answers are a
 deterministic function of the problem, so seeded runs are bit-reproducible.
