@@ -13,37 +13,71 @@ Solution strategy per step, every branch bounded in time:
 1. The weighted pseudoinverse (eq. 37) is the optimum of the equality-constrained problem. When it
    satisfies every inequality it is also the optimum of eq. (31) (the KKT conditions hold with zero
    inequality multipliers), so it is returned exactly, without calling the solver (``shortcut``).
-2. Otherwise ProxSuite solves the hard problem, warm-started from the previous solution, on one
-   workspace per stance set that is updated in place (B̂, û; W_n and the cone rows when they change).
+2. Otherwise the hard problem (eq. 31) is solved on one workspace per stance set that is updated
+   in place (B̂, û; W_n and the cone rows when they change): from a hot start when the last
+   active set is still this demand's, else by ProxSuite, warm-started from its previous result.
 3. If the hard problem is infeasible (a push beyond friction, a demand needing a pulling foot, too
-   few feet), a slack s enters the equality, B̂ u − s = û, with cost ½ ρ sᵀ s (ρ ≫ W_n); the slack
-   is eliminated (cost ½ uᵀWu + ½ ρ |B̂ u − û|², inequalities only, so the problem is always
-   feasible and ProxSuite's infeasibility test cannot misfire): the result is the input inside
-   every limit whose B̂ u comes closest to û in the least-squares sense, status RELAXED, with the
-   residual B̂ u − û. A feasible problem never gets the slack.
+   few feet), a slack s enters the equality, B̂ u − s = û, with cost ½ ρ sᵀ s (ρ ≫ W_n); the
+   slack is eliminated (cost ½ uᵀWu + ½ ρ |B̂ u − û|², inequalities only, so the problem is
+   always feasible; ProxSuite's infeasibility test still misfires on it now and then, 2 of the 97
+   relaxed solves of the published-table paper run, and a cold retry follows): the result is the
+   input inside every limit whose B̂ u comes closest to û in the least-squares sense, status
+   RELAXED, with the residual B̂ u − û. A feasible problem never gets the slack. Keeping the
+   slack explicit instead (variables (u, s), a diagonal Hessian diag(W, ρI), equality B̂u − s =
+   û) was measured on the 373 relaxed steps of that run (before the hot starts below, each solve
+   warm-started from the previous one): more ProxSuite iterations (median 7 against 5, p90 23
+   against 19) and more misfires (43), so it is not used. Neither is turning the infeasibility
+   test off (eps_primal_inf = 1e-14): it raised the iterations of the stand-up transient's solves
+   (38 against 17 on one tick).
 
    Which demands are infeasible is decided by Farkas certificates (``certifies_infeasible``):
-   the last unmet demand, the relaxed answer's residual, and — when those fail, as they do for a
-   demand out of reach by a few centinewtons, whose hard problem ProxSuite can neither solve nor
+   the last unmet demand (right after a relaxed step it is tried before the closed form, which
+   cannot succeed on a demand it certifies), the relaxed answer's residual (at the first step
+   of a run it is tried before any ProxSuite solve of the hard problem, which on an infeasible
+   demand costs 100-300 µs only to report it), and — when those fail, as they do for a demand
+   out of reach by a few centinewtons, whose hard problem ProxSuite can neither solve nor
    detect within its iteration cap (2–3 ms) — the residual of the least-squares problem
    min |B̂u − û|² inside the limits (``_least_squares``, 15 iterations at most: any direction
-   is a valid certificate, so an unfinished iterate is tried too).
+   is a valid certificate, so an unfinished iterate is tried too). A demand no certificate
+   proves infeasible is first tried on the hard problem with the relaxed answer's active set
+   (a demand just inside the limits shares it): ProxSuite's own infeasibility verdict misfires
+   near the boundary (a warm-started solve called demands infeasible that HiGHS finds feasible,
+   on the fault-leg run), and this finds them.
 
    ProxSuite's own closest-feasible mode (``primal_infeasibility_solving``) is not used here: on
-   the 373 infeasible steps of the paper run (VF-FASA, low noise, seed 0) it returned status
-   PRIMAL_INFEASIBLE on 371, and on all 373 its answer leaves a cone or a limit, by up to 445 N,
+   the 357 infeasible steps of the paper run (VF-FASA, low noise, seed 0) it returned status
+   PRIMAL_INFEASIBLE on 354, and on 356 its answer leaves a cone or a limit, by up to 445 N,
    because it shifts every constraint at once — the friction cones with the equality — where this
    path keeps the limits hard and relaxes only B̂ u = û (``benchmarks/relaxed_vs_proxsuite.py``).
 
 4. If ProxSuite fails on both, the pseudoinverse clipped into the limits is returned, status
    FALLBACK.
 
-*Hot start.* Before ProxSuite runs on the hard or the relaxed problem, the last solution's active
-set is tried (:mod:`vffasa.allocation.active_set`): one KKT solve with those rows held at their
-bounds, accepted only when the multipliers have the right signs and every other row is within its
-bounds — then it is the optimum exactly. Infeasible demands and active limits come in runs, so
-about half of the relaxed steps end there (paper run, VF-FASA + QP, low noise: 164 of 357, within
-2e-7 N of ProxSuite's answer; ProxSuite then runs on 245 of the 2000 steps instead of about 400).
+*Hot starts.* Before ProxSuite runs on the hard or the relaxed problem, recent active sets are
+tried (:mod:`vffasa.allocation.active_set`): one KKT solve with those rows held at their bounds,
+accepted only when the multipliers have the right signs and every other row is within its bounds
+— then it is the optimum exactly. Infeasible demands and active limits come in runs, and under
+noise the active set flips between two neighbours: the relaxed problem tries the last two
+distinct sets, then up to three exchanges (one row out, one in) from the latest when its KKT
+point misses by at most two rows each way; right after a step ProxSuite had to solve, only the
+latest set (the active set is on the move). When every foot sat at a vertex of its admissible
+set at the last relaxed step (a demand far out of reach, as in the stand-up transient, where
+the demand asks the feet to pull), the set the cost's gradient predicts is tried too
+(:meth:`_Problem.vertex_guess`). The hard problem tries its latest set and, near the
+boundary, the relaxed answer's. Paper run (VF-FASA + QP, low noise, seed 0, the paper's model
+``crocodile``): 292 of the 357 relaxed steps end without ProxSuite (164 before these guesses),
+and 87 of the 2000 steps call ProxSuite (215 before): 89 relaxed, 4 hard and 4 least-squares
+solves (before: 203, 31, 11). Of the stand-up transient's 73 relaxed steps (first 0.2 s), 23
+still need ProxSuite, at 15-40 iterations, 200-350 µs each on a shared 2-core Xeon. A relaxed
+ProxSuite solve starts from the latest hot-started answer and its multipliers (an exact,
+complementary KKT point) when there is one since its own last result.
+
+*Polish.* ProxSuite stops on its primal and dual residuals and does not test complementarity, so a
+warm-started solve can stop short of the optimum (measured once, on a DC-PD run while this path was
+being built: 0.17 N off, objective +0.5, dual residual 9e-8). Every ProxSuite answer that is
+returned is therefore solved once more on its own active set (rows within 1e-6, then 1e-4, of a
+bound) and replaced by that exact KKT point; when neither passes, ProxSuite solves again from cold.
+On the logged runs every returned answer is an exact KKT point.
 
 ProxSuite is loaded through :mod:`vffasa._proxsuite` (its SSE build), whose answers are a
 deterministic function of the problem, so seeded runs are bit-reproducible.
@@ -62,7 +96,15 @@ from typing import Any
 import numpy as np
 
 from vffasa._proxsuite import proxsuite
-from vffasa.allocation.active_set import ActiveSet, active_set, solve_with_active_set
+from vffasa.allocation.active_set import (
+    ActiveSet,
+    KKTPoint,
+    KKTTemplates,
+    active_set,
+    exchange,
+    kkt_point,
+    misses,
+)
 from vffasa.allocation.base import Allocation, AllocationStatus, Allocator, Weights
 from vffasa.allocation.friction import ConeKind, FrictionCone, check_normal
 from vffasa.allocation.mapping import MappingWorkspace
@@ -81,6 +123,7 @@ _D = _P.dense
 _SOLVED = _P.QPSolverOutput.PROXQP_SOLVED
 _WARM = _P.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 _COLD = _P.InitialGuess.NO_INITIAL_GUESS
+_WARM_GIVEN = _P.InitialGuess.WARM_START
 #: Stand-in for an infinite lower bound (ProxSuite is given finite numbers only).
 _NEG_INF = -1e20
 _UP = np.array([0.0, 0.0, 1.0])
@@ -88,6 +131,18 @@ _UP = np.array([0.0, 0.0, 1.0])
 _LS_REGULARIZATION = 1e-8
 #: Its iteration cap: any direction is a valid certificate, so an unfinished iterate is tried too.
 _LS_MAX_ITER = 15
+#: How many of the last distinct active sets are tried as hot starts (per problem: hard, relaxed).
+_HISTORY = 2
+#: Exchanges (one row out, one in) tried from a rejected hot start ...
+_EXCHANGES = 3
+#: ... when it misses by at most this many rows each way (wrong-sign multipliers, rows outside
+#: their bounds); a guess further off goes to ProxSuite directly.
+_EXCHANGE_REACH = 2
+#: Bound on the cache of active-constraint names per stance (one entry per distinct active set).
+_NAMES_CACHE = 512
+#: Second, wider distance to a bound [N, N m] at which polish counts a row of ProxSuite's
+#: answer as active.
+_POLISH_WIDE = 1e-4
 
 
 class _Solver:
@@ -124,7 +179,14 @@ class _Solver:
         hi: np.ndarray,
         new_H: bool,
         new_C: bool,
+        start: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray | None, int, str]:
+        """Update the workspace and solve it, warm-started.
+
+        The warm start is the previous result or, when given, ``start`` = (x, z): an exact KKT
+        point (optimal, complementary) of a recent step's problem. ProxSuite's stopping test
+        does not check complementarity: a start that breaks it can stop at once on a wrong point.
+        """
         qp = self.qp
         g0 = np.zeros(self.n) if g is None else g
         if qp is None:
@@ -147,7 +209,12 @@ class _Solver:
             qp.update(g=g0, A=A, b=b, update_preconditioner=False)
         else:
             qp.update(H=H, g=g0, update_preconditioner=False)
-        qp.solve()
+        if start is not None and not self.first:
+            qp.settings.initial_guess = _WARM_GIVEN
+            qp.solve(start[0], None, start[1])
+            qp.settings.initial_guess = _WARM
+        else:
+            qp.solve()
         if self.first:
             # Only now is there a previous result to warm-start from (no box constraints here,
             # so switching after the first solve is safe).
@@ -164,6 +231,14 @@ class _Solver:
                 return x, info.iter, ""
         self.qp = None  # cold restart: a fresh workspace at the next solve
         return None, int(info.iter), str(status).rsplit(".", 1)[-1]
+
+
+def remember(guesses: list[ActiveSet], guess: ActiveSet) -> None:
+    """Put ``guess`` first in ``guesses`` (in place; distinct, at most :data:`_HISTORY`)."""
+    if guesses and guesses[0] is guess:
+        return
+    kept = [g for g in guesses if g is not guess and not g.same_as(guess)]
+    guesses[:] = [guess, *kept[: _HISTORY - 1]]
 
 
 class _Problem:
@@ -197,8 +272,10 @@ class _Problem:
         self.lo_names, self.hi_names = lo_names, hi_names
         self.normals = np.tile(_UP, (k, 1))
         self.y_prev: np.ndarray | None = None
+        self.last_relaxed = False  # whether the last step ended RELAXED
         self.new_H_relaxed = True
         self._normals_key = b""
+        self.kkt = KKTTemplates()  # constant blocks of the guesses' KKT systems, for this C
         self.set_normals(None)
         self.H = np.zeros((m, m))
         self.w_key: Weights | None = None
@@ -209,9 +286,18 @@ class _Problem:
         # H_r = W + ρ B̂ᵀB̂, g_r = −ρ B̂ᵀû, inequalities only (always feasible).
         self.Hr = np.zeros((m, m))
         self.gr = np.zeros(m)
-        # Last solution's active sets (hot starts, :mod:`vffasa.allocation.active_set`).
-        self.guess_hard: ActiveSet | None = None
-        self.guess_relaxed: ActiveSet | None = None
+        # Last solutions' active sets (hot starts, :mod:`vffasa.allocation.active_set`): the hard
+        # problem's last one; the relaxed problem's last _HISTORY distinct ones, latest first.
+        self.guesses_hard: list[ActiveSet] = []
+        self.guesses_relaxed: list[ActiveSet] = []
+        self._names: dict[bytes, tuple[str, ...]] = {}
+        # Whether the last relaxed answer needed ProxSuite (see QPAllocator._relaxed), and
+        # whether this step's has yet to be made exact (QPAllocator._exact_relaxed).
+        self.relaxed_by_solver = False
+        self.relaxed_unpolished = False
+        # The latest hot-started relaxed answer and its multipliers, when newer than ProxSuite's
+        # last result: the next relaxed solve starts from it.
+        self.relaxed_start: tuple[np.ndarray, np.ndarray] | None = None
         self.hard = _Solver(m, nv, n_in, owner, diagonal=True)
         self.relaxed = _Solver(m, 0, n_in, owner, diagonal=False)
         # Least-squares problem of the exact infeasibility certificate (QPAllocator._least_squares).
@@ -252,13 +338,55 @@ class _Problem:
         self.D = np.vstack([-self.C, self.C[fin]])
         self.e = np.concatenate([-self.ub, self.l[fin]])
         self.new_C_hard = self.new_C_relaxed = self.new_C_least_squares = True
+        self.kkt.clear()  # the guesses' KKT blocks hold rows of the old C
         # Vertices of each foot's admissible set are f_min r_j and f_max r_j for the pyramid's
         # edge rays r_j scaled to n·r_j = 1 (block-diagonal rows, one block per foot).
         cone = self.owner.cone
         self.edges = np.zeros((self.k * nf, 3 * self.k))
+        # For the vertex guess (vertex_guess): the rows of C that hold at each edge ray, per
+        # foot and edge — its two facets, found from the rows, so any pyramid kind works.
+        self.edge_facets: list[list[list[int]]] = []
         for i in range(self.k):
             e = cone.edges(n[i])
             self.edges[i * nf : (i + 1) * nf, 3 * i : 3 * i + 3] = e / (e @ n[i])[:, None]
+            r0 = i * (nf + 1)
+            at = self.C[r0 : r0 + nf, 3 * i : 3 * i + 3] @ e.T  # facet rows at each edge
+            self.edge_facets.append(
+                [[r0 + f for f in np.flatnonzero(np.abs(at[:, j]) <= 1e-9)] for j in range(nf)]
+            )
+        self.normal_rows = np.array([i * (nf + 1) + nf for i in range(self.k)], dtype=np.intp)
+
+    def at_vertices(self, guess: ActiveSet) -> bool:
+        """Whether ``guess`` holds every stance foot's normal force at a bound."""
+        return self.k > 0 and bool(np.isin(self.normal_rows, guess.rows).all())
+
+    def vertex_guess(self, H: np.ndarray, g: np.ndarray) -> ActiveSet:
+        """An active set with every foot at a vertex of its admissible set, from the gradient.
+
+        At u0 (each foot pushing f_min along its normal, no tangential force, no torso torque),
+        each foot takes the vertex v of its set (f_min or f_max times an edge ray r_j) that
+        minimizes ∇f(u0)·v: the edge with the least ∇·r_j, at f_min when that is ≥ 0, else at
+        f_max; its two facets and its normal row are held. When a demand is far out of reach
+        (the stand-up transient's pull: a residual of ~100 N, ρ = 1e4) the gradient dwarfs the
+        change a foot's sub-newton tangential force makes to it, and this is the relaxed
+        optimum's active set (paper run: 37 of its 73 relaxed steps, 52 with one exchange).
+        """
+        k, nf = self.k, self.owner.cone.n_rows
+        u0 = np.zeros(self.m)
+        u0[: 3 * k] = (self.owner.f_min * self.normals).ravel()
+        grad = H.dot(u0) + g
+        scores = self.edges.dot(grad[: 3 * k]).reshape(k, nf)  # ∇·r_j per foot and edge
+        rows: list[int] = []
+        upper: list[bool] = []
+        for i in range(k):
+            j = int(scores[i].argmin())
+            facets = self.edge_facets[i][j]
+            rows += facets
+            upper += [True] * len(facets)
+            rows.append(int(self.normal_rows[i]))
+            upper.append(bool(scores[i, j] < 0.0))  # f_max when a larger force lowers the cost
+        order = np.argsort(rows)
+        return ActiveSet(np.array(rows, dtype=np.intp)[order], np.array(upper)[order])
 
     def certifies_infeasible(self, Bt: np.ndarray, u_hat: np.ndarray, y: np.ndarray) -> bool:
         """Whether B̂ u = û provably has no solution inside the limits (a Farkas certificate).
@@ -287,10 +415,112 @@ class _Problem:
         self.new_H = self.new_H_relaxed = True
 
     def active(self, Cu: np.ndarray, tol: float) -> tuple[str, ...]:
-        lo = (Cu - self.l <= tol).nonzero()[0]
-        hi = (self.ub - Cu <= tol).nonzero()[0]
-        names = [self.lo_names[i] for i in lo] + [self.hi_names[i] for i in hi]
-        return tuple(dict.fromkeys(n for n in names if n))
+        """Names of the limits within ``tol`` of a bound at ``Cu`` (lower bounds first)."""
+        lo = Cu - self.l <= tol
+        hi = self.ub - Cu <= tol
+        key = lo.tobytes() + hi.tobytes()
+        names = self._names.get(key)
+        if names is None:
+            listed = [self.lo_names[i] for i in lo.nonzero()[0]]
+            listed += [self.hi_names[i] for i in hi.nonzero()[0]]
+            names = tuple(dict.fromkeys(n for n in listed if n))
+            if len(self._names) >= _NAMES_CACHE:
+                self._names.clear()
+            self._names[key] = names
+        return names
+
+    def hot_start(
+        self,
+        guesses: list[ActiveSet],
+        H: np.ndarray,
+        g: np.ndarray | None,
+        E: np.ndarray | None,
+        e: np.ndarray | None,
+    ) -> KKTPoint | None:
+        """The optimum from a recent active set, or None (then ProxSuite solves).
+
+        The guesses (latest first) are tried in turn; then up to :data:`_EXCHANGES` exchanges
+        from the latest, when its KKT point misses by at most :data:`_EXCHANGE_REACH` rows each
+        way. Every answer is proven optimal by its KKT conditions
+        (:func:`vffasa.allocation.active_set.kkt_point`); the guess that gave it moves first.
+        """
+        return self.hot_start_from(guesses, guesses, H, g, E, e)
+
+    def polish(
+        self,
+        guesses: list[ActiveSet],
+        x: np.ndarray,
+        H: np.ndarray,
+        g: np.ndarray | None,
+        E: np.ndarray | None,
+        e: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray, bool]:
+        """ProxSuite's answer ``x`` made exact when its active set is found.
+
+        ProxSuite stops on its primal and dual residuals; it does not test complementarity, so
+        a warm-started solve can stop short of the optimum (measured: 0.17 N off, objective
+        +0.5, on one relaxed step of a DC-PD run, with dual residual 9e-8). The rows within
+        ``active_tol`` of a bound at ``x`` are tried as the active set, then those within
+        :data:`_POLISH_WIDE` (a hard answer's active rows can sit up to ~1e-5 inside their
+        bounds); the first set that passes the KKT test gives the exact optimum and becomes the
+        latest hot start.
+        (ProxSuite's multipliers are no better a guess: they are rarely exactly zero on the
+        inactive rows, and their set mostly gives a singular KKT system.)
+
+        Returns:
+            The answer, C times it, and whether it is proven optimal.
+        """
+        C, lo, hi = self.C, self.l, self.ub
+        Cx = C.dot(x)
+        first: ActiveSet | None = None
+        for tol in (self.owner.active_tol, _POLISH_WIDE):
+            guess = active_set(Cx, lo, hi, tol)
+            if first is not None and guess.same_as(first):
+                continue
+            point = kkt_point(H, g, E, e, C, lo, hi, guess, self.kkt)
+            if point is not None and point.optimal:
+                remember(guesses, guess)
+                return point.u, point.Cu, True
+            first = first or guess
+        assert first is not None
+        remember(guesses, first)
+        return x, Cx, False
+
+    def hot_start_from(
+        self,
+        candidates: list[ActiveSet],
+        guesses: list[ActiveSet],
+        H: np.ndarray,
+        g: np.ndarray | None,
+        E: np.ndarray | None,
+        e: np.ndarray | None,
+        exchanges: int = _EXCHANGES,
+    ) -> KKTPoint | None:
+        """:meth:`hot_start` on ``candidates``; the one accepted goes first in ``guesses``."""
+        C, lo, hi = self.C, self.l, self.ub
+        first: tuple[ActiveSet, KKTPoint] | None = None
+        for guess in candidates:
+            point = kkt_point(H, g, E, e, C, lo, hi, guess, self.kkt)
+            if point is not None and point.optimal:
+                remember(guesses, guess)
+                return point
+            if first is None and point is not None:
+                first = (guess, point)
+        if not exchanges or first is None or max(misses(first[1], lo, hi)) > _EXCHANGE_REACH:
+            return None
+        guess, point = first
+        for _ in range(exchanges):
+            nxt = exchange(guess, point, lo, hi)
+            if nxt is None:
+                return None
+            found = kkt_point(H, g, E, e, C, lo, hi, nxt, self.kkt)
+            if found is None:
+                return None
+            guess, point = nxt, found
+            if point.optimal:
+                remember(guesses, guess)
+                return point
+        return None
 
 
 class QPAllocator(Allocator):
@@ -430,65 +660,122 @@ class QPAllocator(Allocator):
         if p.w_key is not self.weights:  # immutable weights: identity is the version
             p.set_weights(self.weights.vector(stance), self.weights)
         tol = self.active_tol
-        if self.shortcut and p.k > 0:
+        # Infeasible demands come in runs (a push, a noisy stretch). Right after a relaxed step,
+        # the last unmet demand is tried as a Farkas certificate first: when it proves this
+        # demand out of reach, the closed form cannot meet every limit either, and is skipped.
+        # (After other steps the closed form goes first: it is what usually ends the step.)
+        y_prev = p.y_prev
+        early = p.last_relaxed and y_prev is not None
+        certified = early and y_prev is not None and p.certifies_infeasible(Bt, u_hat, y_prev)
+        p.last_relaxed = False
+        if self.shortcut and p.k > 0 and not certified:
             try:
                 u, _, _ = weighted_pinv(Bt, p.w_inv, u_hat, self.rcond, None, p.BtW)
             except SingularMappingError:
                 u = None
             # A non-finite B̂ᵀ entry makes u non-finite (every entry of B̂ᵀ enters u).
             if u is not None and math.isfinite(sum(u.tolist())):
-                slack = min((p.D @ u - p.e).tolist())  # every row of l ≤ C u ≤ u_bound
+                slack = min((p.D.dot(u) - p.e).tolist())  # every row of l ≤ C u ≤ u_bound
                 if slack >= 0.0:
-                    active = p.active(p.C @ u, tol) if slack <= tol else ()
+                    active = p.active(p.C.dot(u), tol) if slack <= tol else ()
                     return finish(dynamics, u, Bt, u_hat, AllocationStatus.SOLVED, t0, 0, active)
         if not math.isfinite(float(Bt.sum())):
             raise AllocationError("foot Jacobians of the dynamics have non-finite entries")
-        # Infeasible demands come in runs (a push, a noisy stretch). After a relaxed step, the
-        # last unmet demand is tried as a Farkas certificate first; failing that, the relaxed
-        # problem is solved first and its own unmet demand tried. Only a demand not proven
-        # infeasible goes to the hard problem, so a feasible one is always solved exactly and
-        # the hard workspace stays warm through an infeasible run.
+        # Failing that, the relaxed problem is solved first and its own unmet demand tried.
+        # Only a demand not proven infeasible goes to the hard problem, so a feasible one is
+        # always solved exactly and the hard workspace stays warm through an infeasible run.
         B = Bt.T
         xr: np.ndarray | None = None
-        iters_r, status_r, status = 0, "", "not solved"
-        if p.y_prev is not None:
-            if p.certifies_infeasible(Bt, u_hat, p.y_prev):
+        Cur: np.ndarray | None = None
+        iters_r, status_r = 0, ""
+        if not early and y_prev is not None:
+            certified = p.certifies_infeasible(Bt, u_hat, y_prev)
+        status = "infeasible (certificate)" if certified else "not solved"
+        if y_prev is not None and not certified:
+            xr, Cur, iters_r, status_r = self._relaxed(p, Bt, u_hat)
+            if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xr)):
                 status = "infeasible (certificate)"
-            else:
-                xr, iters_r, status_r = self._relaxed(p, Bt, u_hat)
-                if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B @ xr):
-                    status = "infeasible (certificate)"
-        if status == "not solved" and p.guess_hard is not None:
-            u_hot = solve_with_active_set(p.H, None, B, u_hat, p.C, p.l, p.ub, p.guess_hard)
-            if u_hot is not None:  # last solution's active set is this one's: proven optimal
+        if status == "not solved" and (p.guesses_hard or xr is not None):
+            # The hard problem's latest active set; when this step solved the relaxed problem
+            # without proving the demand infeasible, also that answer's active set (a demand
+            # just inside the limits shares it). Only these: the hard problem comes up on the
+            # few steps near the feasible boundary, where older sets and exchanges rarely pay
+            # for their KKT solves (a larger system: 8 more rows).
+            candidates = p.guesses_hard[:1]
+            if xr is not None and p.guesses_relaxed:
+                candidates = candidates + p.guesses_relaxed[:1]
+            hot = p.hot_start_from(candidates, p.guesses_hard, p.H, None, B, u_hat, 0)
+            if hot is not None:  # a recent solution's active set is this one's
                 p.y_prev = None
                 return finish(
                     dynamics,
-                    u_hot,
+                    hot.u,
                     Bt,
                     u_hat,
                     AllocationStatus.SOLVED,
                     t0,
                     iters_r,
-                    p.active(p.C @ u_hot, tol),
+                    p.active(hot.Cu, tol),
                 )
-        if status == "not solved" and xr is not None:
+        after_relaxed_run = xr is not None
+        if status == "not solved" and xr is None:
+            # The first step of what may be an infeasible run: the relaxed problem (usually a
+            # hot start) and its certificate before any ProxSuite solve of the hard problem,
+            # which on an infeasible demand costs 100-300 µs only to report it.
+            xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
+            iters_r += it
+            if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xr)):
+                status = "infeasible (certificate)"
+            elif xr is not None and p.guesses_relaxed:
+                hot = p.hot_start_from(
+                    p.guesses_relaxed[:1], p.guesses_hard, p.H, None, B, u_hat, 0
+                )
+                if hot is not None:
+                    p.y_prev = None
+                    return finish(
+                        dynamics,
+                        hot.u,
+                        Bt,
+                        u_hat,
+                        AllocationStatus.SOLVED,
+                        t0,
+                        iters_r,
+                        p.active(hot.Cu, tol),
+                    )
+        if status == "not solved" and after_relaxed_run:
             # The relaxed residual is a Farkas direction only up to W u / ρ; the residual of the
             # least-squares problem (no input cost) is an exact one when û is out of reach, and
             # costs one small solve instead of a hard solve that can neither finish nor detect
             # an infeasibility by a hair (2-3 ms, max_iter reached).
             xl, it = self._least_squares(p, Bt, u_hat)
             iters_r += it
-            if xl is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B @ xl):
+            if xl is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xl)):
                 status = "infeasible (certificate)"
         if status == "not solved":
             x, iters, status = p.hard.solve(
                 p.H, None, B, u_hat, p.C, p.l, p.ub, p.new_H, p.new_C_hard
             )
             p.new_H = p.new_C_hard = False
+            if x is None:
+                # ProxSuite's infeasibility test misfires near the boundary (fault-leg run: a
+                # warm-started solve called infeasible a demand HiGHS finds feasible). The
+                # relaxed answer (needed next anyway) is tried as a certificate first; only a
+                # demand it does not prove infeasible gets a second look.
+                if xr is None:
+                    xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
+                    iters_r += it
+                if xr is None or not p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xr)):
+                    x, it, status = self._hard_again(p, B, u_hat)
+                    iters += it
             if x is not None:
                 p.y_prev = None
-                p.guess_hard = active_set(p.C @ x, p.l, p.ub, tol)
+                x, Cx, exact = p.polish(p.guesses_hard, x, p.H, None, B, u_hat)
+                if not exact:  # solved again from cold: a warm start can stop short
+                    p.hard.qp = None
+                    xc, it, _ = p.hard.solve(p.H, None, B, u_hat, p.C, p.l, p.ub, True, True)
+                    iters += it
+                    if xc is not None:
+                        x, Cx, _ = p.polish(p.guesses_hard, xc, p.H, None, B, u_hat)
                 return finish(
                     dynamics,
                     x,
@@ -497,29 +784,31 @@ class QPAllocator(Allocator):
                     AllocationStatus.SOLVED,
                     t0,
                     iters + iters_r,
-                    p.active(p.C @ x, tol) if float((p.D @ x - p.e).min()) <= tol else (),
+                    p.active(Cx, tol),
                 )
             iters_r += iters
         # Relaxed problem: closest feasible input.
         if xr is None:
-            xr, it, status_r = self._relaxed(p, Bt, u_hat)
+            xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
             iters_r += it
-        if xr is not None:
-            u = xr
-            res = B @ u - u_hat
+        if xr is not None and Cur is not None:
+            xr, Cur, it = self._exact_relaxed(p, xr, Cur)
+            iters_r += it
+            res = B.dot(xr) - u_hat
             p.y_prev = -res  # the unmet demand: next step's infeasibility test direction
+            p.last_relaxed = True
             return finish(
                 dynamics,
-                u,
+                xr,
                 Bt,
                 u_hat,
                 AllocationStatus.RELAXED,
                 t0,
                 iters_r,
-                p.active(p.C @ u, tol),
+                p.active(Cur, tol),
                 message=(
                     f"B̂u = û is infeasible inside the limits (ProxSuite: {status}); closest "
-                    f"feasible input, |B̂u − û| = {math.sqrt(float(res @ res)):.4g}"
+                    f"feasible input, |B̂u − û| = {math.sqrt(float(res.dot(res))):.4g}"
                 ),
             )
         p.y_prev = None
@@ -532,43 +821,111 @@ class QPAllocator(Allocator):
             AllocationStatus.FALLBACK,
             t0,
             iters_r,
-            p.active(p.C @ u, tol),
+            p.active(p.C.dot(u), tol),
             message=(
                 f"ProxSuite failed on the hard ({status}) and relaxed ({status_r}) problems; "
                 "pseudoinverse clipped into the limits"
             ),
         )
 
+    def _hard_again(
+        self, p: _Problem, B: np.ndarray, u_hat: np.ndarray
+    ) -> tuple[np.ndarray | None, int, str]:
+        """A second look at the hard problem, after ProxSuite called it infeasible, unproven.
+
+        The relaxed answer's active set is tried as a hot start of the hard problem: one KKT
+        solve, where a cold ProxSuite re-solve costs ~200 µs. A demand just inside the limits
+        shares the relaxed optimum's active set: on the logged runs this finds the four steps
+        a warm-started ProxSuite called infeasible although HiGHS finds them feasible.
+        """
+        if p.guesses_relaxed:
+            hot = p.hot_start_from(p.guesses_relaxed[:1], p.guesses_hard, p.H, None, B, u_hat, 0)
+            if hot is not None:
+                return hot.u, 0, ""
+        return None, 0, "PROXQP_PRIMAL_INFEASIBLE"
+
     def _relaxed(
         self, p: _Problem, Bt: np.ndarray, u_hat: np.ndarray
-    ) -> tuple[np.ndarray | None, int, str]:
+    ) -> tuple[np.ndarray | None, np.ndarray | None, int, str]:
         """The relaxed problem: H_r = W + ρ B̂ᵀB̂, g_r = −ρ B̂ᵀû, inequalities only.
 
-        It is always feasible; when ProxSuite still reports a failure (its infeasibility test
-        misfires now and then on a warm start), one cold retry on a fresh workspace follows.
+        Hot starts first (the last :data:`_HISTORY` distinct active sets, then up to
+        :data:`_EXCHANGES` exchanges from the latest; each answer proven by its KKT
+        conditions), then ProxSuite. The problem is always feasible; when ProxSuite still
+        reports a failure, one cold retry on a fresh workspace follows.
+
+        Returns:
+            The answer u (or None), C u, ProxSuite's iterations (0 for a hot start) and its
+            status text on a failure.
         """
         rho = self.slack_weight
-        np.matmul(Bt, Bt.T, out=p.Hr)
-        p.Hr *= rho
-        p.Hr.flat[:: p.m + 1] += p.w
-        np.matmul(Bt, u_hat, out=p.gr)
-        p.gr *= -rho
-        if p.guess_relaxed is not None:
-            x = solve_with_active_set(p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.guess_relaxed)
-            if x is not None:  # last relaxed solution's active set is this one's
-                return x, 0, ""
+        p.relaxed_unpolished = False
+        Hr, gr, C, lo, hi = p.Hr, p.gr, p.C, p.l, p.ub
+        np.matmul(Bt, Bt.T, out=Hr)
+        Hr *= rho
+        Hr.flat[:: p.m + 1] += p.w
+        np.matmul(Bt, u_hat, out=gr)
+        gr *= -rho
+        # Right after a step ProxSuite had to solve, the active set is on the move (paper run:
+        # 21 of 101 such steps hot-started, against 274 of 296 after a hot-started one): only
+        # the latest set is tried then, with no exchanges.
+        if p.relaxed_by_solver:
+            hot = p.hot_start_from(p.guesses_relaxed[:1], p.guesses_relaxed, Hr, gr, None, None, 0)
+        else:
+            hot = p.hot_start(p.guesses_relaxed, Hr, gr, None, None)
+        if hot is None and p.guesses_relaxed and p.at_vertices(p.guesses_relaxed[0]):
+            # Every foot at a vertex at the last relaxed step: a demand far out of reach, whose
+            # active set the gradient predicts (vertex_guess).
+            candidate = [p.vertex_guess(Hr, gr)]
+            exchanges = 0 if p.relaxed_by_solver else _EXCHANGES
+            hot = p.hot_start_from(candidate, p.guesses_relaxed, Hr, gr, None, None, exchanges)
+        if hot is not None:
+            p.relaxed_by_solver = False
+            p.relaxed_start = (hot.u, hot.z(C.shape[0]))
+            return hot.u, hot.Cu, 0, ""
+        p.relaxed_by_solver = True
         # H_r changes every step with B̂, but slowly: the equilibration is recomputed only when
         # the weights or the cone rows change (or on a fresh workspace), not on every update.
+        # From the latest hot-started answer when there is one since ProxSuite's last solve:
+        # the workspace's own last result can be many steps old by then (measured: a stand-up
+        # transient's solves take twice as long from it).
+        start, p.relaxed_start = p.relaxed_start, None
         xr, iters, status = p.relaxed.solve(
-            p.Hr, p.gr, None, None, p.C, p.l, p.ub, p.new_H_relaxed, p.new_C_relaxed
+            Hr, gr, None, None, C, lo, hi, p.new_H_relaxed, p.new_C_relaxed, start
         )
         p.new_C_relaxed = p.new_H_relaxed = False
         if xr is None:  # the workspace was dropped: this solve starts cold
-            xr, it, status = p.relaxed.solve(p.Hr, p.gr, None, None, p.C, p.l, p.ub, True, True)
+            xr, it, status = p.relaxed.solve(Hr, gr, None, None, C, lo, hi, True, True)
             iters += it
-        if xr is not None:
-            p.guess_relaxed = active_set(p.C @ xr, p.l, p.ub, self.active_tol)
-        return xr, iters, status
+        if xr is None:
+            return None, None, iters, status
+        # Made exact only if it is returned (_exact_relaxed): on most steps that solve the
+        # relaxed problem and then the hard one, it serves only as a certificate direction.
+        p.relaxed_unpolished = True
+        Cx = C.dot(xr)
+        remember(p.guesses_relaxed, active_set(Cx, lo, hi, self.active_tol))
+        return xr, Cx, iters, status
+
+    def _exact_relaxed(
+        self, p: _Problem, xr: np.ndarray, Cx: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """The relaxed answer of this step made exact, if ProxSuite gave it (see polish).
+
+        Returns:
+            The answer, C times it, and ProxSuite's iterations spent here.
+        """
+        if not p.relaxed_unpolished:
+            return xr, Cx, 0
+        p.relaxed_unpolished = False
+        x, Cx, exact = p.polish(p.guesses_relaxed, xr, p.Hr, p.gr, None, None)
+        if exact:
+            return x, Cx, 0
+        # Solved again from cold: a warm start can stop short of the optimum.
+        p.relaxed.qp = None
+        xc, iters, _ = p.relaxed.solve(p.Hr, p.gr, None, None, p.C, p.l, p.ub, True, True)
+        if xc is not None:
+            x, Cx, _ = p.polish(p.guesses_relaxed, xc, p.Hr, p.gr, None, None)
+        return x, Cx, iters
 
     def _least_squares(
         self, p: _Problem, Bt: np.ndarray, u_hat: np.ndarray
