@@ -23,7 +23,7 @@ import warnings
 
 import numpy as np
 
-import vffasa.allocation.qp as qp_module
+import vffasa.allocation.qp_problem as qp_problem
 from vffasa import Contacts, ControlStep, MeasuredState, robots
 from vffasa.allocation import QPAllocator, make_allocator
 from vffasa.controllers import make_controller
@@ -84,13 +84,13 @@ def record(robot, true_states: bool) -> list[tuple]:
 def replay(robot, log: list[tuple], passes: int) -> tuple[np.ndarray, list[tuple[str, int]]]:
     """Least thread CPU time [µs] per step over ``passes``, and each step's (status, solves)."""
     solves = [0]
-    solve = qp_module._Solver.solve
+    solve = qp_problem.ProxSuiteWorkspace.solve
 
     def counting(self, *args, **kwargs):
         solves[0] += 1
         return solve(self, *args, **kwargs)
 
-    qp_module._Solver.solve = counting  # type: ignore[method-assign]
+    qp_problem.ProxSuiteWorkspace.solve = counting  # type: ignore[method-assign]
     best = np.full(len(log), np.inf)
     paths: list[tuple[str, int]] = []
     try:
@@ -105,7 +105,7 @@ def replay(robot, log: list[tuple], passes: int) -> tuple[np.ndarray, list[tuple
                 best[i] = min(best[i], time.thread_time() - c0)
                 paths.append((out.status.value, solves[0]))
     finally:
-        qp_module._Solver.solve = solve  # type: ignore[method-assign]
+        qp_problem.ProxSuiteWorkspace.solve = solve  # type: ignore[method-assign]
     return best * 1e6, paths
 
 

@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
-import vffasa.allocation.qp as qp_module
+import vffasa.allocation.qp_problem as qp_problem
 from vffasa import robots
 from vffasa.allocation import (
     ALLOCATORS,
@@ -428,13 +428,13 @@ def test_demand_out_of_reach_by_a_hair_is_certified_not_chased(croc, monkeypatch
     assert check.status == 2  # infeasible, by an independent solver
 
     calls: list[tuple[int, int]] = []
-    solve = qp_module._Solver.solve
+    solve = qp_problem.ProxSuiteWorkspace.solve
 
     def counting(self, *args, **kwargs):
         calls.append((self.n_eq, self.max_iter))
         return solve(self, *args, **kwargs)
 
-    monkeypatch.setattr(qp_module._Solver, "solve", counting)
+    monkeypatch.setattr(qp_problem.ProxSuiteWorkspace, "solve", counting)
     pull = d.gravity.copy()
     pull[2] = -50.0
     assert qp.allocate(d, pull).status is AllocationStatus.RELAXED  # leaves an unmet demand

@@ -210,19 +210,19 @@ def test_pulling_demands_end_at_the_vertex_guess_without_proxsuite(croc, monkeyp
     its lateral part turning from tick to tick so that the last active set is never this one's:
     the vertex guess of the cost's gradient ends the step without ProxSuite, and its answer is
     the relaxed minimizer (Clarabel's active set, solved exactly)."""
-    import vffasa.allocation.qp as qp_module
+    import vffasa.allocation.qp_problem as qp_problem
 
     q = croc.standing_configuration()
     d = croc.dynamics(q, np.zeros(croc.nv), foot_positions=croc.nominal_foot_positions())
     alloc = QPAllocator(croc)
     calls: list[int] = []
-    solve = qp_module._Solver.solve
+    solve = qp_problem.ProxSuiteWorkspace.solve
 
     def counting(self, *args, **kwargs):
         calls.append(self.n_eq)
         return solve(self, *args, **kwargs)
 
-    monkeypatch.setattr(qp_module._Solver, "solve", counting)
+    monkeypatch.setattr(qp_problem.ProxSuiteWorkspace, "solve", counting)
     B = _mapping(np.asarray(d.foot_jacobians), d.n_torso)
     G, h = _rows(alloc, d.stance, d.nv, None)
     m = B.shape[1]

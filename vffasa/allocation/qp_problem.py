@@ -1,0 +1,443 @@
+"""The QP allocator's per-stance problem: its constraint rows, hot starts and ProxSuite workspaces.
+
+:class:`vffasa.allocation.QPAllocator` (eq. 31) keeps one :class:`StanceProblem` per stance set:
+the friction-cone and limit rows of its feet, the Farkas certificate of an unreachable demand,
+the recent active sets it tries as hot starts (:mod:`vffasa.allocation.active_set`), and one
+:class:`ProxSuiteWorkspace` per problem it may hand to ProxSuite (hard, relaxed, least squares),
+each updated in place and warm-started. The solution strategy is in :mod:`vffasa.allocation.qp`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from vffasa._proxsuite import proxsuite
+from vffasa.allocation.active_set import (
+    ActiveSet,
+    KKTPoint,
+    KKTTemplates,
+    active_set,
+    exchange,
+    kkt_point,
+    misses,
+)
+from vffasa.allocation.base import Weights
+from vffasa.allocation.friction import check_normal
+from vffasa.allocation.mapping import MappingWorkspace
+from vffasa.errors import AllocationError
+
+if TYPE_CHECKING:
+    from vffasa.allocation.qp import QPAllocator
+
+__all__ = ["EXCHANGES", "HISTORY", "ProxSuiteWorkspace", "StanceProblem", "remember"]
+
+_P = proxsuite.proxqp
+_D = _P.dense
+_SOLVED = _P.QPSolverOutput.PROXQP_SOLVED
+_WARM = _P.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+_COLD = _P.InitialGuess.NO_INITIAL_GUESS
+_WARM_GIVEN = _P.InitialGuess.WARM_START
+#: Stand-in for an infinite lower bound (ProxSuite is given finite numbers only).
+_NEG_INF = -1e20
+_UP = np.array([0.0, 0.0, 1.0])
+#: Its iteration cap: any direction is a valid certificate, so an unfinished iterate is tried too.
+_LS_MAX_ITER = 15
+#: How many of the last distinct active sets are tried as hot starts (per problem: hard, relaxed).
+HISTORY = 2
+#: Exchanges (one row out, one in) tried from a rejected hot start ...
+EXCHANGES = 3
+#: ... when it misses by at most this many rows each way (wrong-sign multipliers, rows outside
+#: their bounds); a guess further off goes to ProxSuite directly.
+_EXCHANGE_REACH = 2
+#: Bound on the cache of active-constraint names per stance (one entry per distinct active set).
+_NAMES_CACHE = 512
+#: Second, wider distance to a bound [N, N m] at which polish counts a row of ProxSuite's
+#: answer as active.
+_POLISH_WIDE = 1e-4
+
+
+class ProxSuiteWorkspace:
+    """One ProxSuite dense workspace, created on first use, then updated and warm-started."""
+
+    def __init__(
+        self,
+        n: int,
+        n_eq: int,
+        n_in: int,
+        owner: QPAllocator,
+        diagonal: bool,
+        max_iter: int | None = None,
+        unfinished: bool = False,
+    ) -> None:
+        self.n, self.n_eq, self.n_in = n, n_eq, n_in
+        self.owner = owner
+        # An iteration cap of its own, and whether an unfinished (but finite) iterate is returned:
+        # for a problem whose answer is only used as a certificate direction.
+        self.max_iter = owner.max_iter if max_iter is None else max_iter
+        self.unfinished = unfinished
+        self.hessian = _D.HessianType.Diagonal if diagonal else _D.HessianType.Dense
+        self.qp: Any = None
+        self.first = True
+
+    def solve(
+        self,
+        H: np.ndarray,
+        g: np.ndarray | None,
+        A: np.ndarray | None,
+        b: np.ndarray | None,
+        C: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        new_H: bool,
+        new_C: bool,
+        start: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[np.ndarray | None, int, str]:
+        """Update the workspace and solve it, warm-started.
+
+        The warm start is the previous result or, when given, ``start`` = (x, z): an exact KKT
+        point (optimal, complementary) of a recent step's problem. ProxSuite's stopping test
+        does not check complementarity: a start that breaks it can stop at once on a wrong point.
+        """
+        qp = self.qp
+        g0 = np.zeros(self.n) if g is None else g
+        if qp is None:
+            qp = _D.QP(self.n, self.n_eq, self.n_in, False, self.hessian)
+            s = qp.settings
+            s.eps_abs = self.owner.eps_abs
+            s.eps_rel = 0.0
+            s.max_iter = self.max_iter
+            s.max_iter_in = self.owner.max_iter_in
+            s.verbose = False
+            # The first solve starts from zero: "warm start with the previous result" before any
+            # result exists reads an uninitialized one.
+            s.initial_guess = _COLD
+            qp.init(H, g0, A, b, C, lo, hi)
+            self.qp = qp
+            self.first = True
+        elif new_H or new_C:
+            qp.update(H=H, g=g0, A=A, b=b, C=C, l=lo, u=hi, update_preconditioner=True)
+        elif A is not None:
+            qp.update(g=g0, A=A, b=b, update_preconditioner=False)
+        else:
+            qp.update(H=H, g=g0, update_preconditioner=False)
+        if start is not None and not self.first:
+            qp.settings.initial_guess = _WARM_GIVEN
+            qp.solve(start[0], None, start[1])
+            qp.settings.initial_guess = _WARM
+        else:
+            qp.solve()
+        if self.first:
+            # Only now is there a previous result to warm-start from (no box constraints here,
+            # so switching after the first solve is safe).
+            qp.settings.initial_guess = _WARM
+            self.first = False
+        res = qp.results
+        info = res.info
+        status = info.status
+        if status == _SOLVED or self.unfinished:
+            x = np.array(res.x)
+            if math.isfinite(float(x @ x)):
+                if status != _SOLVED:
+                    self.qp = None  # cold restart: never warm-start from an unfinished iterate
+                return x, info.iter, ""
+        self.qp = None  # cold restart: a fresh workspace at the next solve
+        return None, int(info.iter), str(status).rsplit(".", 1)[-1]
+
+
+def remember(guesses: list[ActiveSet], guess: ActiveSet) -> None:
+    """Put ``guess`` first in ``guesses`` (in place; distinct, at most :data:`HISTORY`)."""
+    if guesses and guesses[0] is guess:
+        return
+    kept = [g for g in guesses if g is not guess and not g.same_as(guess)]
+    guesses[:] = [guess, *kept[: HISTORY - 1]]
+
+
+class StanceProblem:
+    """Everything that depends on the stance set: sizes, constraint rows, workspaces."""
+
+    def __init__(self, owner: QPAllocator, stance: tuple[str, ...], nv: int) -> None:
+        self.owner = owner
+        k, nt = len(stance), owner.robot.n_torso
+        self.stance, self.k, self.nt, self.nv = stance, k, nt, nv
+        self.mw = MappingWorkspace(k, nt, nv)
+        self.m = m = self.mw.m
+        self.BtW = np.empty_like(self.mw.Bt)
+        nf = owner.cone.n_rows
+        self.n_in = n_in = k * (nf + 1) + nt
+        self.C = np.zeros((n_in, m))
+        self.l = np.full(n_in, _NEG_INF)
+        self.ub = np.zeros(n_in)
+        lo_names: list[str] = []
+        hi_names: list[str] = []
+        for i, foot in enumerate(stance):
+            r0 = i * (nf + 1)
+            self.l[r0 + nf], self.ub[r0 + nf] = owner.f_min, owner.f_max
+            lo_names += [""] * nf + [f"{foot}:f_min"]
+            hi_names += [f"{foot}:friction"] * nf + [f"{foot}:f_max"]
+        r0 = k * (nf + 1)
+        for j, name in enumerate(owner.robot.torso_joints):
+            self.C[r0 + j, 3 * k + j] = 1.0
+            self.l[r0 + j], self.ub[r0 + j] = -owner.tau_max[j], owner.tau_max[j]
+            lo_names.append(f"{name}:tau_max")
+            hi_names.append(f"{name}:tau_max")
+        self.lo_names, self.hi_names = lo_names, hi_names
+        self.normals = np.tile(_UP, (k, 1))
+        self.y_prev: np.ndarray | None = None
+        self.last_relaxed = False  # whether the last step ended RELAXED
+        self.new_H_relaxed = True
+        self._normals_key = b""
+        self.kkt = KKTTemplates()  # constant blocks of the guesses' KKT systems, for this C
+        self.set_normals(None)
+        self.H = np.zeros((m, m))
+        self.w_key: Weights | None = None
+        self.w = np.ones(m)
+        self.w_inv: np.ndarray | None = None
+        self.new_H = True
+        # Relaxed problem: the slack s = B̂ u − û eliminated, cost ½ uᵀWu + ½ ρ |B̂ u − û|², i.e.
+        # H_r = W + ρ B̂ᵀB̂, g_r = −ρ B̂ᵀû, inequalities only (always feasible).
+        self.Hr = np.zeros((m, m))
+        self.gr = np.zeros(m)
+        # Last solutions' active sets (hot starts, :mod:`vffasa.allocation.active_set`): the hard
+        # problem's last one; the relaxed problem's last HISTORY distinct ones, latest first.
+        self.guesses_hard: list[ActiveSet] = []
+        self.guesses_relaxed: list[ActiveSet] = []
+        self._names: dict[bytes, tuple[str, ...]] = {}
+        # Whether the last relaxed answer needed ProxSuite (see QPAllocator._relaxed), and
+        # whether this step's has yet to be made exact (QPAllocator._exact_relaxed).
+        self.relaxed_by_solver = False
+        self.relaxed_unpolished = False
+        # The latest hot-started relaxed answer and its multipliers, when newer than ProxSuite's
+        # last result: the next relaxed solve starts from it.
+        self.relaxed_start: tuple[np.ndarray, np.ndarray] | None = None
+        self.hard = ProxSuiteWorkspace(m, nv, n_in, owner, diagonal=True)
+        self.relaxed = ProxSuiteWorkspace(m, 0, n_in, owner, diagonal=False)
+        # Least-squares problem of the exact infeasibility certificate (QPAllocator._least_squares).
+        self.Hl = np.zeros((m, m))
+        self.gl = np.zeros(m)
+        self.least_squares = ProxSuiteWorkspace(
+            m, 0, n_in, owner, diagonal=False, max_iter=_LS_MAX_ITER, unfinished=True
+        )
+        self.new_C_least_squares = True
+        self.new_C_hard = self.new_C_relaxed = True
+
+    def set_normals(self, normals: np.ndarray | None) -> None:
+        """Build the cone rows about the stance feet's unit normals (k, 3) (None: +z).
+
+        Raises:
+            AllocationError: Normals of the wrong shape, or not unit vectors.
+        """
+        if normals is None:
+            if self._normals_key == b"up":
+                return
+            n = np.tile(_UP, (self.k, 1))
+            key = b"up"
+        else:
+            arr = np.asarray(normals, dtype=float)
+            if arr.shape != (self.k, 3):
+                raise AllocationError(
+                    f"normals has shape {arr.shape}; expected ({self.k}, 3), one unit normal per "
+                    f"stance foot {list(self.stance)}"
+                )
+            key = arr.tobytes()
+            if key == self._normals_key:
+                return
+            n = np.array([check_normal(r) for r in arr])
+        nf = self.owner.cone.n_rows
+        for i in range(self.k):
+            r0 = i * (nf + 1)
+            self.C[r0 : r0 + nf, 3 * i : 3 * i + 3] = self.owner.cone.rows(n[i])
+            self.C[r0 + nf, 3 * i : 3 * i + 3] = n[i]
+        self.normals = n
+        self._normals_key = key
+        # Stacked rows D u ≥ e: the upper bounds of every row, the finite lower bounds.
+        fin = self.l > _NEG_INF
+        self.D = np.vstack([-self.C, self.C[fin]])
+        self.e = np.concatenate([-self.ub, self.l[fin]])
+        self.new_C_hard = self.new_C_relaxed = self.new_C_least_squares = True
+        self.kkt.clear()  # the guesses' KKT blocks hold rows of the old C
+        # Vertices of each foot's admissible set are f_min r_j and f_max r_j for the pyramid's
+        # edge rays r_j scaled to n·r_j = 1 (block-diagonal rows, one block per foot).
+        cone = self.owner.cone
+        self.edges = np.zeros((self.k * nf, 3 * self.k))
+        # For the vertex guess (vertex_guess): the rows of C that hold at each edge ray, per
+        # foot and edge — its two facets, found from the rows, so any pyramid kind works.
+        self.edge_facets: list[list[list[int]]] = []
+        for i in range(self.k):
+            e = cone.edges(n[i])
+            self.edges[i * nf : (i + 1) * nf, 3 * i : 3 * i + 3] = e / (e @ n[i])[:, None]
+            r0 = i * (nf + 1)
+            at = self.C[r0 : r0 + nf, 3 * i : 3 * i + 3] @ e.T  # facet rows at each edge
+            self.edge_facets.append(
+                [[r0 + f for f in np.flatnonzero(np.abs(at[:, j]) <= 1e-9)] for j in range(nf)]
+            )
+        self.normal_rows = np.array([i * (nf + 1) + nf for i in range(self.k)], dtype=np.intp)
+
+    def at_vertices(self, guess: ActiveSet) -> bool:
+        """Whether ``guess`` holds every stance foot's normal force at a bound."""
+        return self.k > 0 and bool(np.isin(self.normal_rows, guess.rows).all())
+
+    def vertex_guess(self, H: np.ndarray, g: np.ndarray) -> ActiveSet:
+        """An active set with every foot at a vertex of its admissible set, from the gradient.
+
+        At u0 (each foot pushing f_min along its normal, no tangential force, no torso torque),
+        each foot takes the vertex v of its set (f_min or f_max times an edge ray r_j) that
+        minimizes ∇f(u0)·v: the edge with the least ∇·r_j, at f_min when that is ≥ 0, else at
+        f_max; its two facets and its normal row are held. When a demand is far out of reach
+        (the stand-up transient's pull: a residual of ~100 N, ρ = 1e4) the gradient dwarfs the
+        change a foot's sub-newton tangential force makes to it, and this is the relaxed
+        optimum's active set (paper run: 37 of its 73 relaxed steps, 52 with one exchange).
+        """
+        k, nf = self.k, self.owner.cone.n_rows
+        u0 = np.zeros(self.m)
+        u0[: 3 * k] = (self.owner.f_min * self.normals).ravel()
+        grad = H.dot(u0) + g
+        scores = self.edges.dot(grad[: 3 * k]).reshape(k, nf)  # ∇·r_j per foot and edge
+        rows: list[int] = []
+        upper: list[bool] = []
+        for i in range(k):
+            j = int(scores[i].argmin())
+            facets = self.edge_facets[i][j]
+            rows += facets
+            upper += [True] * len(facets)
+            rows.append(int(self.normal_rows[i]))
+            upper.append(bool(scores[i, j] < 0.0))  # f_max when a larger force lowers the cost
+        order = np.argsort(rows)
+        return ActiveSet(np.array(rows, dtype=np.intp)[order], np.array(upper)[order])
+
+    def certifies_infeasible(self, Bt: np.ndarray, u_hat: np.ndarray, y: np.ndarray) -> bool:
+        """Whether B̂ u = û provably has no solution inside the limits (a Farkas certificate).
+
+        For a direction y, every admissible u has yᵀB̂u ≤ h(B̂ᵀy), the support function of the
+        limits' polytope — separable: per foot max_j c·r_j times f_max (or f_min when negative),
+        per torso joint τ_max |c_j|. If h(B̂ᵀy) < yᵀû (with a rounding margin), no admissible u
+        reaches û. A good y is the unmet demand û − B̂u of a relaxed solution. A feasible problem
+        is never certified, whatever y.
+        """
+        c = Bt @ y
+        k3 = 3 * self.k
+        owner = self.owner
+        f_max, f_min = owner.f_max, owner.f_min
+        h = float(owner.tau_max @ np.abs(c[k3:]))
+        for s in (self.edges @ c[:k3]).reshape(self.k, -1).max(axis=1).tolist():
+            h += f_max * s if s > 0.0 else f_min * s
+        b = float(y @ u_hat)
+        return h < b - 1e-9 * (abs(b) + abs(h)) - 1e-9
+
+    def set_weights(self, w: np.ndarray, key: Weights) -> None:
+        """Take the weights W_n (m,) of this stance; ``key`` is the immutable weights they are."""
+        self.H.flat[:: self.m + 1] = w
+        self.w = w
+        self.w_inv = None if bool(np.all(w == 1.0)) else (1.0 / w).reshape(-1, 1)
+        self.w_key = key
+        self.new_H = self.new_H_relaxed = True
+
+    def active(self, Cu: np.ndarray, tol: float) -> tuple[str, ...]:
+        """Names of the limits within ``tol`` of a bound at ``Cu`` (lower bounds first)."""
+        lo = Cu - self.l <= tol
+        hi = self.ub - Cu <= tol
+        key = lo.tobytes() + hi.tobytes()
+        names = self._names.get(key)
+        if names is None:
+            listed = [self.lo_names[i] for i in lo.nonzero()[0]]
+            listed += [self.hi_names[i] for i in hi.nonzero()[0]]
+            names = tuple(dict.fromkeys(n for n in listed if n))
+            if len(self._names) >= _NAMES_CACHE:
+                self._names.clear()
+            self._names[key] = names
+        return names
+
+    def hot_start(
+        self,
+        guesses: list[ActiveSet],
+        H: np.ndarray,
+        g: np.ndarray | None,
+        E: np.ndarray | None,
+        e: np.ndarray | None,
+    ) -> KKTPoint | None:
+        """The optimum from a recent active set, or None (then ProxSuite solves).
+
+        The guesses (latest first) are tried in turn; then up to :data:`EXCHANGES` exchanges
+        from the latest, when its KKT point misses by at most :data:`_EXCHANGE_REACH` rows each
+        way. Every answer is proven optimal by its KKT conditions
+        (:func:`vffasa.allocation.active_set.kkt_point`); the guess that gave it moves first.
+        """
+        return self.hot_start_from(guesses, guesses, H, g, E, e)
+
+    def polish(
+        self,
+        guesses: list[ActiveSet],
+        x: np.ndarray,
+        H: np.ndarray,
+        g: np.ndarray | None,
+        E: np.ndarray | None,
+        e: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray, bool]:
+        """ProxSuite's answer ``x`` made exact when its active set is found.
+
+        ProxSuite stops on its primal and dual residuals; it does not test complementarity, so
+        a warm-started solve can stop short of the optimum (measured: 0.17 N off, objective
+        +0.5, on one relaxed step of a DC-PD run, with dual residual 9e-8). The rows within
+        ``active_tol`` of a bound at ``x`` are tried as the active set, then those within
+        :data:`_POLISH_WIDE` (a hard answer's active rows can sit up to ~1e-5 inside their
+        bounds); the first set that passes the KKT test gives the exact optimum and becomes the
+        latest hot start.
+        (ProxSuite's multipliers are no better a guess: they are rarely exactly zero on the
+        inactive rows, and their set mostly gives a singular KKT system.)
+
+        Returns:
+            The answer, C times it, and whether it is proven optimal.
+        """
+        C, lo, hi = self.C, self.l, self.ub
+        Cx = C.dot(x)
+        first: ActiveSet | None = None
+        for tol in (self.owner.active_tol, _POLISH_WIDE):
+            guess = active_set(Cx, lo, hi, tol)
+            if first is not None and guess.same_as(first):
+                continue
+            point = kkt_point(H, g, E, e, C, lo, hi, guess, self.kkt)
+            if point is not None and point.optimal:
+                remember(guesses, guess)
+                return point.u, point.Cu, True
+            first = first or guess
+        assert first is not None
+        remember(guesses, first)
+        return x, Cx, False
+
+    def hot_start_from(
+        self,
+        candidates: list[ActiveSet],
+        guesses: list[ActiveSet],
+        H: np.ndarray,
+        g: np.ndarray | None,
+        E: np.ndarray | None,
+        e: np.ndarray | None,
+        exchanges: int = EXCHANGES,
+    ) -> KKTPoint | None:
+        """:meth:`hot_start` on ``candidates``; the one accepted goes first in ``guesses``."""
+        C, lo, hi = self.C, self.l, self.ub
+        first: tuple[ActiveSet, KKTPoint] | None = None
+        for guess in candidates:
+            point = kkt_point(H, g, E, e, C, lo, hi, guess, self.kkt)
+            if point is not None and point.optimal:
+                remember(guesses, guess)
+                return point
+            if first is None and point is not None:
+                first = (guess, point)
+        if not exchanges or first is None or max(misses(first[1], lo, hi)) > _EXCHANGE_REACH:
+            return None
+        guess, point = first
+        for _ in range(exchanges):
+            nxt = exchange(guess, point, lo, hi)
+            if nxt is None:
+                return None
+            found = kkt_point(H, g, E, e, C, lo, hi, nxt, self.kkt)
+            if found is None:
+                return None
+            guess, point = nxt, found
+            if point.optimal:
+                remember(guesses, guess)
+                return point
+        return None
