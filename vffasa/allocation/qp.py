@@ -94,9 +94,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from vffasa.allocation.active_set import (
-    active_set,
-)
+from vffasa.allocation.active_set import KKTPoint, active_set
 from vffasa.allocation.base import Allocation, AllocationStatus, Allocator, Weights
 from vffasa.allocation.friction import ConeKind, FrictionCone
 from vffasa.allocation.pinv import (
@@ -112,6 +110,23 @@ __all__ = ["QPAllocator"]
 
 #: ε of the least-squares certificate problem (QPAllocator._least_squares).
 _LS_REGULARIZATION = 1e-8
+
+
+def _hot_solved(
+    p: StanceProblem,
+    dynamics: Dynamics,
+    hot: KKTPoint,
+    Bt: np.ndarray,
+    u_hat: np.ndarray,
+    t0: float,
+    iterations: int,
+    tol: float,
+) -> Allocation:
+    """The SOLVED allocation of a hard-problem hot start proven optimal (its KKT point)."""
+    p.y_prev = None
+    return finish(
+        dynamics, hot.u, Bt, u_hat, AllocationStatus.SOLVED, t0, iterations, p.active(hot.Cu, tol)
+    )
 
 
 class QPAllocator(Allocator):
@@ -297,17 +312,7 @@ class QPAllocator(Allocator):
                 candidates = candidates + p.guesses_relaxed[:1]
             hot = p.hot_start_from(candidates, p.guesses_hard, p.H, None, B, u_hat, 0)
             if hot is not None:  # a recent solution's active set is this one's
-                p.y_prev = None
-                return finish(
-                    dynamics,
-                    hot.u,
-                    Bt,
-                    u_hat,
-                    AllocationStatus.SOLVED,
-                    t0,
-                    iters_r,
-                    p.active(hot.Cu, tol),
-                )
+                return _hot_solved(p, dynamics, hot, Bt, u_hat, t0, iters_r, tol)
         after_relaxed_run = xr is not None
         if status == "not solved" and xr is None:
             # The first step of what may be an infeasible run: the relaxed problem (usually a
@@ -322,17 +327,7 @@ class QPAllocator(Allocator):
                     p.guesses_relaxed[:1], p.guesses_hard, p.H, None, B, u_hat, 0
                 )
                 if hot is not None:
-                    p.y_prev = None
-                    return finish(
-                        dynamics,
-                        hot.u,
-                        Bt,
-                        u_hat,
-                        AllocationStatus.SOLVED,
-                        t0,
-                        iters_r,
-                        p.active(hot.Cu, tol),
-                    )
+                    return _hot_solved(p, dynamics, hot, Bt, u_hat, t0, iters_r, tol)
         if status == "not solved" and after_relaxed_run:
             # The relaxed residual is a Farkas direction only up to W u / ρ; the residual of the
             # least-squares problem (no input cost) is an exact one when û is out of reach, and
