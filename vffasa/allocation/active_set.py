@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import lapack
@@ -56,29 +56,32 @@ _ROUND = 1e-9
 _dgesv = lapack.dgesv
 
 
-@dataclass(frozen=True, slots=True)
 class ActiveSet:
     """Rows of C u held at a bound.
 
-    Attributes:
+    Built once and not changed afterwards (hot starts keep and compare them across steps).
+
+    Args:
         rows: Indices of the rows, increasing (na,).
         upper: Whether each is at its upper bound (else its lower bound) (na,).
+
+    Attributes:
+        rows: The row indices, as a contiguous integer array.
+        upper: The bounds, as a contiguous boolean array.
+        sign: +1 for a row at its upper bound, −1 at its lower bound (na,).
+        key: The rows and bounds as bytes: equal keys, same set (see :meth:`same_as`).
     """
 
-    rows: np.ndarray
-    upper: np.ndarray
-    #: +1 for a row at its upper bound, −1 at its lower bound (na,); derived from ``upper``.
-    sign: np.ndarray = field(init=False, repr=False, compare=False)
-    #: The rows and bounds as bytes: equal keys, same set (see :meth:`same_as`).
-    key: bytes = field(init=False, repr=False, compare=False)
+    __slots__ = ("key", "rows", "sign", "upper")
 
-    def __post_init__(self) -> None:
-        rows = np.ascontiguousarray(self.rows, dtype=np.intp)
-        upper = np.ascontiguousarray(self.upper, dtype=bool)
-        object.__setattr__(self, "rows", rows)
-        object.__setattr__(self, "upper", upper)
-        object.__setattr__(self, "sign", np.where(upper, 1.0, -1.0))
-        object.__setattr__(self, "key", rows.tobytes() + b"|" + upper.tobytes())
+    def __init__(self, rows: np.ndarray, upper: np.ndarray) -> None:
+        self.rows = np.ascontiguousarray(rows, dtype=np.intp)
+        self.upper = np.ascontiguousarray(upper, dtype=bool)
+        self.sign = np.where(self.upper, 1.0, -1.0)
+        self.key = self.rows.tobytes() + b"|" + self.upper.tobytes()
+
+    def __repr__(self) -> str:
+        return f"ActiveSet(rows={self.rows.tolist()}, upper={self.upper.tolist()})"
 
     @property
     def size(self) -> int:
