@@ -1,4 +1,4 @@
-"""The active-set hot start and its exchanges against an independent QP solver (Clarabel)."""
+"""The KKT test of a guessed active set against an independent QP solver (Clarabel)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,7 @@ from vffasa.allocation.active_set import (
     ActiveSet,
     KKTTemplates,
     active_set,
-    exchange,
     kkt_point,
-    misses,
     solve_with_active_set,
 )
 
@@ -96,63 +94,6 @@ def test_singular_kkt_system_is_rejected() -> None:
     lower, upper = np.append(lower, lower[0]), np.append(upper, upper[0])
     guess = ActiveSet(np.array([0, C.shape[0] - 1]), np.array([True, True]))
     assert solve_with_active_set(H, g, None, None, C, lower, upper, guess) is None
-
-
-def _drop(guess: ActiveSet, i: int) -> ActiveSet:
-    """``guess`` without its i-th row."""
-    keep = np.arange(guess.size) != i
-    return ActiveSet(guess.rows[keep], guess.upper[keep])
-
-
-def test_exchanges_repair_guesses_one_row_off_and_accept_only_the_optimum() -> None:
-    """From the true set with one row missing (or one inactive row added), up to three exchanges
-    are tried: every point they end on that passes the KKT test is Clarabel's optimum, and most
-    such guesses are repaired."""
-    tried = repaired = 0
-    for n_eq in (0, 3):
-        for seed in range(12):
-            H, g, E, e, C, lower, upper = _problem(seed, n_eq)
-            x_ref, true = _clarabel(H, g, E, e, C, lower, upper)
-            starts = [_drop(true, i) for i in range(true.size)]
-            for r in np.setdiff1d(np.arange(C.shape[0]), true.rows)[:3]:
-                rows = np.append(true.rows, r)  # an inactive row held at its upper bound
-                order = np.argsort(rows)
-                starts.append(ActiveSet(rows[order], np.append(true.upper, True)[order]))
-            for guess in starts:
-                point = kkt_point(H, g, E, e, C, lower, upper, guess)
-                if point is None:  # more rows than the equalities leave room for: singular
-                    continue
-                assert not point.optimal  # the guess is wrong
-                tried += 1
-                for _ in range(3):
-                    nxt = exchange(guess, point, lower, upper)
-                    assert nxt is not None, "a non-optimal point always has a row to exchange"
-                    found = kkt_point(H, g, E, e, C, lower, upper, nxt)
-                    if found is None:
-                        break
-                    guess, point = nxt, found
-                    if point.optimal:
-                        repaired += 1
-                        np.testing.assert_allclose(point.u, x_ref, atol=1e-6)
-                        np.testing.assert_allclose(point.Cu, C @ point.u, atol=1e-12)
-                        break
-    assert repaired >= 0.7 * tried, (repaired, tried)
-
-
-def test_misses_counts_what_the_guess_gets_wrong() -> None:
-    H, g, E, e, C, lower, upper = _problem(3, 0)
-    _, true = _clarabel(H, g, E, e, C, lower, upper)
-    assert true.size >= 2
-    exact = kkt_point(H, g, E, e, C, lower, upper, true)
-    assert exact is not None and exact.optimal and misses(exact, lower, upper) == (0, 0)
-    # Two active rows missing: each such row ends up outside its bound (its multiplier was not
-    # zero), and no multiplier has the wrong sign.
-    off = kkt_point(H, g, E, e, C, lower, upper, _drop(_drop(true, 0), 0))
-    assert off is not None and not off.optimal
-    wrong, outside = misses(off, lower, upper)
-    assert outside >= 1
-    signed_ok = off.multipliers >= -1e-9 * (1 + np.abs(off.multipliers).max())
-    assert wrong == int((~signed_ok).sum())
 
 
 def test_kkt_templates_give_the_same_bits_and_follow_clear() -> None:

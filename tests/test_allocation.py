@@ -189,13 +189,13 @@ def test_qp_equals_closed_form_when_limits_inactive(croc):
     rng = np.random.default_rng(3)
     u_hat = d.gravity + rng.normal(0, 2, 8)
     ref = WeightedPseudoInverse(croc).allocate(d, u_hat)
-    for shortcut in (True, False):
-        qp = QPAllocator(croc, eps_abs=1e-10, shortcut=shortcut)
+    # The closed form; the dual active-set method (no row violated: no iteration); ProxSuite.
+    for shortcut, dual_max_iter in ((True, 60), (False, 60), (False, 0)):
+        qp = QPAllocator(croc, eps_abs=1e-10, shortcut=shortcut, dual_max_iter=dual_max_iter)
         a = qp.allocate(d, u_hat)
         assert a.status is AllocationStatus.SOLVED
         np.testing.assert_allclose(a.u, ref.u, atol=1e-8)
-        if not shortcut:
-            assert a.iterations > 0
+        assert (a.iterations > 0) == (dual_max_iter == 0)  # ProxSuite iterates
 
 
 def _clarabel_reference(B, w, u_hat, C, lo, hi):

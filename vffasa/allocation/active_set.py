@@ -1,4 +1,4 @@
-"""A quadratic program solved from a guessed active set, accepted only if its KKT conditions hold.
+"""A quadratic program solved on a guessed active set, accepted only if its KKT conditions hold.
 
 For the convex QP of the allocation (eq. 31 and its relaxed form)
 
@@ -13,27 +13,18 @@ Karush–Kuhn–Tucker conditions hold (Nocedal & Wright, *Numerical Optimizatio
 
 Given a guess of A, the first line is one linear (KKT) system. Solving it and checking the other two
 lines either *proves* the answer optimal — exactly, not to a solver tolerance — or rejects the
-guess. This is the hot start of active-set methods (Nocedal & Wright §16.5; qpOASES' online active
-set strategy, Ferreau et al. 2008, rests on the same observation): in a control loop the active set
-rarely changes from one tick to the next. Infeasible demands (a push beyond friction) and steps with
-a limit at its bound come in runs, so last tick's active set is the guess, and the QP allocator
-calls ProxSuite only when the guess is rejected.
+guess. The QP allocator uses it to make ProxSuite's answers exact (ProxSuite stops on its residuals
+and does not test complementarity): the rows of ProxSuite's answer at a bound are the guess
+(:meth:`vffasa.allocation.qp_problem.StanceProblem.polish`).
 
 The checks are strict (primal rows within their bounds up to rounding, multipliers of the right
 sign up to rounding), so an accepted answer satisfies every limit of the problem; a rejected guess
-costs one small solve.
-
-A rejected guess can be *exchanged* (:func:`exchange`): the row whose multiplier has the most wrong
-sign leaves, the row furthest outside its bounds enters — one step of the primal–dual active-set
-method (Hintermüller, Ito & Kunisch, SIAM J. Optim. 13(3), 2002), restricted to one row in and one
-out. The caller bounds how many exchanges it tries; it is a way to find a better guess, not a QP
-solver: whatever guess is tried, only a point that passes the KKT test is returned, and a caller
-whose guesses all fail calls a real solver (ProxSuite).
+costs one small solve. The allocator's own solver, the dual active-set method
+(:mod:`vffasa.allocation.dual_active_set`), keeps its active sets as :class:`ActiveSet` too.
 """
 
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass
 
@@ -45,9 +36,7 @@ __all__ = [
     "KKTPoint",
     "KKTTemplates",
     "active_set",
-    "exchange",
     "kkt_point",
-    "misses",
     "solve_with_active_set",
 ]
 
@@ -59,7 +48,7 @@ _dgesv = lapack.dgesv
 class ActiveSet:
     """Rows of C u held at a bound.
 
-    Built once and not changed afterwards (hot starts keep and compare them across steps).
+    Built once and not changed afterwards (the allocator keeps and compares them across steps).
 
     Args:
         rows: Indices of the rows, increasing (na,).
@@ -278,50 +267,3 @@ def solve_with_active_set(
     """
     point = kkt_point(H, g, E, e, C, lower, upper, guess)
     return point.u if point is not None and point.optimal else None
-
-
-def exchange(
-    guess: ActiveSet, point: KKTPoint, lower: np.ndarray, upper: np.ndarray
-) -> ActiveSet | None:
-    """The next guess after ``point`` (the KKT point of ``guess``) failed the optimality test.
-
-    The guess's row whose multiplier has the most wrong sign leaves; the row furthest outside its
-    bounds at ``point`` enters, held at the bound it crosses. One row out and one in at most.
-
-    Returns:
-        The new guess, or None when there is nothing to exchange.
-    """
-    rows = guess.rows.tolist()
-    up = guess.upper.tolist()
-    signed = point.multipliers.tolist()
-    changed = False
-    if signed and min(signed) < 0.0:
-        j = signed.index(min(signed))
-        del rows[j], up[j]
-        changed = True
-    over = point.Cu - upper
-    under = lower - point.Cu
-    worst = np.maximum(over, under)
-    i = int(worst.argmax())
-    if float(worst[i]) > _ROUND * (1.0 + float(np.abs(point.Cu).max())) and i not in rows:
-        at = bisect.bisect_left(rows, i)
-        rows.insert(at, i)
-        up.insert(at, bool(over[i] >= under[i]))
-        changed = True
-    if not changed:
-        return None
-    return ActiveSet(np.array(rows, dtype=np.intp), np.array(up, dtype=bool))
-
-
-def misses(point: KKTPoint, lower: np.ndarray, upper: np.ndarray) -> tuple[int, int]:
-    """How far ``point``'s guess is from optimal.
-
-    Returns:
-        (rows of the guess with a multiplier of the wrong sign, rows outside their bounds), each
-        beyond the rounding allowance of :func:`kkt_point`.
-    """
-    lam = point.multipliers
-    wrong = int(np.count_nonzero(lam < -_ROUND * (1.0 + float(np.abs(lam).max(initial=0.0)))))
-    tol = _ROUND * (1.0 + float(np.abs(point.Cu).max(initial=0.0)))
-    outside = int(np.count_nonzero(np.maximum(point.Cu - upper, lower - point.Cu) > tol))
-    return wrong, outside

@@ -1,4 +1,4 @@
-"""The constrained allocation of eq. (31) as a quadratic program on ProxSuite's dense backend.
+"""The constrained allocation of eq. (31) as a quadratic program, solved exactly every step.
 
     min_u ½ uᵀ W_n u   s.t.  B̂ u = û,                    (eq. 29–30)
                              A_cone,i f_i ≤ 0            (friction pyramid about normal n_i)
@@ -12,78 +12,57 @@ Solution strategy per step, every branch bounded in time:
 
 1. The weighted pseudoinverse (eq. 37) is the optimum of the equality-constrained problem. When it
    satisfies every inequality it is also the optimum of eq. (31) (the KKT conditions hold with zero
-   inequality multipliers), so it is returned exactly, without calling the solver (``shortcut``).
-2. Otherwise the hard problem (eq. 31) is solved on one workspace per stance set that is updated
-   in place (B̂, û; W_n and the cone rows when they change): from a hot start when the last
-   active set is still this demand's, else by ProxSuite, warm-started from its previous result.
-3. If the hard problem is infeasible (a push beyond friction, a demand needing a pulling foot, too
-   few feet), a slack s enters the equality, B̂ u − s = û, with cost ½ ρ sᵀ s (ρ ≫ W_n); the
-   slack is eliminated (cost ½ uᵀWu + ½ ρ |B̂ u − û|², inequalities only, so the problem is
-   always feasible; ProxSuite's infeasibility test still misfires on it now and then, 2 of the 97
-   relaxed solves of the published-table paper run, and a cold retry follows): the result is the
-   input inside every limit whose B̂ u comes closest to û in the least-squares sense, status
-   RELAXED, with the residual B̂ u − û. A feasible problem never gets the slack. Keeping the
-   slack explicit instead (variables (u, s), a diagonal Hessian diag(W, ρI), equality B̂u − s =
-   û) was measured on the 373 relaxed steps of that run (before the hot starts below, each solve
-   warm-started from the previous one): more ProxSuite iterations (median 7 against 5, p90 23
-   against 19) and more misfires (43), so it is not used. Neither is turning the infeasibility
-   test off (eps_primal_inf = 1e-14): it raised the iterations of the stand-up transient's solves
-   (38 against 17 on one tick).
+   inequality multipliers), so it is returned exactly (``shortcut``).
+2. Otherwise the hard problem (eq. 31) is solved by the dual active-set method of Goldfarb and
+   Idnani (:mod:`vffasa.allocation.dual_active_set`), started from the last step's active set:
+   its answer is the exact optimum, proven by the KKT conditions, or a proof that no input meets
+   B̂ u = û inside the limits (status SOLVED, or on to 3).
+3. An infeasible demand (a push beyond friction, a demand needing a pulling foot, too few feet)
+   gets the relaxed problem: a slack s enters the equality, B̂ u − s = û, with cost ½ ρ sᵀ s
+   (ρ ≫ W_n), and is eliminated (cost ½ uᵀWu + ½ ρ |B̂ u − û|², inequalities only, so the
+   problem is always feasible). The same method solves it, from the last relaxed active set — or,
+   when every foot sat at a vertex of its admissible set there (a demand far out of reach, as in
+   the stand-up transient, where the demand asks the feet to pull), from the set the cost's
+   gradient predicts (:meth:`StanceProblem.vertex_guess
+   <vffasa.allocation.qp_problem.StanceProblem.vertex_guess>`). The result is the input inside
+   every limit whose B̂ u comes closest to û in the least-squares sense, status RELAXED, with the
+   residual B̂ u − û. A feasible problem never gets the slack.
+4. ProxSuite (dense backend, one workspace per stance set and problem, updated in place and
+   warm-started) solves a problem only when the dual method cannot finish (its iteration cap
+   ``dual_max_iter``, or a KKT system too ill-conditioned to trust); every answer it returns is
+   made exact on its own active set (:meth:`polish
+   <vffasa.allocation.qp_problem.StanceProblem.polish>`: ProxSuite stops on its primal and dual
+   residuals and does not test complementarity, so a warm-started solve can stop short of the
+   optimum — measured once, 0.17 N off on a DC-PD run — and is solved again from cold when no
+   active set passes). If ProxSuite fails on both problems, the pseudoinverse clipped into the
+   limits is returned, status FALLBACK.
 
-   Which demands are infeasible is decided by Farkas certificates (``certifies_infeasible``):
-   the last unmet demand (right after a relaxed step it is tried before the closed form, which
-   cannot succeed on a demand it certifies), the relaxed answer's residual (at the first step
-   of a run it is tried before any ProxSuite solve of the hard problem, which on an infeasible
-   demand costs 100-300 µs only to report it), and — when those fail, as they do for a demand
-   out of reach by a few centinewtons, whose hard problem ProxSuite can neither solve nor
-   detect within its iteration cap (2–3 ms) — the residual of the least-squares problem
-   min |B̂u − û|² inside the limits (``_least_squares``, 15 iterations at most: any direction
-   is a valid certificate, so an unfinished iterate is tried too). A demand no certificate
-   proves infeasible is first tried on the hard problem with the relaxed answer's active set
-   (a demand just inside the limits shares it): ProxSuite's own infeasibility verdict misfires
-   near the boundary (a warm-started solve called demands infeasible that HiGHS finds feasible,
-   on the fault-leg run), and this finds them.
+Infeasible demands come in runs. Right after a relaxed step the last unmet demand is tried as a
+Farkas certificate (``certifies_infeasible``: the limits' support function in that direction is
+below the demand) before anything else: a demand it proves out of reach skips the closed form and
+the hard problem. Later in an infeasible run the relaxed problem goes first and its own unmet
+demand is the certificate, because the dual method proves an infeasibility only after several
+iterations (one per row it adds).
 
-   ProxSuite's own closest-feasible mode (``primal_infeasibility_solving``) is not used here: on
-   the 357 infeasible steps of the paper run (VF-FASA, low noise, seed 0) it returned status
-   PRIMAL_INFEASIBLE on 354, and on 356 its answer leaves a cone or a limit, by up to 445 N,
-   because it shifts every constraint at once — the friction cones with the equality — where this
-   path keeps the limits hard and relaxes only B̂ u = û (``benchmarks/relaxed_vs_proxsuite.py``).
+Paper run (VF-FASA + QP, low noise, seed 0, the paper's model ``crocodile``; 2000 steps): the
+closed form ends 1,619 steps and the dual method the other 381: it solves 24 hard problems (61
+iterations in all), proves 11 demands infeasible (68 iterations) and solves 365 relaxed problems
+(575 iterations, none for most of them; 8 of these on steps that then end SOLVED), for 357
+RELAXED steps. ProxSuite runs on none of them — nor on the DC-PD, MF-PD, VF-MPC, fault-leg and
+crawl runs. (Before the dual method, ProxSuite ran on 87 of the paper run's steps, at 100-400 µs
+each on a shared 2-core Xeon.)
 
-4. If ProxSuite fails on both, the pseudoinverse clipped into the limits is returned, status
-   FALLBACK.
-
-*Hot starts.* Before ProxSuite runs on the hard or the relaxed problem, recent active sets are
-tried (:mod:`vffasa.allocation.active_set`): one KKT solve with those rows held at their bounds,
-accepted only when the multipliers have the right signs and every other row is within its bounds
-— then it is the optimum exactly. Infeasible demands and active limits come in runs, and under
-noise the active set flips between two neighbours: the relaxed problem tries the last two
-distinct sets, then up to three exchanges (one row out, one in) from the latest when its KKT
-point misses by at most two rows each way; right after a step ProxSuite had to solve, only the
-latest set (the active set is on the move). When every foot sat at a vertex of its admissible
-set at the last relaxed step (a demand far out of reach, as in the stand-up transient, where
-the demand asks the feet to pull), the set the cost's gradient predicts is tried too
-(:meth:`StanceProblem.vertex_guess`). The hard problem tries its latest set and, near the
-boundary, the relaxed answer's. Paper run (VF-FASA + QP, low noise, seed 0, the paper's model
-``crocodile``): 292 of the 357 relaxed steps end without ProxSuite (164 before these guesses),
-and 87 of the 2000 steps call ProxSuite (215 before): 89 relaxed, 4 hard and 4 least-squares
-solves (before: 203, 31, 11). Of the stand-up transient's 73 relaxed steps (first 0.2 s), 23
-still need ProxSuite, at 15-40 iterations, 200-350 µs each on a shared 2-core Xeon. A relaxed
-ProxSuite solve starts from the latest hot-started answer and its multipliers (an exact,
-complementary KKT point) when there is one since its own last result.
-
-*Polish.* ProxSuite stops on its primal and dual residuals and does not test complementarity, so a
-warm-started solve can stop short of the optimum (measured once, on a DC-PD run while this path was
-being built: 0.17 N off, objective +0.5, dual residual 9e-8). Every ProxSuite answer that is
-returned is therefore solved once more on its own active set (rows within 1e-6, then 1e-4, of a
-bound) and replaced by that exact KKT point; when neither passes, ProxSuite solves again from cold.
-On the logged runs every returned answer is an exact KKT point.
+ProxSuite's own closest-feasible mode (``primal_infeasibility_solving``) is not used for step 3:
+on the 357 infeasible steps of the paper run it returned status PRIMAL_INFEASIBLE on 354, and on
+356 its answer leaves a cone or a limit, by up to 445 N, because it shifts every constraint at
+once — the friction cones with the equality — where this path keeps the limits hard and relaxes
+only B̂ u = û (``benchmarks/relaxed_vs_proxsuite.py``).
 
 ProxSuite is loaded through :mod:`vffasa._proxsuite` (its SSE build), whose answers are a
 deterministic function of the problem, so seeded runs are bit-reproducible.
 
-Inputs are checked before ProxSuite sees them (it does not check NaN or bound order), iterations
-are capped, and a workspace restarts cold after any non-solved status.
+Inputs are checked before any solver sees them (ProxSuite does not check NaN or bound order),
+iterations are capped, and a ProxSuite workspace restarts cold after any non-solved status.
 """
 
 from __future__ import annotations
@@ -94,39 +73,19 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from vffasa.allocation.active_set import KKTPoint, active_set
 from vffasa.allocation.base import Allocation, AllocationStatus, Allocator, Weights
+from vffasa.allocation.dual_active_set import DualOutcome
 from vffasa.allocation.friction import ConeKind, FrictionCone
 from vffasa.allocation.pinv import (
     check_demand,
     finish,
     weighted_pinv,
 )
-from vffasa.allocation.qp_problem import EXCHANGES, StanceProblem, remember
+from vffasa.allocation.qp_problem import StanceProblem, remember
 from vffasa.errors import AllocationError, SingularMappingError
 from vffasa.robot import Dynamics, Robot
 
 __all__ = ["QPAllocator"]
-
-#: ε of the least-squares certificate problem (QPAllocator._least_squares).
-_LS_REGULARIZATION = 1e-8
-
-
-def _hot_solved(
-    p: StanceProblem,
-    dynamics: Dynamics,
-    hot: KKTPoint,
-    Bt: np.ndarray,
-    u_hat: np.ndarray,
-    t0: float,
-    iterations: int,
-    tol: float,
-) -> Allocation:
-    """The SOLVED allocation of a hard-problem hot start proven optimal (its KKT point)."""
-    p.y_prev = None
-    return finish(
-        dynamics, hot.u, Bt, u_hat, AllocationStatus.SOLVED, t0, iterations, p.active(hot.Cu, tol)
-    )
 
 
 class QPAllocator(Allocator):
@@ -150,8 +109,10 @@ class QPAllocator(Allocator):
         max_iter_in: Inner iteration cap of each ProxSuite solve.
         slack_weight: Weight ρ of the equality slack in the relaxed problem (much larger than W_n).
         shortcut: Return the closed form when it already satisfies every limit (exact; see the
-            module docstring). False always calls ProxSuite.
+            module docstring). False hands every problem to the solvers.
         rcond: Rank threshold of the closed form (see :class:`WeightedPseudoInverse`).
+        dual_max_iter: Most rows the dual active-set method adds or drops on one problem before
+            ProxSuite takes over (0: ProxSuite solves every problem the closed form does not).
 
     Raises:
         AllocationError: A limit that is not finite, f_min < 0, f_min > f_max, τ_max ≤ 0, a bad
@@ -176,6 +137,7 @@ class QPAllocator(Allocator):
         slack_weight: float = 1e4,
         shortcut: bool = True,
         rcond: float = 1e-12,
+        dual_max_iter: int = 60,
     ) -> None:
         super().__init__(robot, weights)
         f_min, f_max = float(f_min), float(f_max)
@@ -201,6 +163,8 @@ class QPAllocator(Allocator):
             raise AllocationError(
                 f"max_iter = {max_iter}, max_iter_in = {max_iter_in}: expected >= 1"
             )
+        if int(dual_max_iter) < 0:
+            raise AllocationError(f"dual_max_iter = {dual_max_iter}: expected >= 0")
         if not (math.isfinite(slack_weight) and slack_weight > 0.0):
             raise AllocationError(f"slack_weight = {slack_weight}; expected finite and > 0")
         self.cone = FrictionCone(float(mu), cone, int(n_facets))  # type: ignore[arg-type]
@@ -208,6 +172,7 @@ class QPAllocator(Allocator):
         self.f_min, self.f_max, self.tau_max = f_min, f_max, tau
         self.eps_abs = float(eps_abs)
         self.max_iter, self.max_iter_in = int(max_iter), int(max_iter_in)
+        self.dual_max_iter = int(dual_max_iter)
         self.slack_weight = float(slack_weight)
         self.shortcut = bool(shortcut)
         self.rcond = float(rcond)
@@ -268,11 +233,12 @@ class QPAllocator(Allocator):
         tol = self.active_tol
         # Infeasible demands come in runs (a push, a noisy stretch). Right after a relaxed step,
         # the last unmet demand is tried as a Farkas certificate first: when it proves this
-        # demand out of reach, the closed form cannot meet every limit either, and is skipped.
-        # (After other steps the closed form goes first: it is what usually ends the step.)
+        # demand out of reach, neither the closed form nor the hard problem can meet every
+        # limit, and both are skipped.
         y_prev = p.y_prev
-        early = p.last_relaxed and y_prev is not None
-        certified = early and y_prev is not None and p.certifies_infeasible(Bt, u_hat, y_prev)
+        certified = (
+            p.last_relaxed and y_prev is not None and p.certifies_infeasible(Bt, u_hat, y_prev)
+        )
         p.last_relaxed = False
         if self.shortcut and p.k > 0 and not certified:
             try:
@@ -287,81 +253,23 @@ class QPAllocator(Allocator):
                     return finish(dynamics, u, Bt, u_hat, AllocationStatus.SOLVED, t0, 0, active)
         if not math.isfinite(float(Bt.sum())):
             raise AllocationError("foot Jacobians of the dynamics have non-finite entries")
-        # Failing that, the relaxed problem is solved first and its own unmet demand tried.
-        # Only a demand not proven infeasible goes to the hard problem, so a feasible one is
-        # always solved exactly and the hard workspace stays warm through an infeasible run.
-        B = Bt.T
+        iterations = 0
+        status = "infeasible (certificate)"
         xr: np.ndarray | None = None
         Cur: np.ndarray | None = None
-        iters_r, status_r = 0, ""
-        if not early and y_prev is not None:
-            certified = p.certifies_infeasible(Bt, u_hat, y_prev)
-        status = "infeasible (certificate)" if certified else "not solved"
-        if y_prev is not None and not certified:
-            xr, Cur, iters_r, status_r = self._relaxed(p, Bt, u_hat)
-            if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xr)):
-                status = "infeasible (certificate)"
-        if status == "not solved" and (p.guesses_hard or xr is not None):
-            # The hard problem's latest active set; when this step solved the relaxed problem
-            # without proving the demand infeasible, also that answer's active set (a demand
-            # just inside the limits shares it). Only these: the hard problem comes up on the
-            # few steps near the feasible boundary, where older sets and exchanges rarely pay
-            # for their KKT solves (a larger system: 8 more rows).
-            candidates = p.guesses_hard[:1]
-            if xr is not None and p.guesses_relaxed:
-                candidates = candidates + p.guesses_relaxed[:1]
-            hot = p.hot_start_from(candidates, p.guesses_hard, p.H, None, B, u_hat, 0)
-            if hot is not None:  # a recent solution's active set is this one's
-                return _hot_solved(p, dynamics, hot, Bt, u_hat, t0, iters_r, tol)
-        after_relaxed_run = xr is not None
-        if status == "not solved" and xr is None:
-            # The first step of what may be an infeasible run: the relaxed problem (usually a
-            # hot start) and its certificate before any ProxSuite solve of the hard problem,
-            # which on an infeasible demand costs 100-300 µs only to report it.
-            xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
-            iters_r += it
-            if xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xr)):
-                status = "infeasible (certificate)"
-            elif xr is not None and p.guesses_relaxed:
-                hot = p.hot_start_from(
-                    p.guesses_relaxed[:1], p.guesses_hard, p.H, None, B, u_hat, 0
-                )
-                if hot is not None:
-                    return _hot_solved(p, dynamics, hot, Bt, u_hat, t0, iters_r, tol)
-        if status == "not solved" and after_relaxed_run:
-            # The relaxed residual is a Farkas direction only up to W u / ρ; the residual of the
-            # least-squares problem (no input cost) is an exact one when û is out of reach, and
-            # costs one small solve instead of a hard solve that can neither finish nor detect
-            # an infeasibility by a hair (2-3 ms, max_iter reached).
-            xl, it = self._least_squares(p, Bt, u_hat)
-            iters_r += it
-            if xl is not None and p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xl)):
-                status = "infeasible (certificate)"
-        if status == "not solved":
-            x, iters, status = p.hard.solve(
-                p.H, None, B, u_hat, p.C, p.l, p.ub, p.new_H, p.new_C_hard
-            )
-            p.new_H = p.new_C_hard = False
-            if x is None:
-                # ProxSuite's infeasibility test misfires near the boundary (fault-leg run: a
-                # warm-started solve called infeasible a demand HiGHS finds feasible). The
-                # relaxed answer (needed next anyway) is tried as a certificate first; only a
-                # demand it does not prove infeasible gets a second look.
-                if xr is None:
-                    xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
-                    iters_r += it
-                if xr is None or not p.certifies_infeasible(Bt, u_hat, u_hat - B.dot(xr)):
-                    x, it, status = self._hard_again(p, B, u_hat)
-                    iters += it
-            if x is not None:
+        status_r = ""
+        if not certified and y_prev is not None:
+            # In an infeasible run (a relaxed step not long ago) the relaxed problem goes first,
+            # usually solved at once from its last active set, and its unmet demand is tried as
+            # a certificate: a demand it proves out of reach skips the hard problem, whose
+            # infeasibility the dual method would prove only after several iterations.
+            xr, Cur, iterations, status_r = self._relaxed(p, Bt, u_hat)
+            certified = xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - Bt.T.dot(xr))
+        if not certified:
+            x, Cx, it, status = self._hard(p, Bt, u_hat)
+            iterations += it
+            if x is not None and Cx is not None:
                 p.y_prev = None
-                x, Cx, exact = p.polish(p.guesses_hard, x, p.H, None, B, u_hat)
-                if not exact:  # solved again from cold: a warm start can stop short
-                    p.hard.qp = None
-                    xc, it, _ = p.hard.solve(p.H, None, B, u_hat, p.C, p.l, p.ub, True, True)
-                    iters += it
-                    if xc is not None:
-                        x, Cx, _ = p.polish(p.guesses_hard, xc, p.H, None, B, u_hat)
                 return finish(
                     dynamics,
                     x,
@@ -369,18 +277,15 @@ class QPAllocator(Allocator):
                     u_hat,
                     AllocationStatus.SOLVED,
                     t0,
-                    iters + iters_r,
+                    iterations,
                     p.active(Cx, tol),
                 )
-            iters_r += iters
         # Relaxed problem: closest feasible input.
         if xr is None:
             xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
-            iters_r += it
+            iterations += it
         if xr is not None and Cur is not None:
-            xr, Cur, it = self._exact_relaxed(p, xr, Cur)
-            iters_r += it
-            res = B.dot(xr) - u_hat
+            res = Bt.T.dot(xr) - u_hat
             p.y_prev = -res  # the unmet demand: next step's infeasibility test direction
             p.last_relaxed = True
             return finish(
@@ -390,11 +295,11 @@ class QPAllocator(Allocator):
                 u_hat,
                 AllocationStatus.RELAXED,
                 t0,
-                iters_r,
+                iterations,
                 p.active(Cur, tol),
                 message=(
-                    f"B̂u = û is infeasible inside the limits (ProxSuite: {status}); closest "
-                    f"feasible input, |B̂u − û| = {math.sqrt(float(res.dot(res))):.4g}"
+                    f"B̂u = û is infeasible inside the limits ({status}); closest feasible "
+                    f"input, |B̂u − û| = {math.sqrt(float(res.dot(res))):.4g}"
                 ),
             )
         p.y_prev = None
@@ -406,78 +311,83 @@ class QPAllocator(Allocator):
             u_hat,
             AllocationStatus.FALLBACK,
             t0,
-            iters_r,
+            iterations,
             p.active(p.C.dot(u), tol),
             message=(
-                f"ProxSuite failed on the hard ({status}) and relaxed ({status_r}) problems; "
+                f"no solver finished the hard ({status}) or relaxed ({status_r}) problem; "
                 "pseudoinverse clipped into the limits"
             ),
         )
 
-    def _hard_again(
-        self, p: StanceProblem, B: np.ndarray, u_hat: np.ndarray
-    ) -> tuple[np.ndarray | None, int, str]:
-        """A second look at the hard problem, after ProxSuite called it infeasible, unproven.
+    def _hard(
+        self, p: StanceProblem, Bt: np.ndarray, u_hat: np.ndarray
+    ) -> tuple[np.ndarray | None, np.ndarray | None, int, str]:
+        """Eq. (31): min ½uᵀWu subject to B̂u = û inside the limits.
 
-        The relaxed answer's active set is tried as a hot start of the hard problem: one KKT
-        solve, where a cold ProxSuite re-solve costs ~200 µs. A demand just inside the limits
-        shares the relaxed optimum's active set: on the logged runs this finds the four steps
-        a warm-started ProxSuite called infeasible although HiGHS finds them feasible.
+        The dual active-set method from the hard problem's latest active set; ProxSuite,
+        warm-started, only when it cannot finish (its answer then made exact by :meth:`polish
+        <vffasa.allocation.qp_problem.StanceProblem.polish>`, or solved again from cold).
+
+        Returns:
+            The optimum u and C u (None when infeasible or unsolved), the iterations, and the
+            verdict when there is no optimum.
         """
-        if p.guesses_relaxed:
-            hot = p.hot_start_from(p.guesses_relaxed[:1], p.guesses_hard, p.H, None, B, u_hat, 0)
-            if hot is not None:
-                return hot.u, 0, ""
-        return None, 0, "PROXQP_PRIMAL_INFEASIBLE"
+        if p.dual.set_hard(p.w, Bt, u_hat):
+            res = p.dual.solve(p.guesses_hard[0] if p.guesses_hard else None, self.dual_max_iter)
+            if res.outcome is DualOutcome.OPTIMAL and res.active is not None:
+                remember(p.guesses_hard, res.active)
+                return res.u, res.Cu, res.iterations, ""
+            if res.outcome is DualOutcome.INFEASIBLE:
+                return None, None, res.iterations, "infeasible (dual active set)"
+        B = Bt.T
+        x, iters, status = p.hard.solve(p.H, None, B, u_hat, p.C, p.l, p.ub, p.new_H, p.new_C_hard)
+        p.new_H = p.new_C_hard = False
+        if x is None:
+            return None, None, iters, f"ProxSuite: {status}"
+        x, Cx, exact = p.polish(p.guesses_hard, x, p.H, None, B, u_hat)
+        if not exact:  # solved again from cold: a warm start can stop short
+            p.hard.qp = None
+            xc, it, _ = p.hard.solve(p.H, None, B, u_hat, p.C, p.l, p.ub, True, True)
+            iters += it
+            if xc is not None:
+                x, Cx, _ = p.polish(p.guesses_hard, xc, p.H, None, B, u_hat)
+        return x, Cx, iters, ""
 
     def _relaxed(
         self, p: StanceProblem, Bt: np.ndarray, u_hat: np.ndarray
     ) -> tuple[np.ndarray | None, np.ndarray | None, int, str]:
         """The relaxed problem: H_r = W + ρ B̂ᵀB̂, g_r = −ρ B̂ᵀû, inequalities only.
 
-        Hot starts first (the last :data:`HISTORY` distinct active sets, then up to
-        :data:`EXCHANGES` exchanges from the latest; each answer proven by its KKT
-        conditions), then ProxSuite. The problem is always feasible; when ProxSuite still
-        reports a failure, one cold retry on a fresh workspace follows.
+        The dual active-set method from the latest relaxed active set — or, when every foot
+        sat at a vertex of its admissible set there (a demand far out of reach), from the set
+        the cost's gradient predicts (:meth:`StanceProblem.vertex_guess`). ProxSuite,
+        warm-started from the latest exact answer, only when it cannot finish; the problem is
+        always feasible, and when ProxSuite still reports a failure one cold retry follows.
 
         Returns:
-            The answer u (or None), C u, ProxSuite's iterations (0 for a hot start) and its
-            status text on a failure.
+            The answer u (or None), C u, the iterations and the solver's status text on a
+            failure.
         """
         rho = self.slack_weight
-        p.relaxed_unpolished = False
         Hr, gr, C, lo, hi = p.Hr, p.gr, p.C, p.l, p.ub
         np.matmul(Bt, Bt.T, out=Hr)
         Hr *= rho
         Hr.flat[:: p.m + 1] += p.w
         np.matmul(Bt, u_hat, out=gr)
         gr *= -rho
-        # Right after a step ProxSuite had to solve, the active set is on the move (paper run:
-        # 21 of 101 such steps hot-started, against 274 of 296 after a hot-started one): only
-        # the latest set is tried then, with no exchanges.
-        if p.relaxed_by_solver:
-            hot = p.hot_start_from(p.guesses_relaxed[:1], p.guesses_relaxed, Hr, gr, None, None, 0)
-        else:
-            hot = p.hot_start(p.guesses_relaxed, Hr, gr, None, None)
-        if hot is None and p.guesses_relaxed and p.at_vertices(p.guesses_relaxed[0]):
-            # Every foot at a vertex at the last relaxed step: a demand far out of reach, whose
-            # active set the gradient predicts (vertex_guess).
-            candidate = [p.vertex_guess(Hr, gr)]
-            exchanges = 0 if p.relaxed_by_solver else EXCHANGES
-            hot = p.hot_start_from(candidate, p.guesses_relaxed, Hr, gr, None, None, exchanges)
-        if hot is not None:
-            p.relaxed_by_solver = False
-            p.relaxed_start = (hot.u, hot.z(C.shape[0]))
-            return hot.u, hot.Cu, 0, ""
-        p.relaxed_by_solver = True
-        # H_r changes every step with B̂, but slowly: the equilibration is recomputed only when
-        # the weights or the cone rows change (or on a fresh workspace), not on every update.
-        # From the latest hot-started answer when there is one since ProxSuite's last solve:
-        # the workspace's own last result can be many steps old by then (measured: a stand-up
-        # transient's solves take twice as long from it).
-        start, p.relaxed_start = p.relaxed_start, None
+        start = p.guesses_relaxed[0] if p.guesses_relaxed else None
+        if start is not None and p.at_vertices(start):
+            start = p.vertex_guess(Hr, gr)
+        if p.dual.set_relaxed(Hr, gr):
+            res = p.dual.solve(start, self.dual_max_iter)
+            if res.outcome is DualOutcome.OPTIMAL and res.active is not None:
+                assert res.u is not None and res.z is not None
+                remember(p.guesses_relaxed, res.active)
+                p.relaxed_start = (res.u, res.z)
+                return res.u, res.Cu, res.iterations, ""
+        start_xz, p.relaxed_start = p.relaxed_start, None
         xr, iters, status = p.relaxed.solve(
-            Hr, gr, None, None, C, lo, hi, p.new_H_relaxed, p.new_C_relaxed, start
+            Hr, gr, None, None, C, lo, hi, p.new_H_relaxed, p.new_C_relaxed, start_xz
         )
         p.new_C_relaxed = p.new_H_relaxed = False
         if xr is None:  # the workspace was dropped: this solve starts cold
@@ -485,56 +395,14 @@ class QPAllocator(Allocator):
             iters += it
         if xr is None:
             return None, None, iters, status
-        # Made exact only if it is returned (_exact_relaxed): on most steps that solve the
-        # relaxed problem and then the hard one, it serves only as a certificate direction.
-        p.relaxed_unpolished = True
-        Cx = C.dot(xr)
-        remember(p.guesses_relaxed, active_set(Cx, lo, hi, self.active_tol))
-        return xr, Cx, iters, status
-
-    def _exact_relaxed(
-        self, p: StanceProblem, xr: np.ndarray, Cx: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, int]:
-        """The relaxed answer of this step made exact, if ProxSuite gave it (see polish).
-
-        Returns:
-            The answer, C times it, and ProxSuite's iterations spent here.
-        """
-        if not p.relaxed_unpolished:
-            return xr, Cx, 0
-        p.relaxed_unpolished = False
-        x, Cx, exact = p.polish(p.guesses_relaxed, xr, p.Hr, p.gr, None, None)
-        if exact:
-            return x, Cx, 0
-        # Solved again from cold: a warm start can stop short of the optimum.
-        p.relaxed.qp = None
-        xc, iters, _ = p.relaxed.solve(p.Hr, p.gr, None, None, p.C, p.l, p.ub, True, True)
-        if xc is not None:
-            x, Cx, _ = p.polish(p.guesses_relaxed, xc, p.Hr, p.gr, None, None)
-        return x, Cx, iters
-
-    def _least_squares(
-        self, p: StanceProblem, Bt: np.ndarray, u_hat: np.ndarray
-    ) -> tuple[np.ndarray | None, int]:
-        """The least-squares problem: min ½|B̂u − û|² + ½ε|u|² inside the limits (ε = 1e-8).
-
-        At its optimum u*, every admissible u has yᵀB̂(u − u*) ≤ ε u*ᵀ(u − u*) with
-        y = û − B̂u*, so yᵀB̂u ≤ yᵀû − |y|² + ε u*ᵀ(u − u*): y certifies an unreachable û
-        once |y|² exceeds the ε term, i.e. for a demand out of reach by more than about
-        √ε |u| (3 cN at 300 N). :meth:`StanceProblem.certifies_infeasible` decides, exactly.
-
-        Returns:
-            The (possibly unfinished) iterate, or None, and the iterations used.
-        """
-        np.matmul(Bt, Bt.T, out=p.Hl)
-        p.Hl.flat[:: p.m + 1] += _LS_REGULARIZATION
-        np.matmul(Bt, u_hat, out=p.gl)
-        p.gl *= -1.0
-        x, iters, _ = p.least_squares.solve(
-            p.Hl, p.gl, None, None, p.C, p.l, p.ub, p.new_C_least_squares, p.new_C_least_squares
-        )
-        p.new_C_least_squares = False
-        return x, iters
+        x, Cx, exact = p.polish(p.guesses_relaxed, xr, Hr, gr, None, None)
+        if not exact:  # solved again from cold: a warm start can stop short of the optimum
+            p.relaxed.qp = None
+            xc, it, _ = p.relaxed.solve(Hr, gr, None, None, C, lo, hi, True, True)
+            iters += it
+            if xc is not None:
+                x, Cx, _ = p.polish(p.guesses_relaxed, xc, Hr, gr, None, None)
+        return x, Cx, iters, ""
 
     def _fallback(self, p: StanceProblem, Bt: np.ndarray, u_hat: np.ndarray) -> np.ndarray:
         """The (damped) pseudoinverse clipped into the cones and limits."""
@@ -566,5 +434,6 @@ class QPAllocator(Allocator):
             max_iter_in=self.max_iter_in,
             slack_weight=self.slack_weight,
             shortcut=self.shortcut,
+            dual_max_iter=self.dual_max_iter,
         )
         return out

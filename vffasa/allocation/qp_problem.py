@@ -1,10 +1,11 @@
-"""The QP allocator's per-stance problem: its constraint rows, hot starts and ProxSuite workspaces.
+"""The QP allocator's per-stance problem: its constraint rows, certificates and solver workspaces.
 
 :class:`vffasa.allocation.QPAllocator` (eq. 31) keeps one :class:`StanceProblem` per stance set:
 the friction-cone and limit rows of its feet, the Farkas certificate of an unreachable demand,
-the recent active sets it tries as hot starts (:mod:`vffasa.allocation.active_set`), and one
-:class:`ProxSuiteWorkspace` per problem it may hand to ProxSuite (hard, relaxed, least squares),
-each updated in place and warm-started. The solution strategy is in :mod:`vffasa.allocation.qp`.
+the last active set of each problem (where the next step's dual active-set method starts,
+:mod:`vffasa.allocation.dual_active_set`), the vertex guess of a demand far out of reach, and one
+:class:`ProxSuiteWorkspace` per problem it may hand to ProxSuite (hard, relaxed), updated in place
+and warm-started. The solution strategy is in :mod:`vffasa.allocation.qp`.
 """
 
 from __future__ import annotations
@@ -15,16 +16,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from vffasa._proxsuite import proxsuite
-from vffasa.allocation.active_set import (
-    ActiveSet,
-    KKTPoint,
-    KKTTemplates,
-    active_set,
-    exchange,
-    kkt_point,
-    misses,
-)
+from vffasa.allocation.active_set import ActiveSet, KKTTemplates, active_set, kkt_point
 from vffasa.allocation.base import Weights
+from vffasa.allocation.dual_active_set import DualProblem
 from vffasa.allocation.friction import check_normal
 from vffasa.allocation.mapping import MappingWorkspace
 from vffasa.errors import AllocationError
@@ -32,7 +26,7 @@ from vffasa.errors import AllocationError
 if TYPE_CHECKING:
     from vffasa.allocation.qp import QPAllocator
 
-__all__ = ["EXCHANGES", "HISTORY", "ProxSuiteWorkspace", "StanceProblem", "remember"]
+__all__ = ["ProxSuiteWorkspace", "StanceProblem", "remember"]
 
 _P = proxsuite.proxqp
 _D = _P.dense
@@ -43,15 +37,6 @@ _WARM_GIVEN = _P.InitialGuess.WARM_START
 #: Stand-in for an infinite lower bound (ProxSuite is given finite numbers only).
 _NEG_INF = -1e20
 _UP = np.array([0.0, 0.0, 1.0])
-#: Its iteration cap: any direction is a valid certificate, so an unfinished iterate is tried too.
-_LS_MAX_ITER = 15
-#: How many of the last distinct active sets are tried as hot starts (per problem: hard, relaxed).
-HISTORY = 2
-#: Exchanges (one row out, one in) tried from a rejected hot start ...
-EXCHANGES = 3
-#: ... when it misses by at most this many rows each way (wrong-sign multipliers, rows outside
-#: their bounds); a guess further off goes to ProxSuite directly.
-_EXCHANGE_REACH = 2
 #: Bound on the cache of active-constraint names per stance (one entry per distinct active set).
 _NAMES_CACHE = 512
 #: Second, wider distance to a bound [N, N m] at which polish counts a row of ProxSuite's
@@ -69,15 +54,9 @@ class ProxSuiteWorkspace:
         n_in: int,
         owner: QPAllocator,
         diagonal: bool,
-        max_iter: int | None = None,
-        unfinished: bool = False,
     ) -> None:
         self.n, self.n_eq, self.n_in = n, n_eq, n_in
         self.owner = owner
-        # An iteration cap of its own, and whether an unfinished (but finite) iterate is returned:
-        # for a problem whose answer is only used as a certificate direction.
-        self.max_iter = owner.max_iter if max_iter is None else max_iter
-        self.unfinished = unfinished
         self.hessian = _D.HessianType.Diagonal if diagonal else _D.HessianType.Dense
         self.qp: Any = None
         self.first = True
@@ -108,7 +87,7 @@ class ProxSuiteWorkspace:
             s = qp.settings
             s.eps_abs = self.owner.eps_abs
             s.eps_rel = 0.0
-            s.max_iter = self.max_iter
+            s.max_iter = self.owner.max_iter
             s.max_iter_in = self.owner.max_iter_in
             s.verbose = False
             # The first solve starts from zero: "warm start with the previous result" before any
@@ -137,22 +116,17 @@ class ProxSuiteWorkspace:
         res = qp.results
         info = res.info
         status = info.status
-        if status == _SOLVED or self.unfinished:
+        if status == _SOLVED:
             x = np.array(res.x)
             if math.isfinite(float(x @ x)):
-                if status != _SOLVED:
-                    self.qp = None  # cold restart: never warm-start from an unfinished iterate
                 return x, info.iter, ""
         self.qp = None  # cold restart: a fresh workspace at the next solve
         return None, int(info.iter), str(status).rsplit(".", 1)[-1]
 
 
 def remember(guesses: list[ActiveSet], guess: ActiveSet) -> None:
-    """Put ``guess`` first in ``guesses`` (in place; distinct, at most :data:`HISTORY`)."""
-    if guesses and guesses[0] is guess:
-        return
-    kept = [g for g in guesses if g is not guess and not g.same_as(guess)]
-    guesses[:] = [guess, *kept[: HISTORY - 1]]
+    """Make ``guess`` the latest active set in ``guesses`` (in place; one kept)."""
+    guesses[:] = [guess]
 
 
 class StanceProblem:
@@ -190,6 +164,8 @@ class StanceProblem:
         self.new_H_relaxed = True
         self._normals_key = b""
         self.kkt = KKTTemplates()  # constant blocks of the guesses' KKT systems, for this C
+        # The dual active-set method on this stance's rows (vffasa.allocation.dual_active_set).
+        self.dual = DualProblem(self.C, self.l, self.ub)
         self.set_normals(None)
         self.H = np.zeros((m, m))
         self.w_key: Weights | None = None
@@ -200,27 +176,15 @@ class StanceProblem:
         # H_r = W + ρ B̂ᵀB̂, g_r = −ρ B̂ᵀû, inequalities only (always feasible).
         self.Hr = np.zeros((m, m))
         self.gr = np.zeros(m)
-        # Last solutions' active sets (hot starts, :mod:`vffasa.allocation.active_set`): the hard
-        # problem's last one; the relaxed problem's last HISTORY distinct ones, latest first.
+        # The last solutions' active sets: where the next step's dual active-set method starts.
         self.guesses_hard: list[ActiveSet] = []
         self.guesses_relaxed: list[ActiveSet] = []
         self._names: dict[bytes, tuple[str, ...]] = {}
-        # Whether the last relaxed answer needed ProxSuite (see QPAllocator._relaxed), and
-        # whether this step's has yet to be made exact (QPAllocator._exact_relaxed).
-        self.relaxed_by_solver = False
-        self.relaxed_unpolished = False
-        # The latest hot-started relaxed answer and its multipliers, when newer than ProxSuite's
-        # last result: the next relaxed solve starts from it.
+        # The latest exact relaxed answer and its multipliers: a ProxSuite solve of the relaxed
+        # problem (when the dual method cannot finish) starts from it.
         self.relaxed_start: tuple[np.ndarray, np.ndarray] | None = None
         self.hard = ProxSuiteWorkspace(m, nv, n_in, owner, diagonal=True)
         self.relaxed = ProxSuiteWorkspace(m, 0, n_in, owner, diagonal=False)
-        # Least-squares problem of the exact infeasibility certificate (QPAllocator._least_squares).
-        self.Hl = np.zeros((m, m))
-        self.gl = np.zeros(m)
-        self.least_squares = ProxSuiteWorkspace(
-            m, 0, n_in, owner, diagonal=False, max_iter=_LS_MAX_ITER, unfinished=True
-        )
-        self.new_C_least_squares = True
         self.new_C_hard = self.new_C_relaxed = True
 
     def set_normals(self, normals: np.ndarray | None) -> None:
@@ -256,8 +220,9 @@ class StanceProblem:
         fin = self.l > _NEG_INF
         self.D = np.vstack([-self.C, self.C[fin]])
         self.e = np.concatenate([-self.ub, self.l[fin]])
-        self.new_C_hard = self.new_C_relaxed = self.new_C_least_squares = True
+        self.new_C_hard = self.new_C_relaxed = True
         self.kkt.clear()  # the guesses' KKT blocks hold rows of the old C
+        self.dual.set_rows()
         # Vertices of each foot's admissible set are f_min r_j and f_max r_j for the pyramid's
         # edge rays r_j scaled to n·r_j = 1 (block-diagonal rows, one block per foot).
         cone = self.owner.cone
@@ -274,10 +239,12 @@ class StanceProblem:
                 [[r0 + f for f in np.flatnonzero(np.abs(at[:, j]) <= 1e-9)] for j in range(nf)]
             )
         self.normal_rows = np.array([i * (nf + 1) + nf for i in range(self.k)], dtype=np.intp)
+        self._normal_rows: list[int] = self.normal_rows.tolist()
 
     def at_vertices(self, guess: ActiveSet) -> bool:
         """Whether ``guess`` holds every stance foot's normal force at a bound."""
-        return self.k > 0 and bool(np.isin(self.normal_rows, guess.rows).all())
+        rows = set(guess.rows.tolist())
+        return self.k > 0 and all(r in rows for r in self._normal_rows)
 
     def vertex_guess(self, H: np.ndarray, g: np.ndarray) -> ActiveSet:
         """An active set with every foot at a vertex of its admissible set, from the gradient.
@@ -288,7 +255,7 @@ class StanceProblem:
         f_max; its two facets and its normal row are held. When a demand is far out of reach
         (the stand-up transient's pull: a residual of ~100 N, ρ = 1e4) the gradient dwarfs the
         change a foot's sub-newton tangential force makes to it, and this is the relaxed
-        optimum's active set (paper run: 37 of its 73 relaxed steps, 52 with one exchange).
+        optimum's active set, or one row away from it.
         """
         k, nf = self.k, self.owner.cone.n_rows
         u0 = np.zeros(self.m)
@@ -349,23 +316,6 @@ class StanceProblem:
             self._names[key] = names
         return names
 
-    def hot_start(
-        self,
-        guesses: list[ActiveSet],
-        H: np.ndarray,
-        g: np.ndarray | None,
-        E: np.ndarray | None,
-        e: np.ndarray | None,
-    ) -> KKTPoint | None:
-        """The optimum from a recent active set, or None (then ProxSuite solves).
-
-        The guesses (latest first) are tried in turn; then up to :data:`EXCHANGES` exchanges
-        from the latest, when its KKT point misses by at most :data:`_EXCHANGE_REACH` rows each
-        way. Every answer is proven optimal by its KKT conditions
-        (:func:`vffasa.allocation.active_set.kkt_point`); the guess that gave it moves first.
-        """
-        return self.hot_start_from(guesses, guesses, H, g, E, e)
-
     def polish(
         self,
         guesses: list[ActiveSet],
@@ -383,7 +333,7 @@ class StanceProblem:
         ``active_tol`` of a bound at ``x`` are tried as the active set, then those within
         :data:`_POLISH_WIDE` (a hard answer's active rows can sit up to ~1e-5 inside their
         bounds); the first set that passes the KKT test gives the exact optimum and becomes the
-        latest hot start.
+        latest active set.
         (ProxSuite's multipliers are no better a guess: they are rarely exactly zero on the
         inactive rows, and their set mostly gives a singular KKT system.)
 
@@ -405,39 +355,3 @@ class StanceProblem:
         assert first is not None
         remember(guesses, first)
         return x, Cx, False
-
-    def hot_start_from(
-        self,
-        candidates: list[ActiveSet],
-        guesses: list[ActiveSet],
-        H: np.ndarray,
-        g: np.ndarray | None,
-        E: np.ndarray | None,
-        e: np.ndarray | None,
-        exchanges: int = EXCHANGES,
-    ) -> KKTPoint | None:
-        """:meth:`hot_start` on ``candidates``; the one accepted goes first in ``guesses``."""
-        C, lo, hi = self.C, self.l, self.ub
-        first: tuple[ActiveSet, KKTPoint] | None = None
-        for guess in candidates:
-            point = kkt_point(H, g, E, e, C, lo, hi, guess, self.kkt)
-            if point is not None and point.optimal:
-                remember(guesses, guess)
-                return point
-            if first is None and point is not None:
-                first = (guess, point)
-        if not exchanges or first is None or max(misses(first[1], lo, hi)) > _EXCHANGE_REACH:
-            return None
-        guess, point = first
-        for _ in range(exchanges):
-            nxt = exchange(guess, point, lo, hi)
-            if nxt is None:
-                return None
-            found = kkt_point(H, g, E, e, C, lo, hi, nxt, self.kkt)
-            if found is None:
-                return None
-            guess, point = nxt, found
-            if point.optimal:
-                remember(guesses, guess)
-                return point
-        return None
