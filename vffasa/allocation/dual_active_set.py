@@ -221,8 +221,15 @@ class DualProblem:
             if not rows:
                 lam, z = [], None
         kept = start if start is not None and len(rows) == start.size else None
-        Cu = self.Cu0 - G.take(rows, 1).dot(z) if rows and z is not None else self.Cu0.copy()
         tol = self._tol
+        # The start's own point, solved exactly: in a control loop most steps end here.
+        u, Du = self._point(rows, z)
+        if not float((Du - self._e).max()) <= tol:
+            Cu = Du[: self.Cu0.shape[0]].copy()
+        elif self._meets_equality(u):
+            return self._optimal(u, Du, rows, sides, z, iterations, kept)
+        else:
+            return _unfinished(iterations)
         while iterations < max_iter:
             over = Cu - hi
             under = lo - Cu
@@ -231,8 +238,8 @@ class DualProblem:
             vo, vu = float(over[qo]), float(under[qu])
             q, vq, sq = (qo, vo, 1.0) if vo >= vu else (qu, vu, -1.0)
             if not vq > tol or q in rows:  # done (an active row off its bound: rounding)
-                return self._finish(rows, sides, z, iterations, kept)
-            z, kept = None, None
+                return self._finish(rows, sides, iterations, kept)
+            kept = None
             lq = 0.0
             Gq = G[:, q]
             gqq = float(Gq[q])
@@ -273,7 +280,7 @@ class DualProblem:
         return _unfinished(iterations)
 
     def _multipliers(self, rows: list[int], sides: list[float]) -> np.ndarray | None:
-        """Z of ``rows`` held at their bounds: G_AA z = C_A u₀ − b_A (None: singular)."""
+        """The multipliers z of ``rows`` at their bounds: G_AA z = C_A u₀ − b_A (None: singular)."""
         lo, hi = self._lo, self._hi
         b = [hi[r] if s > 0.0 else lo[r] for r, s in zip(rows, sides, strict=True)]
         rhs = self.Cu0.take(rows)
@@ -281,43 +288,39 @@ class DualProblem:
         _, z, info = _dposv(self.G.take(rows, 0).take(rows, 1), rhs, lower=0)
         return z if info == 0 else None
 
-    def _finish(
+    def _point(self, rows: list[int], z: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """The point u = u₀ − P C_Aᵀ z, and D u (stacked rows: C u − c_u ≤ 0, l − C u ≤ 0)."""
+        if rows and z is not None:
+            v = self._Y.take(rows, 1).dot(z)
+            if not self._hard:  # P C_Aᵀ z = H⁻¹ C_Aᵀ z = U⁻¹ (Y_A z), Y = (C U⁻¹)ᵀ
+                v = self._Ui.dot(v)
+            u = self.u0 - v
+        else:
+            u = self.u0.copy()
+        return u, self._D.dot(u)
+
+    def _meets_equality(self, u: np.ndarray) -> bool:
+        """Whether B̂u = û (the hard problem; it holds by construction, and is checked)."""
+        if not self._hard:
+            return True
+        r = self._Bt.T.dot(u) - self._u_hat
+        return float(r.dot(r)) <= self._tol * self._tol * (1.0 + float(u.dot(u)))
+
+    def _optimal(
         self,
+        u: np.ndarray,
+        Du: np.ndarray,
         rows: list[int],
         sides: list[float],
         z: np.ndarray | None,
         iterations: int,
         kept: ActiveSet | None,
     ) -> DualResult:
-        """The last active set's KKT point, solved from scratch and tested (see kkt_point).
-
-        ``z`` is the exact solve of ``rows`` when no step changed it, ``kept`` the start when
-        it is this active set.
-        """
+        """The optimal result (``kept``: the start, when it is this active set)."""
         n_in = self.Cu0.shape[0]
         z_all = np.zeros(n_in)
-        if rows:
-            if z is None:
-                z = self._multipliers(rows, sides)
-                if z is None:
-                    return _unfinished(iterations)
-            signed = [zi * si for zi, si in zip(z.tolist(), sides, strict=True)]
-            if min(signed) < -_ROUND * (1.0 + max(map(abs, signed))):
-                return _unfinished(iterations)
-            v = self._Y.take(rows, 1).dot(z)
-            if not self._hard:  # u = u₀ − H⁻¹ C_Aᵀ z = u₀ − U⁻¹ (Y_A z), Y = (C U⁻¹)ᵀ
-                v = self._Ui.dot(v)
-            u = self.u0 - v
+        if rows and z is not None:
             z_all[rows] = z
-        else:
-            u = self.u0.copy()
-        Du = self._D.dot(u)
-        if not float((Du - self._e).max()) <= self._tol:
-            return _unfinished(iterations)
-        if self._hard:  # B̂u = û holds by construction; checked, as every other condition
-            r = self._Bt.T.dot(u) - self._u_hat
-            if not float(r.dot(r)) <= self._tol * self._tol * (1.0 + float(u.dot(u))):
-                return _unfinished(iterations)
         if kept is None:
             order = sorted(range(len(rows)), key=rows.__getitem__)
             kept = ActiveSet(
@@ -325,6 +328,23 @@ class DualProblem:
                 np.array([sides[i] > 0.0 for i in order], dtype=bool),
             )
         return DualResult(DualOutcome.OPTIMAL, u, Du[:n_in], z_all, kept, iterations)
+
+    def _finish(
+        self, rows: list[int], sides: list[float], iterations: int, kept: ActiveSet | None
+    ) -> DualResult:
+        """The last active set's KKT point, solved from scratch and tested (see kkt_point)."""
+        z = None
+        if rows:
+            z = self._multipliers(rows, sides)
+            if z is None:
+                return _unfinished(iterations)
+            signed = [zi * si for zi, si in zip(z.tolist(), sides, strict=True)]
+            if min(signed) < -_ROUND * (1.0 + max(map(abs, signed))):
+                return _unfinished(iterations)
+        u, Du = self._point(rows, z)
+        if not float((Du - self._e).max()) <= self._tol or not self._meets_equality(u):
+            return _unfinished(iterations)
+        return self._optimal(u, Du, rows, sides, z, iterations, kept)
 
 
 def _unfinished(iterations: int) -> DualResult:

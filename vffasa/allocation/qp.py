@@ -332,7 +332,7 @@ class QPAllocator(Allocator):
             The optimum u and C u (None when infeasible or unsolved), the iterations, and the
             verdict when there is no optimum.
         """
-        if p.dual.set_hard(p.w, Bt, u_hat):
+        if self.dual_max_iter and p.dual.set_hard(p.w, Bt, u_hat):
             res = p.dual.solve(p.guesses_hard[0] if p.guesses_hard else None, self.dual_max_iter)
             if res.outcome is DualOutcome.OPTIMAL and res.active is not None:
                 remember(p.guesses_hard, res.active)
@@ -375,10 +375,10 @@ class QPAllocator(Allocator):
         Hr.flat[:: p.m + 1] += p.w
         np.matmul(Bt, u_hat, out=gr)
         gr *= -rho
-        start = p.guesses_relaxed[0] if p.guesses_relaxed else None
-        if start is not None and p.at_vertices(start):
-            start = p.vertex_guess(Hr, gr)
-        if p.dual.set_relaxed(Hr, gr):
+        if self.dual_max_iter and p.dual.set_relaxed(Hr, gr):
+            start = p.guesses_relaxed[0] if p.guesses_relaxed else None
+            if start is not None and p.at_vertices(start):
+                start = p.vertex_guess(Hr, gr)
             res = p.dual.solve(start, self.dual_max_iter)
             if res.outcome is DualOutcome.OPTIMAL and res.active is not None:
                 assert res.u is not None and res.z is not None
