@@ -18,6 +18,7 @@ code with the allocator:
 
 from __future__ import annotations
 
+import types
 import warnings
 
 import numpy as np
@@ -203,6 +204,25 @@ def test_solved_steps_are_exact_optima(logged):
             n += 1
             np.testing.assert_allclose(a.u, exact, atol=1e-6)
     assert n >= 1
+
+
+def test_proxsuite_path_gives_the_same_answers(logged):
+    """The same inputs through ProxSuite alone (``dual_max_iter=0``: the path taken when the dual
+    active-set method cannot finish), each answer made exact on its active set: the same status
+    and, the optima being unique, the same input."""
+    robot, alloc = logged
+    proxsuite_only = QPAllocator(robot, dual_max_iter=0)
+    n_solver = 0
+    for stance, jac, u_hat, normals, w, a in alloc.log:
+        k = len(stance)
+        feet = {f: w[3 * i : 3 * i + 3].tolist() for i, f in enumerate(stance)}
+        proxsuite_only.set_weights(feet=feet, torso=w[3 * k :].tolist())  # the run's schedule
+        d = types.SimpleNamespace(stance=stance, v=np.zeros(jac.shape[2]), foot_jacobians=jac)
+        b = proxsuite_only.allocate(d, u_hat, normals)  # type: ignore[arg-type]
+        assert b.status is a.status
+        np.testing.assert_allclose(b.u, a.u, atol=1e-6)
+        n_solver += b.iterations > 0
+    assert n_solver >= alloc.min_relaxed  # ProxSuite did run
 
 
 def test_pulling_demands_end_at_the_vertex_guess_without_proxsuite(croc, monkeypatch) -> None:

@@ -69,7 +69,16 @@ def test_steps_before_the_first_control_step_do_not_count():
             ),
             "controller",
         ),
-        (RunSpec("vf-fasa", "qp", duration=0.3, allocator_params={"max_iter": 1}), "allocation"),
+        (
+            # ProxSuite alone (the dual active-set method off), capped at one iteration.
+            RunSpec(
+                "vf-fasa",
+                "qp",
+                duration=0.3,
+                allocator_params={"max_iter": 1, "dual_max_iter": 0},
+            ),
+            "allocation",
+        ),
     ],
     ids=["vf-mpc-capped", "qp-capped"],
 )

@@ -184,7 +184,10 @@ def test_inscribed_relaxed_answer_is_inside_the_true_cone_and_bounded_by_it(croc
 def test_fallback_is_forced_and_follows_its_documented_rule(croc) -> None:
     from vffasa.allocation import AllocationStatus, QPAllocator
 
-    qp = QPAllocator(croc, max_iter=1, max_iter_in=1, eps_abs=1e-12, shortcut=False)
+    # ProxSuite alone (the dual active-set method off), capped at one iteration.
+    qp = QPAllocator(
+        croc, max_iter=1, max_iter_in=1, eps_abs=1e-12, shortcut=False, dual_max_iter=0
+    )
     d, u_hat = _demands(croc)[len(_demands(croc)) // 2]  # the 250 N push: infeasible
     a = qp.allocate(d, u_hat)
     assert a.status is AllocationStatus.FALLBACK, a.message

@@ -34,8 +34,11 @@ Solution strategy per step, every branch bounded in time:
    <vffasa.allocation.qp_problem.StanceProblem.polish>`: ProxSuite stops on its primal and dual
    residuals and does not test complementarity, so a warm-started solve can stop short of the
    optimum — measured once, 0.17 N off on a DC-PD run — and is solved again from cold when no
-   active set passes). If ProxSuite fails on both problems, the pseudoinverse clipped into the
-   limits is returned, status FALLBACK.
+   active set passes). ProxSuite's infeasibility test misfires near the boundary (with the dual
+   method off, warm-started solves called demands of the fault-leg run infeasible that HiGHS
+   finds feasible): when the relaxed answer's unmet demand does not prove its verdict, the hard
+   problem is tried on the relaxed answer's active set (``_second_look``). If ProxSuite fails on
+   both problems, the pseudoinverse clipped into the limits is returned, status FALLBACK.
 
 Infeasible demands come in runs. Right after a relaxed step the last unmet demand is tried as a
 Farkas certificate (``certifies_infeasible``: the limits' support function in that direction is
@@ -73,6 +76,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from vffasa.allocation.active_set import active_set, kkt_point
 from vffasa.allocation.base import Allocation, AllocationStatus, Allocator, Weights
 from vffasa.allocation.dual_active_set import DualOutcome
 from vffasa.allocation.friction import ConeKind, FrictionCone
@@ -284,6 +288,20 @@ class QPAllocator(Allocator):
         if xr is None:
             xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
             iterations += it
+        if xr is not None and Cur is not None and status.startswith("ProxSuite"):
+            x = self._second_look(p, Bt, u_hat, xr, Cur)
+            if x is not None:
+                p.y_prev = None
+                return finish(
+                    dynamics,
+                    x,
+                    Bt,
+                    u_hat,
+                    AllocationStatus.SOLVED,
+                    t0,
+                    iterations,
+                    p.active(p.C.dot(x), tol),
+                )
         if xr is not None and Cur is not None:
             res = Bt.T.dot(xr) - u_hat
             p.y_prev = -res  # the unmet demand: next step's infeasibility test direction
@@ -352,6 +370,28 @@ class QPAllocator(Allocator):
             if xc is not None:
                 x, Cx, _ = p.polish(p.guesses_hard, xc, p.H, None, B, u_hat)
         return x, Cx, iters, ""
+
+    def _second_look(
+        self, p: StanceProblem, Bt: np.ndarray, u_hat: np.ndarray, xr: np.ndarray, Cur: np.ndarray
+    ) -> np.ndarray | None:
+        """The hard problem on the relaxed answer's active set, after an unproven ProxSuite verdict.
+
+        Called when ProxSuite called the hard problem infeasible. Its infeasibility test misfires
+        near the boundary (on the fault-leg run, with the dual method off, warm-started solves
+        called infeasible demands that HiGHS finds feasible); a demand just inside the limits
+        shares the relaxed optimum's active set.
+
+        Returns:
+            The optimum, proven by its KKT conditions, or None.
+        """
+        if p.certifies_infeasible(Bt, u_hat, u_hat - Bt.T.dot(xr)):
+            return None
+        guess = active_set(Cur, p.l, p.ub, self.active_tol)
+        point = kkt_point(p.H, None, Bt.T, u_hat, p.C, p.l, p.ub, guess, p.kkt)
+        if point is None or not point.optimal:
+            return None
+        remember(p.guesses_hard, guess)
+        return point.u
 
     def _relaxed(
         self, p: StanceProblem, Bt: np.ndarray, u_hat: np.ndarray
