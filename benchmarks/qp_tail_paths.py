@@ -7,8 +7,8 @@ true states (as the bench's replay and ``vffasa bench``'s ``replay_cpu_p99_us``)
 then allocated again by a fresh :class:`vffasa.allocation.QPAllocator`, in order, ``--passes``
 times; per step the least thread CPU time over the passes is kept (the machine's other load
 only adds). Reports the mean, median, p99 and the 20th-slowest step (the p99 of 2000), and the
-steps by path: final status and the number of ProxSuite solves (0: the closed form or a hot
-start, each proven optimal by its KKT conditions).
+steps by path: final status, the dual active-set solves (0: the closed form) with their
+iterations, and the ProxSuite solves (taken only when the dual method cannot finish).
 
     python benchmarks/qp_tail_paths.py [--robot crocodile-published] [--true-states]
 """
@@ -23,6 +23,7 @@ import warnings
 
 import numpy as np
 
+import vffasa.allocation.dual_active_set as dual_active_set
 import vffasa.allocation.qp_problem as qp_problem
 from vffasa import Contacts, ControlStep, MeasuredState, robots
 from vffasa.allocation import QPAllocator, make_allocator
@@ -81,31 +82,45 @@ def record(robot, true_states: bool) -> list[tuple]:
     return log
 
 
-def replay(robot, log: list[tuple], passes: int) -> tuple[np.ndarray, list[tuple[str, int]]]:
-    """Least thread CPU time [µs] per step over ``passes``, and each step's (status, solves)."""
-    solves = [0]
+def replay(
+    robot, log: list[tuple], passes: int
+) -> tuple[np.ndarray, list[tuple[str, int, int, int]]]:
+    """Least thread CPU time [µs] per step over ``passes``, and each step's path.
+
+    The path: (status, dual active-set solves, their iterations, ProxSuite solves).
+    """
+    counts = [0, 0, 0]
     solve = qp_problem.ProxSuiteWorkspace.solve
+    dual_solve = dual_active_set.DualProblem.solve
 
     def counting(self, *args, **kwargs):
-        solves[0] += 1
+        counts[2] += 1
         return solve(self, *args, **kwargs)
 
+    def dual_counting(self, *args, **kwargs):
+        res = dual_solve(self, *args, **kwargs)
+        counts[0] += 1
+        counts[1] += res.iterations
+        return res
+
     qp_problem.ProxSuiteWorkspace.solve = counting  # type: ignore[method-assign]
+    dual_active_set.DualProblem.solve = dual_counting  # type: ignore[method-assign]
     best = np.full(len(log), np.inf)
-    paths: list[tuple[str, int]] = []
+    paths: list[tuple[str, int, int, int]] = []
     try:
         for _ in range(passes):
             alloc = QPAllocator(robot)
             paths = []
             for i, (stance, jac, v, u_hat, normals) in enumerate(log):
                 d = types.SimpleNamespace(stance=stance, v=v, foot_jacobians=jac)
-                solves[0] = 0
+                counts[:] = [0, 0, 0]
                 c0 = time.thread_time()
                 out = alloc.allocate(d, u_hat, normals)  # type: ignore[arg-type]
                 best[i] = min(best[i], time.thread_time() - c0)
-                paths.append((out.status.value, solves[0]))
+                paths.append((out.status.value, counts[0], counts[1], counts[2]))
     finally:
         qp_problem.ProxSuiteWorkspace.solve = solve  # type: ignore[method-assign]
+        dual_active_set.DualProblem.solve = dual_solve  # type: ignore[method-assign]
     return best * 1e6, paths
 
 
@@ -125,15 +140,20 @@ def main() -> None:
         f"{len(t)} steps: mean {t.mean():.1f} µs, median {np.median(t):.1f}, "
         f"p99 {np.percentile(t, 99):.1f}, 20th slowest {np.sort(t)[-20]:.1f}, max {t.max():.1f}"
     )
-    groups: dict[tuple[str, int], list[float]] = collections.defaultdict(list)
-    for dt, key in zip(t.tolist(), paths, strict=True):
-        groups[key].append(dt)
-    print(f"{'steps':>6} {'median':>8} {'p90':>8} {'max':>8}  status, ProxSuite solves")
-    for (status, n), v in sorted(groups.items(), key=lambda kv: -len(kv[1])):
+    groups: dict[tuple[str, int, int], list[float]] = collections.defaultdict(list)
+    iterations: dict[tuple[str, int, int], int] = collections.defaultdict(int)
+    for dt, (status, n_dual, n_iter, n_prox) in zip(t.tolist(), paths, strict=True):
+        groups[(status, n_dual, n_prox)].append(dt)
+        iterations[(status, n_dual, n_prox)] += n_iter
+    print(
+        f"{'steps':>6} {'median':>8} {'p90':>8} {'max':>8} {'iter/step':>9}"
+        "  status, dual active-set solves, ProxSuite solves"
+    )
+    for key, v in sorted(groups.items(), key=lambda kv: -len(kv[1])):
         a = np.array(v)
         print(
             f"{a.size:6d} {np.median(a):8.1f} {np.percentile(a, 90):8.1f} {a.max():8.1f}"
-            f"  {status}, {n}"
+            f" {iterations[key] / a.size:9.2f}  {key[0]}, {key[1]}, {key[2]}"
         )
 
 

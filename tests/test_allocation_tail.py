@@ -228,8 +228,9 @@ def test_proxsuite_path_gives_the_same_answers(logged):
 def test_pulling_demands_end_at_the_vertex_guess_without_proxsuite(croc, monkeypatch) -> None:
     """A demand asking the feet to pull (every foot then at f_min, its force on a pyramid edge),
     its lateral part turning from tick to tick so that the last active set is never this one's:
-    the vertex guess of the cost's gradient ends the step without ProxSuite, and its answer is
-    the relaxed minimizer (Clarabel's active set, solved exactly)."""
+    the vertex guess of the cost's gradient is the answer's active set (the dual method started
+    from it adds or drops no row), no ProxSuite, and the answer is the relaxed minimizer
+    (Clarabel's active set, solved exactly)."""
     import vffasa.allocation.qp_problem as qp_problem
 
     q = croc.standing_configuration()
@@ -254,7 +255,8 @@ def test_pulling_demands_end_at_the_vertex_guess_without_proxsuite(croc, monkeyp
         calls.clear()
         out = alloc.allocate(d, u_hat)
         assert out.status is AllocationStatus.RELAXED
-        n_vertex += i > 0 and not calls
+        assert not calls
+        n_vertex += i > 0 and out.iterations == 0
         _, z = _clarabel(
             np.diag(np.concatenate([np.ones(m), RHO * np.ones(B.shape[0])])),
             np.zeros(m + B.shape[0]),
