@@ -11,6 +11,11 @@ steps by path: final status, the dual active-set solves (0: the closed form) wit
 iterations, and the ProxSuite solves (taken only when the dual method cannot finish).
 
     python benchmarks/qp_tail_paths.py [--robot crocodile-published] [--true-states]
+        [--compare-proxsuite]
+
+``--compare-proxsuite`` replays the same inputs a second time with the dual active-set method off
+(``dual_max_iter=0``: ProxSuite solves every problem the closed form does not, each answer made
+exact on its active set), for a before/after in one run.
 """
 
 from __future__ import annotations
@@ -83,7 +88,7 @@ def record(robot, true_states: bool) -> list[tuple]:
 
 
 def replay(
-    robot, log: list[tuple], passes: int
+    robot, log: list[tuple], passes: int, dual_max_iter: int = 60
 ) -> tuple[np.ndarray, list[tuple[str, int, int, int]]]:
     """Least thread CPU time [µs] per step over ``passes``, and each step's path.
 
@@ -109,7 +114,7 @@ def replay(
     paths: list[tuple[str, int, int, int]] = []
     try:
         for _ in range(passes):
-            alloc = QPAllocator(robot)
+            alloc = QPAllocator(robot, dual_max_iter=dual_max_iter)
             paths = []
             for i, (stance, jac, v, u_hat, normals) in enumerate(log):
                 d = types.SimpleNamespace(stance=stance, v=v, foot_jacobians=jac)
@@ -129,13 +134,27 @@ def main() -> None:
     p.add_argument("--robot", default="crocodile-published")
     p.add_argument("--true-states", action="store_true", help="the ControlStep replay's inputs")
     p.add_argument("--passes", type=int, default=5)
+    p.add_argument(
+        "--compare-proxsuite",
+        action="store_true",
+        help="also replay with the dual method off (ProxSuite alone), in the same run",
+    )
     args = p.parse_args()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalInertiaWarning)
         robot = robots.load(args.robot)
     log = record(robot, args.true_states)
-    t, paths = replay(robot, log, args.passes)
-    t, paths = t[WARMUP:], paths[WARMUP:]
+    for dual_max_iter in (60, 0) if args.compare_proxsuite else (60,):
+        if args.compare_proxsuite:
+            print(
+                "dual active-set method" if dual_max_iter else "ProxSuite alone (dual_max_iter=0)"
+            )
+        t, paths = replay(robot, log, args.passes, dual_max_iter)
+        report(t[WARMUP:], paths[WARMUP:])
+
+
+def report(t: np.ndarray, paths: list[tuple[str, int, int, int]]) -> None:
+    """Print the summary and the table by path."""
     print(
         f"{len(t)} steps: mean {t.mean():.1f} µs, median {np.median(t):.1f}, "
         f"p99 {np.percentile(t, 99):.1f}, 20th slowest {np.sort(t)[-20]:.1f}, max {t.max():.1f}"
