@@ -110,6 +110,7 @@ class DualProblem:
         self.G = np.zeros((n_in, n_in))
         self.Cu0 = np.zeros(n_in)
         self._Ui = np.eye(n)  # relaxed: U⁻¹ of the Cholesky factor, H = UᵀU
+        self._GS: np.ndarray | None = None  # G's rows stacked as D's, built when first needed
         self._Bt = np.zeros((n, 0))  # hard: B̂ᵀ and û, for the final test of B̂u = û
         self._u_hat = np.zeros(0)
         self._Y = np.zeros((n, n_in))  # relaxed: (C U⁻¹)ᵀ; hard: P Cᵀ
@@ -126,6 +127,10 @@ class DualProblem:
         fin = lo > _NEG_INF
         self._D = np.vstack([C, -C[fin]])
         self._e = np.concatenate([hi, -lo[fin]])
+        # Stacked row k: row k of C at its upper bound (k < n_in), else row _lower_rows[k − n_in]
+        # at its lower bound.
+        self._lower_rows: list[int] = np.flatnonzero(fin).tolist()
+        self._stack = np.concatenate([np.arange(C.shape[0]), np.flatnonzero(fin)])
         finite = np.abs(np.concatenate([hi, lo[fin]]))
         self._tol = _ROUND * (1.0 + float(finite.max(initial=0.0)))
 
@@ -151,6 +156,7 @@ class DualProblem:
         self.u0 = -Ui.dot(w)
         self.G = CUi.dot(CUi.T)
         self.Cu0 = -CUi.dot(w)
+        self._GS = None
         return True
 
     def set_hard(self, w: np.ndarray, Bt: np.ndarray, u_hat: np.ndarray) -> bool:
@@ -183,6 +189,7 @@ class DualProblem:
         self.u0 = WiBt.dot(y)
         self.G = self.C.dot(PCt)
         self.Cu0 = self.C.dot(self.u0)
+        self._GS = None
         return True
 
     def solve(self, start: ActiveSet | None = None, max_iter: int = 60) -> DualResult:
@@ -196,7 +203,7 @@ class DualProblem:
         Returns:
             The result; see :class:`DualOutcome`.
         """
-        G, lo, hi = self.G, self.lower, self.upper
+        G = self.G
         rows: list[int] = []
         sides: list[float] = []  # +1: at the upper bound, −1: at the lower bound
         lam: list[float] = []  # oriented multipliers (z times the side), ≥ 0
@@ -224,38 +231,40 @@ class DualProblem:
         tol = self._tol
         # The start's own point, solved exactly: in a control loop most steps end here.
         u, Du = self._point(rows, z)
-        if not float((Du - self._e).max()) <= tol:
-            Cu = Du[: self.Cu0.shape[0]].copy()
-        elif self._meets_equality(u):
-            return self._optimal(u, Du, rows, sides, z, iterations, kept)
-        else:
+        V = Du - self._e  # stacked violations: C u − c_u, then l − C u of the bounded rows
+        if not float(V.max()) > tol:
+            if self._meets_equality(u):
+                return self._optimal(u, Du, rows, sides, z, iterations, kept)
             return _unfinished(iterations)
+        # Columns of G signed as the stacked rows: a step changes V by −t s_q GS(G_q − G_A y).
+        n_in = self.Cu0.shape[0]
+        GS = self._GS
+        if GS is None:
+            GS = self._GS = G.take(self._stack, 0)
+            GS[n_in:] *= -1.0
         while iterations < max_iter:
-            over = Cu - hi
-            under = lo - Cu
-            qo = int(over.argmax())
-            qu = int(under.argmax())
-            vo, vu = float(over[qo]), float(under[qu])
-            q, vq, sq = (qo, vo, 1.0) if vo >= vu else (qu, vu, -1.0)
+            k = int(V.argmax())
+            vq = float(V[k])
+            q, sq = (k, 1.0) if k < n_in else (self._lower_rows[k - n_in], -1.0)
             if not vq > tol or q in rows:  # done (an active row off its bound: rounding)
                 return self._finish(rows, sides, iterations, kept)
             kept = None
             lq = 0.0
-            Gq = G[:, q]
-            gqq = float(Gq[q])
+            GSq = GS[:, q]
+            gqq = float(G[q, q])
             while True:
                 iterations += 1
                 if rows:
-                    GA = G.take(rows, 1)
-                    _, y, info = _dposv(GA.take(rows, 0), GA[q], lower=0)
+                    GSA = GS.take(rows, 1)
+                    _, y, info = _dposv(GSA.take(rows, 0), GSA[q], lower=0)
                     if info != 0:
                         return _unfinished(iterations)
-                    d = Gq - GA.dot(y)
+                    dS = GSq - GSA.dot(y)
                     r = [yi * si * sq for yi, si in zip(y.tolist(), sides, strict=True)]
                 else:
-                    d = Gq
+                    dS = GSq
                     r = []
-                dq = float(d[q])
+                dq = float(dS[q])  # the Schur complement of G_AA in G (row q is unsigned)
                 t2 = vq / dq if dq > _DEPENDENT * gqq else math.inf
                 t1, j = math.inf, -1
                 for i, ri in enumerate(r):
@@ -267,7 +276,7 @@ class DualProblem:
                 if r:
                     lam = [li - t * ri for li, ri in zip(lam, r, strict=True)]
                 lq += t
-                Cu -= d * (t * sq)
+                V -= dS * (t * sq)
                 vq -= t * dq
                 if t2 <= t1:
                     rows.append(q)
