@@ -184,18 +184,27 @@ def test_cone_rejects_bad_parameters():
 
 
 # ----------------------------------------------------------------------------- QP
-def test_qp_equals_closed_form_when_limits_inactive(croc):
+def test_qp_equals_closed_form_when_limits_inactive(croc, monkeypatch):
     d = standing(croc, 0.01, 0.01)
     rng = np.random.default_rng(3)
     u_hat = d.gravity + rng.normal(0, 2, 8)
     ref = WeightedPseudoInverse(croc).allocate(d, u_hat)
-    # The closed form; the dual active-set method (no row violated: no iteration); ProxSuite.
+    # The closed form; the dual active-set method (DAQP); ProxSuite.
+    calls: list[int] = []
+    solve = qp_problem.ProxSuiteWorkspace.solve
+
+    def counting(self, *args, **kwargs):
+        calls.append(self.n_eq)
+        return solve(self, *args, **kwargs)
+
+    monkeypatch.setattr(qp_problem.ProxSuiteWorkspace, "solve", counting)
     for shortcut, dual_max_iter in ((True, 60), (False, 60), (False, 0)):
+        calls.clear()
         qp = QPAllocator(croc, eps_abs=1e-10, shortcut=shortcut, dual_max_iter=dual_max_iter)
         a = qp.allocate(d, u_hat)
         assert a.status is AllocationStatus.SOLVED
         np.testing.assert_allclose(a.u, ref.u, atol=1e-8)
-        assert (a.iterations > 0) == (dual_max_iter == 0)  # ProxSuite iterates
+        assert bool(calls) == (dual_max_iter == 0)  # ProxSuite runs only with the dual method off
 
 
 def _clarabel_reference(B, w, u_hat, C, lo, hi):

@@ -256,7 +256,7 @@ def test_pulling_demands_end_at_the_vertex_guess_without_proxsuite(croc, monkeyp
         out = alloc.allocate(d, u_hat)
         assert out.status is AllocationStatus.RELAXED
         assert not calls
-        n_vertex += i > 0 and out.iterations == 0
+        n_vertex += i > 0 and out.iterations <= 1  # at once: DAQP counts the checking step
         _, z = _clarabel(
             np.diag(np.concatenate([np.ones(m), RHO * np.ones(B.shape[0])])),
             np.zeros(m + B.shape[0]),

@@ -1,9 +1,10 @@
-"""The dual active-set method (Goldfarb–Idnani) against solvers that share no code with it.
+"""The allocation's dual active-set solves (DAQP) against solvers that share no code with it.
 
 Random strictly convex QPs of the allocation's two forms — the relaxed one (a dense positive
 definite H, inequalities only) and the hard one (diagonal W, equality rows B u = û) — are solved
-by :class:`vffasa.allocation.dual_active_set.DualProblem` and by Clarabel (interior point,
-through qpsolvers); each hard instance's feasibility is decided by HiGHS (an LP).
+through :class:`vffasa.allocation.dual_active_set.DualProblem` (its warm starts, its reading of
+DAQP's multipliers and exit flags, its acceptance test) and by Clarabel (interior point, through
+qpsolvers); each hard instance's feasibility is decided by HiGHS (an LP).
 """
 
 from __future__ import annotations
@@ -95,7 +96,7 @@ def test_relaxed_problems_match_clarabel_from_cold_and_from_any_start(seed: int)
         assert res.active.same_as(true_set)
         # Stationarity with the returned multipliers: H u + g + Cᵀ z = 0.
         np.testing.assert_allclose(H @ res.u + g + C.T @ res.z, 0.0, atol=1e-8)
-    assert dual.solve(true_set).iterations == 0  # the true set is the answer at once
+    assert dual.solve(true_set).iterations <= 1  # at once (DAQP counts the step that checks it)
 
 
 @pytest.mark.parametrize("seed", range(30))
@@ -121,7 +122,7 @@ def test_hard_problems_agree_with_highs_on_feasibility_and_clarabel_on_the_optim
     nu, *_ = np.linalg.lstsq(B.T, r, rcond=None)
     np.testing.assert_allclose(B.T @ nu, r, atol=1e-7)
     warm = dual.solve(true_set)
-    assert warm.outcome is DualOutcome.OPTIMAL and warm.iterations == 0
+    assert warm.outcome is DualOutcome.OPTIMAL and warm.iterations <= 1
 
 
 def test_both_feasibility_verdicts_occur_in_the_hard_sample() -> None:
@@ -149,13 +150,15 @@ def test_iteration_cap_ends_unfinished_and_a_repeated_row_does_not_break_it() ->
     np.testing.assert_allclose(res.u, full.u, atol=1e-8)
 
 
-def test_rank_deficient_mapping_and_indefinite_hessian_are_refused() -> None:
+def test_inconsistent_equalities_and_an_indefinite_hessian_never_end_optimal() -> None:
     w, B, u_hat, C, lower, upper = _hard(0, 0.3)
     dual = DualProblem(C, lower, upper)
-    B_bad = np.vstack([B[:-1], B[0]])  # two equal rows: B W⁻¹ Bᵀ singular
-    assert not dual.set_hard(w, B_bad.T, u_hat)
+    B_bad = np.vstack([B[:-1], B[0]])  # B's first row twice, with a different right-hand side
+    dual.set_hard(w, B_bad.T, u_hat)
+    assert dual.solve().outcome is not DualOutcome.OPTIMAL
     H, g, *_ = _relaxed(0)
-    assert not dual.set_relaxed(H - 100.0 * np.eye(N), g)
+    dual.set_relaxed(H - 100.0 * np.eye(N), g)
+    assert dual.solve().outcome is DualOutcome.UNFINISHED
 
 
 def test_rows_changed_in_place_are_taken_by_set_rows() -> None:

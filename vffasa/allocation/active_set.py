@@ -19,8 +19,8 @@ and does not test complementarity): the rows of ProxSuite's answer at a bound ar
 
 The checks are strict (primal rows within their bounds up to rounding, multipliers of the right
 sign up to rounding), so an accepted answer satisfies every limit of the problem; a rejected guess
-costs one small solve. The allocator's own solver, the dual active-set method
-(:mod:`vffasa.allocation.dual_active_set`), keeps its active sets as :class:`ActiveSet` too.
+costs one small solve. The allocator's solver (DAQP, :mod:`vffasa.allocation.dual_active_set`)
+reports its active sets as :class:`ActiveSet` too.
 """
 
 from __future__ import annotations

@@ -13,10 +13,10 @@ Solution strategy per step, every branch bounded in time:
 1. The weighted pseudoinverse (eq. 37) is the optimum of the equality-constrained problem. When it
    satisfies every inequality it is also the optimum of eq. (31) (the KKT conditions hold with zero
    inequality multipliers), so it is returned exactly (``shortcut``).
-2. Otherwise the hard problem (eq. 31) is solved by the dual active-set method of Goldfarb and
-   Idnani (:mod:`vffasa.allocation.dual_active_set`), started from the last step's active set:
-   its answer is the exact optimum, proven by the KKT conditions, or a proof that no input meets
-   B̂ u = û inside the limits (status SOLVED, or on to 3).
+2. Otherwise the hard problem (eq. 31) is solved by DAQP, a dual active-set solver
+   (:mod:`vffasa.allocation.dual_active_set`), warm-started from the last step's active set:
+   its answer is the KKT point of its active set, every limit met, or a proof that no input
+   meets B̂ u = û inside the limits (status SOLVED, or on to 3).
 3. An infeasible demand (a push beyond friction, a demand needing a pulling foot, too few feet)
    gets the relaxed problem: a slack s enters the equality, B̂ u − s = û, with cost ½ ρ sᵀ s
    (ρ ≫ W_n), and is eliminated (cost ½ uᵀWu + ½ ρ |B̂ u − û|², inequalities only, so the
@@ -28,9 +28,9 @@ Solution strategy per step, every branch bounded in time:
    every limit whose B̂ u comes closest to û in the least-squares sense, status RELAXED, with the
    residual B̂ u − û. A feasible problem never gets the slack.
 4. ProxSuite (dense backend, one workspace per stance set and problem, updated in place and
-   warm-started) solves a problem only when the dual method cannot finish (its iteration cap
-   ``dual_max_iter``, or a KKT system too ill-conditioned to trust); every answer it returns is
-   made exact on its own active set (:meth:`polish
+   warm-started) solves a problem only when DAQP cannot finish (its iteration cap
+   ``dual_max_iter``, cycling, or an answer that fails the acceptance test); every answer it
+   returns is made exact on its own active set (:meth:`polish
    <vffasa.allocation.qp_problem.StanceProblem.polish>`: ProxSuite stops on its primal and dual
    residuals and does not test complementarity, so a warm-started solve can stop short of the
    optimum — measured once, 0.17 N off on a DC-PD run — and is solved again from cold when no
@@ -44,16 +44,16 @@ Infeasible demands come in runs. Right after a relaxed step the last unmet deman
 Farkas certificate (``certifies_infeasible``: the limits' support function in that direction is
 below the demand) before anything else: a demand it proves out of reach skips the closed form and
 the hard problem. Later in an infeasible run the relaxed problem goes first and its own unmet
-demand is the certificate, because the dual method proves an infeasibility only after several
+demand is the certificate, because DAQP proves an infeasibility only after several
 iterations (one per row it adds).
 
 Paper run (VF-FASA + QP, low noise, seed 0, the paper's model ``crocodile``; 2000 steps): the
-closed form ends 1,619 steps and the dual method the other 381: it solves 24 hard problems (61
-iterations in all), proves 11 demands infeasible (68 iterations) and solves 365 relaxed problems
-(575 iterations, none for most of them; 8 of these on steps that then end SOLVED), for 357
-RELAXED steps. ProxSuite runs on none of them — nor on the DC-PD, MF-PD, VF-MPC, fault-leg and
-crawl runs. (Before the dual method, ProxSuite ran on 87 of the paper run's steps, at 100-400 µs
-each on a shared 2-core Xeon.)
+closed form ends 1,619 steps and DAQP the other 381 (24 hard problems solved, 11 demands proven
+infeasible, 365 relaxed problems, 8 of these on steps that then end SOLVED), for 357 RELAXED
+steps. ProxSuite runs on none of them — nor on the DC-PD, MF-PD, VF-MPC, fault-leg and crawl
+runs. On the paper run's logged inputs (``benchmarks/qp_tail_paths.py --compare-proxsuite``,
+thread CPU, best of 5 passes, one run on a shared 2-core Xeon) the allocation takes 21 µs mean,
+93 µs p99 and 162 µs at most; with ProxSuite in DAQP's place 47, 408 and 1154 µs.
 
 ProxSuite's own closest-feasible mode (``primal_infeasibility_solving``) is not used for step 3:
 on the 357 infeasible steps of the paper run it returned status PRIMAL_INFEASIBLE on 354, and on
@@ -115,8 +115,8 @@ class QPAllocator(Allocator):
         shortcut: Return the closed form when it already satisfies every limit (exact; see the
             module docstring). False hands every problem to the solvers.
         rcond: Rank threshold of the closed form (see :class:`WeightedPseudoInverse`).
-        dual_max_iter: Most rows the dual active-set method adds or drops on one problem before
-            ProxSuite takes over (0: ProxSuite solves every problem the closed form does not).
+        dual_max_iter: DAQP's iteration cap on one problem, beyond which ProxSuite takes over (0:
+            DAQP off, ProxSuite solves every problem the closed form does not).
 
     Raises:
         AllocationError: A limit that is not finite, f_min < 0, f_min > f_max, τ_max ≤ 0, a bad
@@ -266,7 +266,7 @@ class QPAllocator(Allocator):
             # In an infeasible run (a relaxed step not long ago) the relaxed problem goes first,
             # usually solved at once from its last active set, and its unmet demand is tried as
             # a certificate: a demand it proves out of reach skips the hard problem, whose
-            # infeasibility the dual method would prove only after several iterations.
+            # infeasibility DAQP would prove only after several iterations.
             xr, Cur, iterations, status_r = self._relaxed(p, Bt, u_hat)
             certified = xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - Bt.T.dot(xr))
         if not certified:
@@ -377,7 +377,7 @@ class QPAllocator(Allocator):
         """The hard problem on the relaxed answer's active set, after an unproven ProxSuite verdict.
 
         Called when ProxSuite called the hard problem infeasible. Its infeasibility test misfires
-        near the boundary (on the fault-leg run, with the dual method off, warm-started solves
+        near the boundary (on the fault-leg run, with DAQP off, warm-started solves
         called infeasible demands that HiGHS finds feasible); a demand just inside the limits
         shares the relaxed optimum's active set.
 

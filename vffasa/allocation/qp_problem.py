@@ -2,7 +2,7 @@
 
 :class:`vffasa.allocation.QPAllocator` (eq. 31) keeps one :class:`StanceProblem` per stance set:
 the friction-cone and limit rows of its feet, the Farkas certificate of an unreachable demand,
-the last active set of each problem (where the next step's dual active-set method starts,
+the last active set of each problem (where the next step's DAQP solve starts,
 :mod:`vffasa.allocation.dual_active_set`), the vertex guess of a demand far out of reach, and one
 :class:`ProxSuiteWorkspace` per problem it may hand to ProxSuite (hard, relaxed), updated in place
 and warm-started. The solution strategy is in :mod:`vffasa.allocation.qp`.
@@ -181,7 +181,7 @@ class StanceProblem:
         self.guesses_relaxed: list[ActiveSet] = []
         self._names: dict[bytes, tuple[str, ...]] = {}
         # The latest exact relaxed answer and its multipliers: a ProxSuite solve of the relaxed
-        # problem (when the dual method cannot finish) starts from it.
+        # problem (when DAQP cannot finish) starts from it.
         self.relaxed_start: tuple[np.ndarray, np.ndarray] | None = None
         self.hard = ProxSuiteWorkspace(m, nv, n_in, owner, diagonal=True)
         self.relaxed = ProxSuiteWorkspace(m, 0, n_in, owner, diagonal=False)
