@@ -46,6 +46,7 @@ from vffasa.errors import ScenarioError, UnknownNameError
 from vffasa.paper import MU
 from vffasa.robot import Robot
 from vffasa.sim.gait import CrawlParams, CrawlPlan
+from vffasa.sim.scenario_reference import ScenarioReference, smoothstep
 from vffasa.sim.terrain import Terrain, make_terrain
 
 __all__ = [
@@ -66,15 +67,6 @@ NOMINAL_MASS = 20.6
 #: The crocodile's standing height over half its lateral foot spread (0.2 m / 0.2204 m).
 NOMINAL_ASPECT = 0.2 / ((0.219 + 0.2218) / 2)
 GRAVITY = 9.81
-
-
-def _smoothstep(s: float) -> tuple[float, float, float]:
-    """C¹ ramp 3s² − 2s³ on [0, 1] and its first two derivatives with respect to s."""
-    if s <= 0.0:
-        return 0.0, 0.0, 0.0
-    if s >= 1.0:
-        return 1.0, 0.0, 0.0
-    return 3 * s * s - 2 * s**3, 6 * s - 6 * s * s, 6 - 12 * s
 
 
 @dataclass(frozen=True)
@@ -215,7 +207,9 @@ class Scenario:
         Where the reference is constant — no sine in its window, each shift not started or
         done, the same height steps passed (most of a run: standing, pushes) — it is computed
         once per such segment and the same :class:`Reference` returned, its arrays read-only;
-        elsewhere every call returns fresh arrays.
+        elsewhere every call returns fresh arrays. Without a gait it is a
+        :class:`vffasa.sim.scenario_reference.ScenarioReference`, which also gives the reference
+        at every step of a run at once (:meth:`~ScenarioReference.timeline`).
         """
         if self.gait is not None:
             return self.gait.reference
@@ -238,71 +232,7 @@ class Scenario:
             # (amp w) cos and ((-amp) w w) sin are what reference() evaluates, left to right.
             sines.append((sine.start, sine.end, w, amp, amp * w, -amp * w * w))
 
-        def steps_and_shifts(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            """q, v, a of the height steps and shifts at t (fresh arrays), before any sine."""
-            q = q0.copy()
-            v = np.zeros(n)
-            a = np.zeros(n)
-            for time, height in heights:
-                if t >= time:
-                    q[5] = height
-            for start, ramp, off in shifts:
-                s, ds, dds = _smoothstep((t - start) / ramp if ramp > 0 else 1.0)
-                q[3:6] += s * off
-                if ramp > 0:
-                    v[3:6] += ds / ramp * off
-                    a[3:6] += dds / ramp**2 * off
-            return q, v, a
-
-        segments: dict[tuple[bool, ...], Reference] = {}
-
-        def reference(t: float) -> Reference:
-            # The segment: which height steps have passed and where each shift's ramp is (not
-            # started or done: _smoothstep's 0 and 1, zero rates). A shift under way: afresh.
-            key: list[bool] = [t >= time for time, _ in heights]
-            for start, ramp, _ in shifts:
-                if ramp > 0:
-                    u = (t - start) / ramp
-                    if 0.0 < u < 1.0:
-                        q, v, a = steps_and_shifts(t)
-                        for start_, end, w, amp, amp_w, amp_ww in sines:
-                            if start_ <= t <= end:
-                                ph = w * (t - start_)
-                                sin_ph = math.sin(ph)
-                                q += amp * sin_ph
-                                v += amp_w * math.cos(ph)
-                                a += amp_ww * sin_ph
-                        return Reference.from_euler_rates(q, v, a)
-                    key.append(u >= 1.0)
-            frozen = tuple(key)
-            ref = segments.get(frozen)
-            if ref is None:
-                ref = Reference.from_euler_rates(*steps_and_shifts(t))
-                for x in (ref.q_d, ref.v_d, ref.a_d):
-                    x.flags.writeable = False
-                segments[frozen] = ref
-            # Sines on a constant segment: its q plus each sine; its rates are zero, so v and a
-            # are the sines' alone (0 + x is x).
-            q_s: np.ndarray | None = None
-            for start, end, w, amp, amp_w, amp_ww in sines:
-                if start <= t <= end:
-                    ph = w * (t - start)
-                    sin_ph = math.sin(ph)
-                    if q_s is None:
-                        q_s, v_s, a_s = (
-                            ref.q_d + amp * sin_ph,
-                            amp_w * math.cos(ph),
-                            amp_ww * sin_ph,
-                        )
-                    else:
-                        q_s += amp * sin_ph
-                        v_s += amp_w * math.cos(ph)
-                        a_s += amp_ww * sin_ph
-            if q_s is None:
-                return ref
-            return Reference.from_euler_rates(q_s, v_s, a_s)
-
-        return reference
+        return ScenarioReference(q0, heights, shifts, sines)
 
     def _amplitude(self, sine: SineTracking, n: int) -> np.ndarray:
         base = np.asarray(sine.amplitude[:6], dtype=float).copy()
@@ -327,7 +257,7 @@ class Scenario:
         """The allocation weight of each ramped target at ``t`` (targets not ramped: absent)."""
         out: dict[str, float] = {} if self.gait is None else self.gait.weights_at(t)
         for w in self.of(WeightRamp):
-            s, _, _ = _smoothstep((t - w.start) / w.ramp if w.ramp > 0 else 1.0)
+            s, _, _ = smoothstep((t - w.start) / w.ramp if w.ramp > 0 else 1.0)
             out[w.target] = 1.0 + s * (w.value - 1.0)
         return out
 

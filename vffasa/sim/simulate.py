@@ -55,6 +55,7 @@ from vffasa.sim.noise import NoiseModel, VelocitySource
 from vffasa.sim.plant import ExternalForce, RigidPlant
 from vffasa.sim.realtime import paused_gc
 from vffasa.sim.recorder import STATUS_CODES, RunRecorder, run_metadata
+from vffasa.sim.scenario_reference import reference_timeline
 from vffasa.sim.scenarios import Scenario
 from vffasa.sim.schedules import PushSchedule, WeightSchedule
 from vffasa.sim.sensors import Sensors
@@ -126,6 +127,7 @@ def simulate(
     reference, pushes = scenario.reference_function(robot), PushSchedule(scenario, plant_robot)
     weights = WeightSchedule(allocator.weights, scenario)
     fork_at = -1 if branch is None else branch.start(scenario, robot, plant_robot, weights.base)
+    refs, first = reference_timeline(reference, dt, 0, _until(fork_at, n_steps)), 0
     nv, feet, nj = robot.nv, robot.foot_names, robot.n_torso
     command = (np.zeros(nv), np.zeros(6 + nj), np.zeros((len(feet), 3)), np.zeros(nj))
     actuated = command[2], command[3]
@@ -134,12 +136,13 @@ def simulate(
         for k in range(n_steps):
             if k == fork_at and branch is not None:  # the continuations' futures start here
                 scenario, (reference, pushes, weights), fork_at = branch.fork(k, allocator.weights)
+                refs, first = reference_timeline(reference, dt, k, _until(fork_at, n_steps)), k
             t = k * dt
             q, v = plant.q, plant.v
             if not (math.isfinite(sum(q.tolist())) and math.isfinite(sum(v.tolist()))):
                 end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
                 break
-            ref = reference(t)
+            ref = refs[k - first]  # the scenario's reference at t, evaluated for the run at once
             schedule.update(plant, t)
             w = weights.at(t)
             if k % period == 0:
@@ -260,6 +263,11 @@ class _DisturbanceLog:
             a["d_model"][k] = truth.model_error(q, v, v_next, dt)
             if generalized is not None:
                 a["d_actuation"][k] = truth.actuation(q, generalized, self.delivered)
+
+
+def _until(fork_at: int, n_steps: int) -> int:
+    """One past the last step a reference is read for before the next branch tick (−1: none)."""
+    return n_steps if fork_at < 0 else min(fork_at, n_steps)
 
 
 def _velocity_source(velocity: VelocitySource | str) -> VelocitySource:
