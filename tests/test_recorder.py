@@ -1,12 +1,13 @@
 """Run recorder: the logged paper-order state and weights, read mid-run and at the end."""
 
 import numpy as np
+import pinocchio as pin
 from conftest import random_state
 
 from vffasa.allocation.base import Weights
 from vffasa.controllers.base import Reference
 from vffasa.sim.plant import PlantStep
-from vffasa.sim.recorder import RunRecorder
+from vffasa.sim.recorder import RunRecorder, base_rotations
 from vffasa.state import base_rotation, paper_configuration, paper_from_pinocchio
 
 
@@ -33,9 +34,9 @@ def test_logged_state_and_weights_match_the_state_module(croc):
         q, v = random_state(croc, rng)
         states.append((q, v))
         in_force.append(w)
-        R = recorder.record(k, k * 0.002, q, v, Reference.hold(np.zeros(n)), command, applied,
-                            _Feet(n_feet), w)  # fmt: skip
-        np.testing.assert_array_equal(R, base_rotation(q))
+        up = recorder.record(k, k * 0.002, q, v, Reference.hold(np.zeros(n)), command, applied,
+                             _Feet(n_feet), w)  # fmt: skip
+        assert up == pin.Quaternion(q[3:7]).toRotationMatrix()[2, 2]  # the fall check's input
         if k == 20:
             mid = recorder.run()  # what a live observer reads mid-run
     assert mid is not None and mid.arrays["x"].shape[0] == 21
@@ -49,3 +50,15 @@ def test_logged_state_and_weights_match_the_state_module(croc):
             w = in_force[k]
             expected = [w.feet[f][2] for f in croc.foot_names] + list(w.torso)
             np.testing.assert_array_equal(log.arrays["weights"][k], expected, label)
+
+
+def test_base_rotations_are_eigens_bit_for_bit():
+    """The log's rotations, all rows at once, are Pinocchio's (Eigen's) conversion per row."""
+    rng = np.random.default_rng(11)
+    quats = rng.normal(size=(500, 4))
+    quats /= np.linalg.norm(quats, axis=1)[:, None]
+    quats[0] = [0.0, 0.0, 0.0, 1.0]
+    R = base_rotations(quats)
+    assert R.flags.c_contiguous
+    for quat, got in zip(quats, R, strict=True):
+        assert got.tobytes() == pin.Quaternion(quat).toRotationMatrix().tobytes()

@@ -34,9 +34,16 @@ class FallDetector:
         self._cos_fall = math.cos(FALL_TILT)
         self.stood = False
 
-    def check(self, q: np.ndarray, rotation: np.ndarray, t: float) -> str:
-        """An empty string while standing; otherwise why the robot fell at ``t`` [s]."""
-        if rotation[2, 2] < self._cos_fall:
+    def check(self, q: np.ndarray, up: float, t: float) -> str:
+        """An empty string while standing; otherwise why the robot fell at ``t`` [s].
+
+        Args:
+            q: The true configuration (the base position, for the height).
+            up: ^wR_b[2, 2], the z component of the base's up axis in {w} (the cosine of its
+                tilt; :meth:`vffasa.sim.recorder.RunRecorder.record` returns it).
+            t: Time [s].
+        """
+        if up < self._cos_fall:
             return f"base tilted beyond 45° at t = {t:.3f} s"
         height = q[2] if self.terrain is None else q[2] - self.terrain.height(q[0], q[1])
         if height > self.stand_height:

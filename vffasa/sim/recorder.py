@@ -2,9 +2,10 @@
 
 :class:`RunRecorder` preallocates the arrays of a :class:`vffasa.sim.log.Run` for the whole run
 and fills one row per plant step; :meth:`RunRecorder.run` returns the log cut to the steps done.
-Columns that only copy another logged signal (the base position and torso angles of ``x``, the
-torso rates of ``xd``) and the weights between their changes are filled for many rows at once
-when the log is read (:meth:`RunRecorder.run`): read the log there, not ``arrays`` mid-run.
+Columns that only copy or map another logged signal (``x`` and ``xd``: the base attitude and
+world rates from q and v, the base position, torso angles and rates) and the weights between
+their changes are filled for many rows at once when the log is read (:meth:`RunRecorder.run`):
+read the log there, not ``arrays`` mid-run.
 The arrays are those :class:`vffasa.sim.log.Run` documents (true state, reference, û, commanded
 and applied foot forces and torques, allocation status, slip, stance, foot points, weights, step
 times; ``com`` when asked for).
@@ -27,7 +28,7 @@ from vffasa.sim.plant import PlantStep
 from vffasa.sim.scenarios import Scenario
 from vffasa.state import state_names
 
-__all__ = ["STATUS_CODES", "RunRecorder", "run_metadata"]
+__all__ = ["STATUS_CODES", "RunRecorder", "base_rotations", "run_metadata"]
 
 #: Allocation status ↔ the integer code stored in logs (-1: no control tick at that sample).
 STATUS_CODES: tuple[str, ...] = tuple(s.value for s in AllocationStatus)
@@ -101,7 +102,7 @@ class RunRecorder:
         self._rows = tuple(
             a[name]
             for name in (
-                "t", "q", "v", "x", "xd", "x_ref", "xd_ref", "u_hat", "u_hat_paper",
+                "t", "q", "v", "x_ref", "xd_ref", "u_hat", "u_hat_paper",
                 "forces_cmd", "torques_cmd", "forces", "torques", "slip", "stance", "anchors",
             )
         )  # fmt: skip
@@ -123,12 +124,12 @@ class RunRecorder:
         applied: PlantStep,
         plant: FootState,
         weights: Weights,
-    ) -> np.ndarray:
-        """Log plant step ``k`` and return the base rotation ^wR_b at q (for the fall check).
+    ) -> float:
+        """Log plant step ``k``; return the base's up-axis z component ^wR_b[2, 2] (fall check).
 
-        The columns of ``x``, ``xd`` that copy q, v (base position, torso angles and rates) and
-        the weights between their changes are filled for many steps at once when the log is
-        read (:meth:`run`): the same values, fewer calls a step.
+        The columns of ``x``, ``xd`` that map q, v (base attitude and world rates, position,
+        torso angles and rates) and the weights between their changes are filled for many steps
+        at once when the log is read (:meth:`run`): the same values, fewer calls a step.
 
         Args:
             k: Plant step index.
@@ -141,18 +142,11 @@ class RunRecorder:
             plant: The plant after the step (its stance set and foot points are logged).
             weights: The allocation weights in force.
         """
-        (t_, q_, v_, x, xd, x_ref, xd_ref, u_hat, u_paper, f_cmd, tq_cmd, forces, torques, slip,
-         stance, anchors) = self._rows  # fmt: skip
-        # ^wR_b from the unit quaternion: Eigen's conversion, the same products as
-        # vffasa.state.base_rotation (bit for bit), in one call.
-        R = pin.Quaternion(q[3:7]).toRotationMatrix()
+        (t_, q_, v_, x_ref, xd_ref, u_hat, u_paper, f_cmd, tq_cmd, forces, torques, slip, stance,
+         anchors) = self._rows  # fmt: skip
         t_[k] = t
         q_[k] = q
         v_[k] = v
-        x[k, 0:3] = pin.rpy.matrixToRpy(R)  # ZYX Euler angles (vffasa.state.paper_configuration)
-        row = xd[k]  # [R ω, R v] (vffasa.state.paper_from_pinocchio)
-        row[0:3] = R @ v[3:6]
-        row[3:6] = R @ v[0:3]
         x_ref[k] = reference.q_d
         xd_ref[k] = reference.v_d
         u_hat[k], u_paper[k], f_cmd[k], tq_cmd[k] = command
@@ -171,7 +165,9 @@ class RunRecorder:
             self._weights_row, self._weights_of = row, weights
             self._weights_since.append((k, row))
         self.steps = k + 1
-        return R
+        # ^wR_b[2, 2] of the unit quaternion as Eigen's toRotationMatrix forms it (bit for bit)
+        qx, qy = q[3:5].tolist()
+        return 1.0 - (2.0 * qx * qx + 2.0 * qy * qy)
 
     def _settle(self) -> None:
         """Fill the copied columns of the steps recorded since the last call."""
@@ -180,6 +176,14 @@ class RunRecorder:
             return
         a = self.arrays
         q, v = a["q"][start:end], a["v"][start:end]
+        R = base_rotations(q[:, 3:7])
+        # ZYX Euler angles (vffasa.state.paper_configuration), Pinocchio's, row by row
+        a["x"][start:end, 0:3] = [pin.rpy.matrixToRpy(r) for r in R]
+        # [R ω, R v] (vffasa.state.paper_from_pinocchio): the stacked product takes the same
+        # BLAS kernel as one 3 x 3 product a step (bit for bit)
+        for rows, cols in ((slice(0, 3), slice(3, 6)), (slice(3, 6), slice(0, 3))):
+            vectors = np.ascontiguousarray(v[:, cols])[:, :, None]  # as a step's v[3:6], v[0:3]
+            a["xd"][start:end, rows] = np.matmul(R, vectors)[:, :, 0]
         a["x"][start:end, 3:6] = q[:, 0:3]
         a["x"][start:end, 6:] = q[:, 7:]
         a["xd"][start:end, 6:] = v[:, 6:]
@@ -195,6 +199,24 @@ class RunRecorder:
         """The log of the steps recorded so far (views of the preallocated arrays)."""
         self._settle()
         return Run({name: arr[: self.steps] for name, arr in self.arrays.items()}, metadata or {})
+
+
+def base_rotations(quaternions: np.ndarray) -> np.ndarray:
+    """^wR_b (m, 3, 3) of unit quaternions (m, 4) ``(x, y, z, w)``, C-ordered.
+
+    Eigen's ``Quaternion::toRotationMatrix`` (what ``pin.Quaternion(q).toRotationMatrix()``
+    runs) term for term, on every row at once: the same values bit for bit.
+    """
+    x, y, z, w = (quaternions[:, i] for i in range(4))
+    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
+    twx, twy, twz = tx * w, ty * w, tz * w
+    txx, txy, txz = tx * x, ty * x, tz * x
+    tyy, tyz, tzz = ty * y, tz * y, tz * z
+    R = np.empty((quaternions.shape[0], 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = 1.0 - (tyy + tzz), txy - twz, txz + twy
+    R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = txy + twz, 1.0 - (txx + tzz), tyz - twx
+    R[:, 2, 0], R[:, 2, 1], R[:, 2, 2] = txz - twy, tyz + twx, 1.0 - (txx + tyy)
+    return R
 
 
 def run_metadata(

@@ -159,8 +159,8 @@ def simulate(
             external = pushes.at(t)
             applied = plant.step(actuated[0], actuated[1], external)
             disturbance.record(k, q, v, plant.v, external, applied.generalized, dt)
-            R = recorder.record(k, t, q, v, ref, command, applied, plant, w)
-            message = falls.check(q, R, t)
+            up = recorder.record(k, t, q, v, ref, command, applied, plant, w)
+            message = falls.check(q, up, t)
             if message:
                 end_status = "fell"
                 break
