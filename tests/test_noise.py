@@ -46,6 +46,43 @@ def test_sensors_tick_equals_the_per_signal_draws(croc):
         np.testing.assert_array_equal(t_m, t)
 
 
+def _oracle_actuate(rng, std, forces, torques):
+    f = forces + rng.normal(0.0, std["contact_force"], forces.shape)
+    return f, torques + rng.normal(0.0, std["joint_torque"], torques.shape)
+
+
+@pytest.mark.parametrize("block_ticks", [1, 3, 256])
+def test_blocks_of_ticks_keep_the_stream_order(croc, block_ticks):
+    """Many ticks across block ends, stance changes, skipped, repeated and odd actuations."""
+    plant = Plant(croc)
+    sensors = Sensors(croc, NoiseModel("high", 5), VelocitySource.TRUE, 0.002, 20.0, block_ticks)
+    sensors.start(plant)
+    rng = np.random.default_rng(5)
+    std = sensors.noise.std
+    forces = np.arange(12.0).reshape(4, 3)
+    torques = np.array([0.5, -0.25])
+    for tick in range(40):
+        if tick in (7, 22):
+            plant.lift_off(tick % 4)
+        if tick in (13, 31):
+            plant.touch_down((tick - 6) % 4, np.array([0.1, 0.2, 0.0]))
+        true = plant.contacts()
+        p, torso, feet, _, _ = _oracle_tick(
+            rng, std, plant.q, true.positions, forces[:0], torques[:0]
+        )
+        state, contacts = sensors.measure(plant)
+        np.testing.assert_array_equal(state.base_position, p)
+        np.testing.assert_array_equal(state.joint_positions, torso)
+        np.testing.assert_array_equal(contacts.positions, feet)
+        if tick in (17, 18):  # measured and never actuated (a failed step)
+            continue
+        sizes = (forces[:2], torques) if tick == 9 else (forces, torques)  # two feet only
+        for _ in range(2 if tick == 30 else 1):  # a command actuated twice
+            want = _oracle_actuate(rng, std, *sizes)
+            for got, w in zip(sensors.actuate(*sizes), want, strict=True):
+                np.testing.assert_array_equal(got, w)
+
+
 @pytest.mark.parametrize("split", [0, 3, 10, 40])
 def test_draws_put_back_come_first(split):
     plain = np.random.default_rng(4).standard_normal(40)

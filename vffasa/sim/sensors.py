@@ -4,9 +4,12 @@
 :class:`vffasa.MeasuredState` and :class:`vffasa.Contacts` with the section IV noise
 (:class:`vffasa.sim.noise.NoiseModel`) and the chosen velocity source — and adds the actuation
 noise to the step's commands. The draws come in a fixed order per control tick (configuration,
-foot points, then forces and torques), so a seed gives a bit-identical run; the tick's draws are
-taken from the generator in one call (:meth:`vffasa.sim.noise.NoiseModel.draw`), which changes
-no value.
+foot points, then forces and torques), so a seed gives a bit-identical run. The draws of many
+ticks are taken from the generator at once and scaled by their σ in one product
+(:class:`_Block`), which changes no value: ``standard_normal(n)`` then ``standard_normal(m)`` is
+``standard_normal(n + m)`` split (:meth:`vffasa.sim.noise.NoiseModel.draw`), and what the ticks
+do not use goes back to the stream (:meth:`~vffasa.sim.noise.NoiseModel.put_back`) before
+anything else is drawn from it.
 """
 
 from __future__ import annotations
@@ -18,17 +21,67 @@ from vffasa.robot import Robot
 from vffasa.sim.noise import NoiseModel, VelocityFilter, VelocitySource, perturbed_configuration
 from vffasa.sim.plant import RigidPlant
 
-__all__ = ["Sensors"]
+__all__ = ["BLOCK_TICKS", "Sensors"]
+
+#: Control ticks whose draws are taken from the generator at once.
+BLOCK_TICKS = 256
+
+
+class _Block:
+    """The draws of ``ticks`` control ticks with ``k`` stance feet, one row a tick.
+
+    A row holds one tick's draws in their order — configuration (``n_config``), the stance
+    feet's points (3k), every foot's force (3 n_feet), the torso torques (n_torso) — as standard
+    normals (:attr:`z`) and scaled by σ, split into each signal's part (views, and lists for
+    :func:`vffasa.sim.noise.perturbed_configuration`).
+    """
+
+    def __init__(
+        self,
+        noise: NoiseModel,
+        std: np.ndarray,
+        k: int,
+        n_config: int,
+        n_feet: int,
+        ticks: int,
+    ) -> None:
+        width = std.shape[0]
+        self.k = k
+        self.z = noise.draw(ticks * width).reshape(ticks, width)
+        d = self.z * std  # normal(0, σ) of each draw (bar the sign of a zero)
+        feet, forces = n_config + 3 * k, n_config + 3 * k + 3 * n_feet
+        self.actuation = feet  # the column where a row's actuation draws start
+        self.configuration = d[:, :n_config].tolist()
+        self.feet = d[:, n_config:feet].reshape(ticks, k, 3)
+        self.forces = d[:, feet:forces].reshape(ticks, n_feet, 3)
+        self.torques = d[:, forces:]
+        self.next = 0  # the next tick's row
+
+    def spent(self, k: int) -> bool:
+        """Whether the next tick, with ``k`` stance feet, needs a new block."""
+        return self.next == self.z.shape[0] or k != self.k
+
+    def give_back(self, noise: NoiseModel, row: int, column: int) -> None:
+        """Return the draws from (``row``, ``column``) on to the stream; the block is spent."""
+        z = self.z
+        if row < z.shape[0]:
+            noise.put_back(np.concatenate((z[row, column:], z[row + 1 :].ravel())))
+        self.next = z.shape[0]
 
 
 class Sensors:
     """Noisy measurement of a plant, and noisy actuation of a command.
 
-    Each control tick's draws are taken in one call, in the order the noise model documents
-    (configuration, stance feet's points, every foot's force, the torso torques), and scaled by
-    one product with their σ; :meth:`actuate` uses the tick's last draws. The values are those
-    of the model's own methods (:meth:`NoiseModel.measure_configuration`, ``measure_feet``,
-    ``actuate``) called in that order.
+    Each control tick's draws are taken in the order the noise model documents (configuration,
+    stance feet's points, every foot's force, the torso torques), :data:`BLOCK_TICKS` ticks at
+    a time, and scaled by one product with their σ; :meth:`actuate` uses the tick's last
+    draws. The values are those of the model's own methods
+    (:meth:`NoiseModel.measure_configuration`, ``measure_feet``, ``actuate``) called in that
+    order, tick after tick: a block taken for one stance count is given back to the stream
+    when the count changes, and a tick whose actuation was skipped or had other sizes gives
+    back the rest of its block before the model draws again. The generator itself runs up to
+    a block ahead of the ticks: code that draws from the same noise model between ticks gets
+    the draws after the block, not the next tick's.
 
     Args:
         robot: The controller's model (the velocity filter differences its configurations).
@@ -36,6 +89,7 @@ class Sensors:
         velocity: Where the controller's velocity comes from.
         period: Control period [s] (the velocity filter's sampling time).
         cutoff: Cut-off of the filtered velocity [Hz].
+        block_ticks: Ticks whose draws are taken at once.
     """
 
     def __init__(
@@ -45,6 +99,7 @@ class Sensors:
         velocity: VelocitySource,
         period: float,
         cutoff: float,
+        block_ticks: int = BLOCK_TICKS,
     ) -> None:
         self.noise = noise
         self.velocity = velocity
@@ -54,8 +109,10 @@ class Sensors:
         self._n_config = robot.nq - 1
         self._n_feet = len(robot.feet)
         self._n_torso = robot.n_torso
+        self._block_ticks = max(1, int(block_ticks))
         self._tick_std: dict[int, np.ndarray] = {}  # σ of a tick's draws, per stance count
-        self._actuation: tuple[np.ndarray, np.ndarray] | None = None  # (z, σ z) of actuate
+        self._block: _Block | None = None
+        self._pending = -1  # the block row whose actuation draws actuate() takes (-1: none)
 
     def start(self, plant: RigidPlant) -> None:
         """Start the velocity filter from the plant's state."""
@@ -65,22 +122,15 @@ class Sensors:
 
     def measure(self, plant: RigidPlant) -> tuple[MeasuredState, Contacts]:
         """The measured joint state and the stance feet at their measured world points."""
-        noise = self.noise
         contacts = plant.contacts()  # fresh arrays: the feet's noise is added in place
-        if noise.active:
+        if self.noise.active:
             positions = contacts.positions
-            k = positions.shape[0]
-            std = self._tick_std.get(k)
-            if std is None:
-                std = self._tick_std[k] = self._std(k)
-            if self._actuation is not None:  # a tick whose command was never actuated
-                noise.put_back(self._actuation[0])
-            z = noise.draw(std.shape[0])
-            d = std * z  # normal(0, σ) of each draw (bar the sign of a zero)
-            n, m = self._n_config, self._n_config + 3 * k
-            q = perturbed_configuration(plant.q, d[:n].tolist())
-            positions += d[n:m].reshape(k, 3)
-            self._actuation = (z[m:], d[m:])
+            block = self._tick_block(positions.shape[0])
+            row = block.next
+            block.next = row + 1
+            self._pending = row
+            q = perturbed_configuration(plant.q, block.configuration[row])
+            positions += block.feet[row]
         else:
             q = plant.q
         v = self.filter.update(q) if self.velocity is VelocitySource.FILTERED else plant.v
@@ -92,15 +142,37 @@ class Sensors:
 
     def actuate(self, forces: np.ndarray, torques: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Foot forces (n_feet, 3) [N] and torso torques [N m] with actuation noise."""
-        pending, self._actuation = self._actuation, None
-        if pending is None:  # no tick measured: the model draws
+        row, self._pending = self._pending, -1
+        block = self._block
+        if block is None:  # no tick measured: the model draws
             return self.noise.actuate(forces, torques)
-        z, d = pending
-        m = forces.size
-        if d.shape[0] != m + torques.size:  # not every foot's force: the model draws
-            self.noise.put_back(z)
+        if row < 0:  # this tick's draws are used: the model draws after the block's rows
+            block.give_back(self.noise, block.next, 0)
             return self.noise.actuate(forces, torques)
-        return forces + d[:m].reshape(forces.shape), torques + d[m:].reshape(torques.shape)
+        if forces.shape != block.forces.shape[1:] or torques.shape != block.torques.shape[1:]:
+            # not every foot's force: this tick's actuation draws and the rest go back
+            block.give_back(self.noise, row, block.actuation)
+            return self.noise.actuate(forces, torques)
+        return forces + block.forces[row], torques + block.torques[row]
+
+    def _tick_block(self, k: int) -> _Block:
+        """The block the next tick with ``k`` stance feet draws from (a new one when spent)."""
+        block = self._block
+        if block is not None:
+            if self._pending >= 0:  # a tick whose command was never actuated
+                block.give_back(self.noise, self._pending, block.actuation)
+                self._pending = -1
+            elif block.next < block.z.shape[0] and k != block.k:  # another stance count
+                block.give_back(self.noise, block.next, 0)
+            if not block.spent(k):
+                return block
+        std = self._tick_std.get(k)
+        if std is None:
+            std = self._tick_std[k] = self._std(k)
+        n_config, n_feet = self._n_config, self._n_feet
+        block = _Block(self.noise, std, k, n_config, n_feet, self._block_ticks)
+        self._block = block
+        return block
 
     def _std(self, k: int) -> np.ndarray:
         """σ of a tick's draws with ``k`` stance feet, in their order."""
