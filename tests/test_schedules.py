@@ -23,3 +23,17 @@ def test_cached_push_forces_are_the_scenarios_at_every_step(croc):
             assert e.joint_id == joint and not e.force.flags.writeable
     assert schedule.at(1.25) is schedule.at(1.26)  # one tuple per set of pushes
     assert len(schedule.at(1.25)) == 2 and schedule.at(0.5) == ()
+
+
+def test_push_timeline_is_the_scenarios_pushes_at_every_step(croc):
+    """Overlapping windows, from a branch tick on: entry k - start holds the pushes at k dt."""
+    sc = make_scenario("paper", croc)
+    sc = sc + type(sc)("extra", 4.0, (Push(1.2, 1.3, (5.0, 0.0, -2.0)), Push(0.999, 1.0)))
+    schedule = PushSchedule(sc, croc)
+    for start in (0, 601):
+        timeline = schedule.timeline(0.002, start, 2000)
+        assert len(timeline) == 2000 - start
+        for k in range(start, 2000):
+            want = sc.pushes_at(k * 0.002)  # the scenario's own comparisons
+            got = timeline[k - start]
+            assert [tuple(e.force) for e in got] == [p.force for p in want], k

@@ -52,6 +52,23 @@ class PushSchedule:
             self._sets[key] = forces
         return forces
 
+    def timeline(self, dt: float, start: int, stop: int) -> list[Sequence[ExternalForce]]:
+        """:meth:`at` at every plant step ``k`` in [start, stop), ``t = k dt``: entry ``k - start``.
+
+        The windows are compared for all steps at once (the same comparisons as :meth:`at`),
+        and each set of pushes acting together is the same tuple :meth:`at` returns.
+        """
+        t = np.arange(start, stop) * dt  # k dt: float(k) * dt, as the loop's times
+        code = np.zeros(t.shape[0], dtype=np.int64)
+        for bit, (s, e) in enumerate(self.windows):
+            code |= ((s <= t) & (t < e)).astype(np.int64) << bit
+        codes = code.tolist()
+        sets: dict[int, Sequence[ExternalForce]] = {}
+        for i, c in enumerate(codes):
+            if c not in sets:  # the first step of this set of pushes
+                sets[c] = self.at(float(t[i]))
+        return [sets[c] for c in codes]
+
     def _build(self, t: float) -> list[ExternalForce]:
         out = []
         for p in self.scenario.pushes_at(t):

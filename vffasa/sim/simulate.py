@@ -41,7 +41,7 @@ import numpy as np
 
 from vffasa.allocation.base import Allocator
 from vffasa.control_step import ControlStep, StepResult, delivered_force
-from vffasa.controllers.base import Controller
+from vffasa.controllers.base import Controller, Reference
 from vffasa.errors import ScenarioError, VFFASAError
 from vffasa.option import OptionError
 from vffasa.robot import Robot
@@ -127,7 +127,7 @@ def simulate(
     reference, pushes = scenario.reference_function(robot), PushSchedule(scenario, plant_robot)
     weights = WeightSchedule(allocator.weights, scenario)
     fork_at = -1 if branch is None else branch.start(scenario, robot, plant_robot, weights.base)
-    refs, first = reference_timeline(reference, dt, 0, _until(fork_at, n_steps)), 0
+    (refs, pushed), first = _timelines(reference, pushes, dt, 0, _until(fork_at, n_steps)), 0
     nv, feet, nj = robot.nv, robot.foot_names, robot.n_torso
     command = (np.zeros(nv), np.zeros(6 + nj), np.zeros((len(feet), 3)), np.zeros(nj))
     actuated = command[2], command[3]
@@ -136,13 +136,16 @@ def simulate(
         for k in range(n_steps):
             if k == fork_at and branch is not None:  # the continuations' futures start here
                 scenario, (reference, pushes, weights), fork_at = branch.fork(k, allocator.weights)
-                refs, first = reference_timeline(reference, dt, k, _until(fork_at, n_steps)), k
+                (refs, pushed), first = (
+                    _timelines(reference, pushes, dt, k, _until(fork_at, n_steps)),
+                    k,
+                )
             t = k * dt
             q, v = plant.q, plant.v
             if not (math.isfinite(sum(q.tolist())) and math.isfinite(sum(v.tolist()))):
                 end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
                 break
-            ref = refs[k - first]  # the scenario's reference at t, evaluated for the run at once
+            ref = refs[k - first]  # the reference and pushes at t, evaluated for the run at once
             schedule.update(plant, t)
             w = weights.at(t)
             if k % period == 0:
@@ -155,10 +158,12 @@ def simulate(
                 actuated = sensors.actuate(forces, out.torso_torques)
                 command = (out.u_hat, out.virtual_force.paper, forces, out.torso_torques)
                 recorder.control_tick(k, out.status, out.compute_time)
-                disturbance.control_tick(out)
-            external = pushes.at(t)
+                if disturbance.observer is not None:
+                    disturbance.control_tick(out)
+            external = pushed[k - first]
             applied = plant.step(actuated[0], actuated[1], external)
-            disturbance.record(k, q, v, plant.v, external, applied.generalized, dt)
+            if disturbance.observer is not None:
+                disturbance.record(k, q, v, plant.v, external, applied.generalized, dt)
             up = recorder.record(k, t, q, v, ref, command, applied, plant, w)
             message = falls.check(q, up, t)
             if message:
@@ -263,6 +268,13 @@ class _DisturbanceLog:
             a["d_model"][k] = truth.model_error(q, v, v_next, dt)
             if generalized is not None:
                 a["d_actuation"][k] = truth.actuation(q, generalized, self.delivered)
+
+
+def _timelines(
+    reference: Callable[[float], Reference], pushes: PushSchedule, dt: float, start: int, stop: int
+) -> tuple[Sequence[Reference], Sequence[Sequence[ExternalForce]]]:
+    """The reference and the pushes at the plant steps [start, stop): entry ``k - start``."""
+    return reference_timeline(reference, dt, start, stop), pushes.timeline(dt, start, stop)
 
 
 def _until(fork_at: int, n_steps: int) -> int:
