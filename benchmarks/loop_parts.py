@@ -3,7 +3,8 @@
 Runs the ``paper`` scenario (4 s, low noise, seed 0) ``--repeat`` times with each part's method
 wrapped in a ``perf_counter`` pair, and prints the parts of the fastest run [µs per tick] and the
 run's real-time factor in thread CPU time (unwrapped runs). "rest" is the loop itself, the
-reference function and the wrappers' own cost (about 0.3 µs a wrapped call). Compare two trees
+reference and push timelines built at the start, the log's bulk-filled columns at the end and
+the wrappers' own cost (about 0.3 µs a wrapped call). Compare two trees
 by running this script in each, interleaved, on the same machine:
 
     PYTHONPATH=. python benchmarks/loop_parts.py crocodile-published --allocator qp

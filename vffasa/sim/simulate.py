@@ -11,6 +11,10 @@ simulator's named parts around it: the plant (:class:`vffasa.sim.plant.RigidPlan
 (:mod:`vffasa.sim.noise`), the contact schedule (gait and terrain,
 :mod:`vffasa.sim.contact_schedule`), the pushes and weight ramps (:mod:`vffasa.sim.schedules`),
 the log recorder (:mod:`vffasa.sim.recorder`) and the fall detector (:mod:`vffasa.sim.falls`).
+The reference and the pushes are functions of time alone: they are evaluated for every step up
+to the next branch tick at once (:meth:`vffasa.sim.scenario_reference.ScenarioReference.timeline`,
+:meth:`vffasa.sim.schedules.PushSchedule.timeline`; the same values bit for bit) and read by step
+index.
 
 The run stops cleanly, with the log kept up to that point, when the robot falls (tilt beyond 45°,
 or the base below a quarter of its standing height — 50 mm for the crocodile — once it has stood
