@@ -334,18 +334,16 @@ class RigidPlant:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """:meth:`_generalized_force`, and the generalized force of the feet and torso alone.
 
-        Without pushes that is E_τ τ + Σ J_iᵀ f_i, a copy of τ taken before damping (one product
-        for both); with pushes None (the caller forms it).
+        Without pushes that is E_τ τ + Σ J_iᵀ f_i, from which τ subtracts the damping (one
+        product for both); with pushes None (the caller forms it).
         """
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)  # also the forward kinematics
         if not external:  # the feet alone: their buffers are kept between steps
             jac = self._foot_jacobians(data.J, self.anchors)
-            tau = _einsum("kin,ki->n", jac, forces)
-            tau[6:] += torques
-            generalized = tau.copy()  # B̂ u of the feet and torso alone
-            tau -= self.damping * v
-            return tau, jac, generalized
+            generalized = _einsum("kin,ki->n", jac, forces)  # B̂ u of the feet and torso alone
+            generalized[6:] += torques
+            return generalized - self.damping * v, jac, generalized
         joints = self._foot_joints + tuple(e.joint_id for e in external)
         pushed = [data.oMi[e.joint_id].act(e.local_point) for e in external]
         points = np.vstack([self.anchors, *pushed])
