@@ -55,11 +55,8 @@ class _Block:
         self.feet = d[:, n_config:feet].reshape(ticks, k, 3)
         self.forces = d[:, feet:forces].reshape(ticks, n_feet, 3)
         self.torques = d[:, forces:]
+        self.ticks = ticks
         self.next = 0  # the next tick's row
-
-    def spent(self, k: int) -> bool:
-        """Whether the next tick, with ``k`` stance feet, needs a new block."""
-        return self.next == self.z.shape[0] or k != self.k
 
     def give_back(self, noise: NoiseModel, row: int, column: int) -> None:
         """Return the draws from (``row``, ``column``) on to the stream; the block is spent."""
@@ -125,7 +122,10 @@ class Sensors:
         contacts = plant.contacts()  # fresh arrays: the feet's noise is added in place
         if self.noise.active:
             positions = contacts.positions
-            block = self._tick_block(positions.shape[0])
+            k = positions.shape[0]
+            block = self._block
+            if block is None or self._pending >= 0 or block.next == block.ticks or block.k != k:
+                block = self._new_block(k)
             row = block.next
             block.next = row + 1
             self._pending = row
@@ -155,17 +155,19 @@ class Sensors:
             return self.noise.actuate(forces, torques)
         return forces + block.forces[row], torques + block.torques[row]
 
-    def _tick_block(self, k: int) -> _Block:
-        """The block the next tick with ``k`` stance feet draws from (a new one when spent)."""
+    def _new_block(self, k: int) -> _Block:
+        """A new block for ticks with ``k`` stance feet; the old one's unused draws go back first.
+
+        Called when the block is used up, the stance count changed, or the last tick measured
+        was never actuated (its actuation draws are the next tick's first).
+        """
         block = self._block
         if block is not None:
             if self._pending >= 0:  # a tick whose command was never actuated
                 block.give_back(self.noise, self._pending, block.actuation)
                 self._pending = -1
-            elif block.next < block.z.shape[0] and k != block.k:  # another stance count
+            else:  # used up (nothing to give back), or another stance count
                 block.give_back(self.noise, block.next, 0)
-            if not block.spent(k):
-                return block
         std = self._tick_std.get(k)
         if std is None:
             std = self._tick_std[k] = self._std(k)
