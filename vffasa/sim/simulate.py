@@ -131,7 +131,7 @@ def simulate(
     reference, pushes = scenario.reference_function(robot), PushSchedule(scenario, plant_robot)
     weights = WeightSchedule(allocator.weights, scenario)
     fork_at = -1 if branch is None else branch.start(scenario, robot, plant_robot, weights.base)
-    (refs, pushed), first = _timelines(reference, pushes, dt, 0, _until(fork_at, n_steps)), 0
+    refs, pushed, first = _timelines(reference, pushes, dt, 0, fork_at, n_steps)
     nv, feet, nj = robot.nv, robot.foot_names, robot.n_torso
     command = (np.zeros(nv), np.zeros(6 + nj), np.zeros((len(feet), 3)), np.zeros(nj))
     actuated = command[2], command[3]
@@ -140,10 +140,7 @@ def simulate(
         for k in range(n_steps):
             if k == fork_at and branch is not None:  # the continuations' futures start here
                 scenario, (reference, pushes, weights), fork_at = branch.fork(k, allocator.weights)
-                (refs, pushed), first = (
-                    _timelines(reference, pushes, dt, k, _until(fork_at, n_steps)),
-                    k,
-                )
+                refs, pushed, first = _timelines(reference, pushes, dt, k, fork_at, n_steps)
             t = k * dt
             q, v = plant.q, plant.v
             if not (math.isfinite(sum(q.tolist())) and math.isfinite(sum(v.tolist()))):
@@ -275,15 +272,20 @@ class _DisturbanceLog:
 
 
 def _timelines(
-    reference: Callable[[float], Reference], pushes: PushSchedule, dt: float, start: int, stop: int
-) -> tuple[Sequence[Reference], Sequence[Sequence[ExternalForce]]]:
-    """The reference and the pushes at the plant steps [start, stop): entry ``k - start``."""
-    return reference_timeline(reference, dt, start, stop), pushes.timeline(dt, start, stop)
+    reference: Callable[[float], Reference],
+    pushes: PushSchedule,
+    dt: float,
+    start: int,
+    fork_at: int,
+    n_steps: int,
+) -> tuple[Sequence[Reference], Sequence[Sequence[ExternalForce]], int]:
+    """The reference and the pushes from step ``start`` to the next branch tick (−1: none).
 
-
-def _until(fork_at: int, n_steps: int) -> int:
-    """One past the last step a reference is read for before the next branch tick (−1: none)."""
-    return n_steps if fork_at < 0 else min(fork_at, n_steps)
+    Returns:
+        Both timelines (entry ``k - start`` is step ``k``'s) and ``start``.
+    """
+    stop = n_steps if fork_at < 0 else min(fork_at, n_steps)
+    return reference_timeline(reference, dt, start, stop), pushes.timeline(dt, start, stop), start
 
 
 def _velocity_source(velocity: VelocitySource | str) -> VelocitySource:
