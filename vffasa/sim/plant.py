@@ -148,22 +148,54 @@ class RigidPlant:
         self.dt = float(dt)
         self.integrator = integrator
         self.ideal = bool(ideal)
-        limit = robot.torso_effort_limits if torque_limit is None else torque_limit
-        self.torque_limit = np.broadcast_to(np.asarray(limit, dtype=float), (robot.n_torso,)).copy()
         self.damping = robot.damping if damping else np.zeros(robot.nv)
         self.n_feet = len(robot.feet)
         self._foot_joints = tuple(f.joint_id for f in robot.feet)
+        self._up = [[0.0, 0.0, 1.0]] * self.n_feet  # every normal +z: level ground
+        self.torque_limit = robot.torso_effort_limits if torque_limit is None else torque_limit
         self.normals = np.tile([0.0, 0.0, 1.0], (self.n_feet, 1))
         self.q = robot.standing_configuration()
         self.v = np.zeros(robot.nv)
         self.anchors = robot.nominal_foot_positions()
         self.stance = np.ones(self.n_feet, dtype=bool)
         self._foot_jacobians = PointJacobians(robot.support_mask(self._foot_joints))
-        self._up = [[0.0, 0.0, 1.0]] * self.n_feet  # every normal +z: level ground
         self._no_slip = np.zeros(self.n_feet, dtype=bool)
         self._no_slip.flags.writeable = False  # shared by the steps where no foot slips
         self._no_saturation = np.zeros(robot.n_torso, dtype=bool)
         self._no_saturation.flags.writeable = False  # shared by the steps where none saturates
+
+    # ------------------------------------------------------------------ settings
+    @property
+    def normals(self) -> np.ndarray:
+        """Each foot's unit ground normal in {w} (n_feet, 3), read-only.
+
+        Set it whole (``plant.normals = ...``) or through :meth:`touch_down` and :meth:`reset`:
+        the plant then notes once whether the ground is level (every normal +z), which its
+        contact rule checks every step. An in-place write raises instead of being missed.
+        """
+        return self._normals_view
+
+    @normals.setter
+    def normals(self, normals: np.ndarray) -> None:
+        self._normals = np.array(normals, dtype=float).reshape(self.n_feet, 3)
+        self._normals_changed()
+
+    def _normals_changed(self) -> None:
+        self._level = self._normals.tolist() == self._up
+        self._normals_view = self._normals.view()
+        self._normals_view.flags.writeable = False
+
+    @property
+    def torque_limit(self) -> np.ndarray:
+        """Torso torque limits (n_torso,) [N m], read-only (set it whole)."""
+        return self._torque_limit
+
+    @torque_limit.setter
+    def torque_limit(self, limit: float | Sequence[float] | np.ndarray) -> None:
+        n = self.robot.n_torso
+        values = np.broadcast_to(np.asarray(limit, dtype=float), (n,)).copy()
+        values.flags.writeable = False
+        self._torque_limit, self._limits = values, values.tolist()
 
     # ------------------------------------------------------------------ state
     def reset(
@@ -182,7 +214,7 @@ class RigidPlant:
             np.ones(self.n_feet, dtype=bool) if stance is None else np.asarray(stance, bool).copy()
         )
         if normals is not None:
-            self.normals = np.array(normals, dtype=float).reshape(self.n_feet, 3)
+            self.normals = normals
 
     # ------------------------------------------------------------------ measurement
     def measure(self) -> MeasuredState:
@@ -217,7 +249,8 @@ class RigidPlant:
         """Foot ``foot`` lands on the world point ``point`` with surface normal ``normal``."""
         self.anchors[foot] = point
         if normal is not None:
-            self.normals[foot] = normal
+            self._normals[foot] = normal
+            self._normals_changed()
         self.stance[foot] = True
 
     def link_points(self, q: np.ndarray | None = None) -> np.ndarray:
@@ -249,10 +282,10 @@ class RigidPlant:
             on = np.asarray(flags, dtype=bool)[:, None]
             applied = np.where(on, np.asarray(forces, dtype=float).reshape(self.n_feet, 3), 0.0)
             return applied, np.zeros(self.n_feet, dtype=bool), False
-        mu = self.mu
-        normals = self.normals.tolist()
-        if normals == self._up:
+        if self._level:
             return self._realizable_level(forces, flags)
+        mu = self.mu
+        normals = self._normals.tolist()
         rows: list[tuple[float, float, float]] = []
         slips: list[bool] = []
         # A few feet: scalar arithmetic is cheaper than a dozen small-array numpy calls.
@@ -375,9 +408,9 @@ class RigidPlant:
         """
         applied, slipping, slips = self._realizable(np.asarray(forces, dtype=float), self.stance)
         tq = np.asarray(torques, dtype=float)
-        limit = self.torque_limit
+        limit = self._torque_limit
         # A few joints: the comparison in scalars; the arrays only when a torque saturates.
-        if any([abs(x) > lim for x, lim in zip(tq.tolist(), limit.tolist(), strict=True)]):
+        if any([abs(x) > lim for x, lim in zip(tq.tolist(), self._limits, strict=True)]):
             saturated = np.abs(tq) > limit
             tq = _clip(tq, -limit, limit)  # np.clip's ufunc, without its Python dispatch
         else:
@@ -394,14 +427,15 @@ class RigidPlant:
         if slips:
             # A slipping foot follows the tangential velocity of the link point it loads.
             point_vel = _einsum("kin,n->ki", jac, v_next)
-            n = self.normals
+            n = self._normals
             tangential = point_vel - _einsum("ki,ki->k", point_vel, n)[:, None] * n
             self.anchors = self.anchors + np.where(slipping[:, None], tangential * dt, 0.0)
             if self.terrain is not None:
                 # A sliding foot stays on the ground and takes the normal of where it is.
                 for i in np.nonzero(slipping)[0]:
                     self.anchors[i] = self.terrain.on_surface(self.anchors[i][:2])
-                    self.normals[i] = self.terrain.normal(*self.anchors[i][:2])
+                    self._normals[i] = self.terrain.normal(*self.anchors[i][:2])
+                self._normals_changed()
         self.q, self.v = q_next, v_next
         if generalized is None:  # with pushes: the feet's and torso's part on its own
             generalized = _einsum("kin,ki->n", jac, applied)
