@@ -212,8 +212,8 @@ class ScenarioReference:
         if rows.size:
             base = np.array([segments[c].q_d for c in code[rows].tolist()])
             q, v, a = self._sines(t[rows], base)
-            for i, k in enumerate(rows.tolist()):
-                out[k] = Reference(q[i], v[i], a[i])
+            for k, q_k, v_k, a_k in zip(rows.tolist(), q, v, a, strict=True):  # row views
+                out[k] = Reference(q_k, v_k, a_k)
         return cast(list[Reference], out)  # every step is moving, constant or under a sine
 
     def _sines(self, t: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
