@@ -11,6 +11,10 @@ simulator's named parts around it: the plant (:class:`vffasa.sim.plant.RigidPlan
 (:mod:`vffasa.sim.noise`), the contact schedule (gait and terrain,
 :mod:`vffasa.sim.contact_schedule`), the pushes and weight ramps (:mod:`vffasa.sim.schedules`),
 the log recorder (:mod:`vffasa.sim.recorder`) and the fall detector (:mod:`vffasa.sim.falls`).
+The reference and the pushes are functions of time alone: they are evaluated for every step up
+to the next branch tick at once (:meth:`vffasa.sim.scenario_reference.ScenarioReference.timeline`,
+:meth:`vffasa.sim.schedules.PushSchedule.timeline`; the same values bit for bit) and read by step
+index.
 
 The run stops cleanly, with the log kept up to that point, when the robot falls (tilt beyond 45°,
 or the base below a quarter of its standing height — 50 mm for the crocodile — once it has stood
@@ -41,7 +45,7 @@ import numpy as np
 
 from vffasa.allocation.base import Allocator
 from vffasa.control_step import ControlStep, StepResult, delivered_force
-from vffasa.controllers.base import Controller
+from vffasa.controllers.base import Controller, Reference
 from vffasa.errors import ScenarioError, VFFASAError
 from vffasa.option import OptionError
 from vffasa.robot import Robot
@@ -55,6 +59,7 @@ from vffasa.sim.noise import NoiseModel, VelocitySource
 from vffasa.sim.plant import ExternalForce, RigidPlant
 from vffasa.sim.realtime import paused_gc
 from vffasa.sim.recorder import STATUS_CODES, RunRecorder, run_metadata
+from vffasa.sim.scenario_reference import reference_timeline
 from vffasa.sim.scenarios import Scenario
 from vffasa.sim.schedules import PushSchedule, WeightSchedule
 from vffasa.sim.sensors import Sensors
@@ -126,6 +131,7 @@ def simulate(
     reference, pushes = scenario.reference_function(robot), PushSchedule(scenario, plant_robot)
     weights = WeightSchedule(allocator.weights, scenario)
     fork_at = -1 if branch is None else branch.start(scenario, robot, plant_robot, weights.base)
+    refs, pushed, first = _timelines(reference, pushes, dt, 0, fork_at, n_steps)
     nv, feet, nj = robot.nv, robot.foot_names, robot.n_torso
     command = (np.zeros(nv), np.zeros(6 + nj), np.zeros((len(feet), 3)), np.zeros(nj))
     actuated = command[2], command[3]
@@ -134,12 +140,13 @@ def simulate(
         for k in range(n_steps):
             if k == fork_at and branch is not None:  # the continuations' futures start here
                 scenario, (reference, pushes, weights), fork_at = branch.fork(k, allocator.weights)
+                refs, pushed, first = _timelines(reference, pushes, dt, k, fork_at, n_steps)
             t = k * dt
             q, v = plant.q, plant.v
             if not (math.isfinite(sum(q.tolist())) and math.isfinite(sum(v.tolist()))):
                 end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
                 break
-            ref = reference(t)
+            ref = refs[k - first]  # the reference and pushes at t, evaluated for the run at once
             schedule.update(plant, t)
             w = weights.at(t)
             if k % period == 0:
@@ -152,12 +159,14 @@ def simulate(
                 actuated = sensors.actuate(forces, out.torso_torques)
                 command = (out.u_hat, out.virtual_force.paper, forces, out.torso_torques)
                 recorder.control_tick(k, out.status, out.compute_time)
-                disturbance.control_tick(out)
-            external = pushes.at(t)
+                if disturbance.observer is not None:
+                    disturbance.control_tick(out)
+            external = pushed[k - first]
             applied = plant.step(actuated[0], actuated[1], external)
-            disturbance.record(k, q, v, plant.v, external, applied.generalized, dt)
-            R = recorder.record(k, t, q, v, ref, command, applied, plant, w)
-            message = falls.check(q, R, t)
+            if disturbance.observer is not None:
+                disturbance.record(k, q, v, plant.v, external, applied.generalized, dt)
+            up = recorder.record(k, t, q, v, ref, command, applied, plant, w)
+            message = falls.check(q, up, t)
             if message:
                 end_status = "fell"
                 break
@@ -260,6 +269,23 @@ class _DisturbanceLog:
             a["d_model"][k] = truth.model_error(q, v, v_next, dt)
             if generalized is not None:
                 a["d_actuation"][k] = truth.actuation(q, generalized, self.delivered)
+
+
+def _timelines(
+    reference: Callable[[float], Reference],
+    pushes: PushSchedule,
+    dt: float,
+    start: int,
+    fork_at: int,
+    n_steps: int,
+) -> tuple[Sequence[Reference], Sequence[Sequence[ExternalForce]], int]:
+    """The reference and the pushes from step ``start`` to the next branch tick (−1: none).
+
+    Returns:
+        Both timelines (entry ``k - start`` is step ``k``'s) and ``start``.
+    """
+    stop = n_steps if fork_at < 0 else min(fork_at, n_steps)
+    return reference_timeline(reference, dt, start, stop), pushes.timeline(dt, start, stop), start
 
 
 def _velocity_source(velocity: VelocitySource | str) -> VelocitySource:
