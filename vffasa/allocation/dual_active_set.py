@@ -112,6 +112,8 @@ class DualProblem:
         self._A = C
         self._bu, self._bl = hi, lo
         self._n_eq = 0
+        self._sense_relaxed = np.zeros(C.shape[0], dtype=np.int32)
+        self._sense_hard = np.zeros(0, dtype=np.int32)
         self._hard_blocks: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._u_hat = np.zeros(0)
         self._Bt = np.zeros((C.shape[1], 0))
@@ -150,6 +152,8 @@ class DualProblem:
             bu = np.concatenate([np.zeros(nv), self.upper])
             bl = np.concatenate([np.zeros(nv), self.lower])
             blocks = self._hard_blocks = (A, bu, bl)
+            self._sense_hard = np.zeros(nv + n_in, dtype=np.int32)
+            self._sense_hard[:nv] = _ACTIVE | _IMMUTABLE  # the equality rows
         A, bu, bl = blocks
         A[:nv] = Bt.T
         bu[:nv] = u_hat
@@ -173,10 +177,10 @@ class DualProblem:
             The result; see :class:`DualOutcome`.
         """
         n_eq = self._n_eq
-        sense = np.zeros(self._bu.shape[0], dtype=np.int32)
-        sense[:n_eq] = _ACTIVE | _IMMUTABLE  # the equality rows
+        sense = self._sense_hard.copy() if n_eq else self._sense_relaxed.copy()
         if start is not None and start.size:
-            sense[n_eq + start.rows] = np.where(start.upper, _ACTIVE, _ACTIVE | _AT_LOWER)
+            # ACTIVE at the upper bound, ACTIVE | AT_LOWER at the lower one: 2 − sign.
+            sense[n_eq + start.rows] = 2.0 - start.sign
         x, _, flag, info = daqp.solve(
             self._H, self._g, self._A, self._bu, self._bl, sense, iter_limit=max_iter
         )
@@ -191,9 +195,11 @@ class DualProblem:
             return _unfinished(iterations)
         z = np.asarray(info["lam"], dtype=float)[n_eq:]
         rows = np.flatnonzero(z)
-        active = ActiveSet(rows, z[rows] > 0.0)
-        if start is not None and active.same_as(start):
-            active = start  # the caller's object: its KKT blocks stay cached
+        upper = z[rows] > 0.0
+        if start is not None and rows.tobytes() + b"|" + upper.tobytes() == start.key:
+            active = start  # the same set: the caller's object (and its cached KKT blocks)
+        else:
+            active = ActiveSet(rows, upper)
         return DualResult(DualOutcome.OPTIMAL, u, Du[: z.shape[0]], z, active, iterations)
 
     def _meets_equality(self, u: np.ndarray) -> bool:
