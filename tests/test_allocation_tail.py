@@ -225,12 +225,11 @@ def test_proxsuite_path_gives_the_same_answers(logged):
     assert n_solver >= alloc.min_relaxed  # ProxSuite did run
 
 
-def test_pulling_demands_end_at_the_vertex_guess_without_proxsuite(croc, monkeypatch) -> None:
+def test_turning_pulling_demands_are_relaxed_minimizers_without_proxsuite(croc, monkeypatch):
     """A demand asking the feet to pull (every foot then at f_min, its force on a pyramid edge),
-    its lateral part turning from tick to tick so that the last active set is never this one's:
-    the vertex guess of the cost's gradient is the answer's active set (the dual method started
-    from it adds or drops no row), no ProxSuite, and the answer is the relaxed minimizer
-    (Clarabel's active set, solved exactly)."""
+    its lateral part turning from tick to tick, so that the last step's active set is often not
+    this one's: DAQP ends every step without ProxSuite, at the relaxed minimizer (Clarabel's
+    active set, solved exactly)."""
     import vffasa.allocation.qp_problem as qp_problem
 
     q = croc.standing_configuration()
@@ -247,7 +246,7 @@ def test_pulling_demands_end_at_the_vertex_guess_without_proxsuite(croc, monkeyp
     B = _mapping(np.asarray(d.foot_jacobians), d.n_torso)
     G, h = _rows(alloc, d.stance, d.nv, None)
     m = B.shape[1]
-    n_vertex, steps = 0, 12
+    steps = 12
     for i in range(steps):
         a = 2.0 * np.pi * i / steps
         u_hat = d.gravity.copy()
@@ -256,7 +255,6 @@ def test_pulling_demands_end_at_the_vertex_guess_without_proxsuite(croc, monkeyp
         out = alloc.allocate(d, u_hat)
         assert out.status is AllocationStatus.RELAXED
         assert not calls
-        n_vertex += i > 0 and out.iterations <= 1  # at once: DAQP counts the checking step
         _, z = _clarabel(
             np.diag(np.concatenate([np.ones(m), RHO * np.ones(B.shape[0])])),
             np.zeros(m + B.shape[0]),
@@ -273,4 +271,3 @@ def test_pulling_demands_end_at_the_vertex_guess_without_proxsuite(croc, monkeyp
         np.testing.assert_allclose(out.u, exact, atol=1e-6)
         fz = out.forces[:, 2]
         np.testing.assert_allclose(fz, alloc.f_min, atol=1e-9)  # every foot at f_min
-    assert n_vertex >= steps - 3, n_vertex

@@ -20,13 +20,11 @@ Solution strategy per step, every branch bounded in time:
 3. An infeasible demand (a push beyond friction, a demand needing a pulling foot, too few feet)
    gets the relaxed problem: a slack s enters the equality, B̂ u − s = û, with cost ½ ρ sᵀ s
    (ρ ≫ W_n), and is eliminated (cost ½ uᵀWu + ½ ρ |B̂ u − û|², inequalities only, so the
-   problem is always feasible). The same method solves it, from the last relaxed active set — or,
-   when every foot sat at a vertex of its admissible set there (a demand far out of reach, as in
-   the stand-up transient, where the demand asks the feet to pull), from the set the cost's
-   gradient predicts (:meth:`StanceProblem.vertex_guess
-   <vffasa.allocation.qp_problem.StanceProblem.vertex_guess>`). The result is the input inside
-   every limit whose B̂ u comes closest to û in the least-squares sense, status RELAXED, with the
-   residual B̂ u − û. A feasible problem never gets the slack.
+   problem is always feasible). DAQP solves it too, from the last relaxed active set. (A guess
+   of the set from the cost's gradient, for demands far out of reach, cost more Python time than
+   the DAQP iterations it saved: p99 9-13 µs higher on the paper runs, so it is gone.) The
+   result is the input inside every limit whose B̂ u comes closest to û in the least-squares
+   sense, status RELAXED, with the residual B̂ u − û. A feasible problem never gets the slack.
 4. ProxSuite (dense backend, one workspace per stance set and problem, updated in place and
    warm-started) solves a problem only when DAQP cannot finish (its iteration cap
    ``dual_max_iter``, cycling, or an answer that fails the acceptance test); every answer it
@@ -398,11 +396,9 @@ class QPAllocator(Allocator):
     ) -> tuple[np.ndarray | None, np.ndarray | None, int, str]:
         """The relaxed problem: H_r = W + ρ B̂ᵀB̂, g_r = −ρ B̂ᵀû, inequalities only.
 
-        The dual active-set method from the latest relaxed active set — or, when every foot
-        sat at a vertex of its admissible set there (a demand far out of reach), from the set
-        the cost's gradient predicts (:meth:`StanceProblem.vertex_guess`). ProxSuite,
-        warm-started from the latest exact answer, only when it cannot finish; the problem is
-        always feasible, and when ProxSuite still reports a failure one cold retry follows.
+        DAQP from the latest relaxed active set; ProxSuite, warm-started from the latest exact
+        answer, only when DAQP cannot finish (the problem is always feasible; when ProxSuite
+        still reports a failure, one cold retry follows).
 
         Returns:
             The answer u (or None), C u, the iterations and the solver's status text on a
@@ -417,8 +413,6 @@ class QPAllocator(Allocator):
         gr *= -rho
         if self.dual_max_iter and p.dual.set_relaxed(Hr, gr):
             start = p.guesses_relaxed[0] if p.guesses_relaxed else None
-            if start is not None and p.at_vertices(start):
-                start = p.vertex_guess(Hr, gr)
             res = p.dual.solve(start, self.dual_max_iter)
             if res.outcome is DualOutcome.OPTIMAL and res.active is not None:
                 assert res.u is not None and res.z is not None

@@ -3,7 +3,7 @@
 :class:`vffasa.allocation.QPAllocator` (eq. 31) keeps one :class:`StanceProblem` per stance set:
 the friction-cone and limit rows of its feet, the Farkas certificate of an unreachable demand,
 the last active set of each problem (where the next step's DAQP solve starts,
-:mod:`vffasa.allocation.dual_active_set`), the vertex guess of a demand far out of reach, and one
+:mod:`vffasa.allocation.dual_active_set`), and one
 :class:`ProxSuiteWorkspace` per problem it may hand to ProxSuite (hard, relaxed), updated in place
 and warm-started. The solution strategy is in :mod:`vffasa.allocation.qp`.
 """
@@ -227,52 +227,9 @@ class StanceProblem:
         # edge rays r_j scaled to n·r_j = 1 (block-diagonal rows, one block per foot).
         cone = self.owner.cone
         self.edges = np.zeros((self.k * nf, 3 * self.k))
-        # For the vertex guess (vertex_guess): the rows of C that hold at each edge ray, per
-        # foot and edge — its two facets, found from the rows, so any pyramid kind works.
-        self.edge_facets: list[list[list[int]]] = []
         for i in range(self.k):
             e = cone.edges(n[i])
             self.edges[i * nf : (i + 1) * nf, 3 * i : 3 * i + 3] = e / (e @ n[i])[:, None]
-            r0 = i * (nf + 1)
-            at = self.C[r0 : r0 + nf, 3 * i : 3 * i + 3] @ e.T  # facet rows at each edge
-            self.edge_facets.append(
-                [[r0 + f for f in np.flatnonzero(np.abs(at[:, j]) <= 1e-9)] for j in range(nf)]
-            )
-        self.normal_rows = np.array([i * (nf + 1) + nf for i in range(self.k)], dtype=np.intp)
-        self._normal_rows: list[int] = self.normal_rows.tolist()
-
-    def at_vertices(self, guess: ActiveSet) -> bool:
-        """Whether ``guess`` holds every stance foot's normal force at a bound."""
-        rows = set(guess.rows.tolist())
-        return self.k > 0 and all(r in rows for r in self._normal_rows)
-
-    def vertex_guess(self, H: np.ndarray, g: np.ndarray) -> ActiveSet:
-        """An active set with every foot at a vertex of its admissible set, from the gradient.
-
-        At u0 (each foot pushing f_min along its normal, no tangential force, no torso torque),
-        each foot takes the vertex v of its set (f_min or f_max times an edge ray r_j) that
-        minimizes ∇f(u0)·v: the edge with the least ∇·r_j, at f_min when that is ≥ 0, else at
-        f_max; its two facets and its normal row are held. When a demand is far out of reach
-        (the stand-up transient's pull: a residual of ~100 N, ρ = 1e4) the gradient dwarfs the
-        change a foot's sub-newton tangential force makes to it, and this is the relaxed
-        optimum's active set, or one row away from it.
-        """
-        k, nf = self.k, self.owner.cone.n_rows
-        u0 = np.zeros(self.m)
-        u0[: 3 * k] = (self.owner.f_min * self.normals).ravel()
-        grad = H.dot(u0) + g
-        scores = self.edges.dot(grad[: 3 * k]).reshape(k, nf)  # ∇·r_j per foot and edge
-        rows: list[int] = []
-        upper: list[bool] = []
-        for i in range(k):
-            j = int(scores[i].argmin())
-            facets = self.edge_facets[i][j]
-            rows += facets
-            upper += [True] * len(facets)
-            rows.append(int(self.normal_rows[i]))
-            upper.append(bool(scores[i, j] < 0.0))  # f_max when a larger force lowers the cost
-        order = np.argsort(rows)
-        return ActiveSet(np.array(rows, dtype=np.intp)[order], np.array(upper)[order])
 
     def certifies_infeasible(self, Bt: np.ndarray, u_hat: np.ndarray, y: np.ndarray) -> bool:
         """Whether B̂ u = û provably has no solution inside the limits (a Farkas certificate).
