@@ -41,14 +41,14 @@ Solution strategy per step, every branch bounded in time:
 Infeasible demands come in runs. Right after a relaxed step the last unmet demand is tried as a
 Farkas certificate (``certifies_infeasible``: the limits' support function in that direction is
 below the demand) before anything else: a demand it proves out of reach skips the closed form and
-the hard problem. Later in an infeasible run the relaxed problem goes first and its own unmet
-demand is the certificate, because DAQP proves an infeasibility only after several
-iterations (one per row it adds).
+the hard problem. (Solving the relaxed problem first in an infeasible run, to use its own unmet
+demand as the certificate, paid when the hard problem cost a ProxSuite solve; with DAQP it raised
+the p99 by 10-15 µs, so the hard problem goes first.)
 
 Paper run (VF-FASA + QP, low noise, seed 0, the paper's model ``crocodile``; 2000 steps): the
-closed form ends 1,619 steps and DAQP the other 381 (24 hard problems solved, 11 demands proven
-infeasible, 365 relaxed problems, 8 of these on steps that then end SOLVED), for 357 RELAXED
-steps. ProxSuite runs on none of them — nor on the DC-PD, MF-PD, VF-MPC, fault-leg and crawl
+closed form ends 1,619 steps and DAQP the other 381: it solves 24 hard problems, proves 18
+demands infeasible (the other 339 infeasible ones are proven so by the certificate first) and
+solves the 357 relaxed problems. ProxSuite runs on none of them — nor on the DC-PD, MF-PD, VF-MPC, fault-leg and crawl
 runs. On the paper run's logged inputs (``benchmarks/qp_tail_paths.py --compare-proxsuite``,
 thread CPU, best of 5 passes, one run on a shared 2-core Xeon) the allocation takes 21 µs mean,
 93 µs p99 and 162 µs at most; with ProxSuite in DAQP's place 47, 408 and 1154 µs.
@@ -257,16 +257,6 @@ class QPAllocator(Allocator):
             raise AllocationError("foot Jacobians of the dynamics have non-finite entries")
         iterations = 0
         status = "infeasible (certificate)"
-        xr: np.ndarray | None = None
-        Cur: np.ndarray | None = None
-        status_r = ""
-        if not certified and y_prev is not None:
-            # In an infeasible run (a relaxed step not long ago) the relaxed problem goes first,
-            # usually solved at once from its last active set, and its unmet demand is tried as
-            # a certificate: a demand it proves out of reach skips the hard problem, whose
-            # infeasibility DAQP would prove only after several iterations.
-            xr, Cur, iterations, status_r = self._relaxed(p, Bt, u_hat)
-            certified = xr is not None and p.certifies_infeasible(Bt, u_hat, u_hat - Bt.T.dot(xr))
         if not certified:
             x, Cx, it, status = self._hard(p, Bt, u_hat)
             iterations += it
@@ -283,9 +273,8 @@ class QPAllocator(Allocator):
                     p.active(Cx, tol),
                 )
         # Relaxed problem: closest feasible input.
-        if xr is None:
-            xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
-            iterations += it
+        xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
+        iterations += it
         if xr is not None and Cur is not None and status.startswith("ProxSuite"):
             x = self._second_look(p, Bt, u_hat, xr, Cur)
             if x is not None:
