@@ -20,6 +20,11 @@ Also measured in the same process:
 * **replay** — every controller's :class:`vffasa.ControlStep` (with the QP) replayed on its run's
   logged (true) states, timed in wall and thread CPU time, to tell this code's tail from other
   processes' preemption (``replay_cpu_max_us`` per controller; ``replay`` in full for VF-FASA).
+  VF-FASA's replay runs 5 times (once with ``quick``), each pass on a fresh step doing the same
+  computations, and ``replay.cpu_best_p99_us`` is the p99 of each step's least CPU time over the
+  passes: what the step costs with the machine's other load taken out, since that load only
+  adds. ``ratio_replay_p99_to_floor`` is it over the floor's median, beside the closed loop's
+  single-pass ``ratio_p99_to_floor``.
 * **real-time factor** — simulated time over wall time of the whole VF-FASA + QP run (plant,
   noise, logging included), and where that wall time goes.
 * **observer** (``observer="momentum"``, ``vffasa bench --observer momentum``) — VF-FASA and
@@ -283,6 +288,7 @@ def _replay(
     scenario: Any,
     controller: str = "vf-fasa",
     params: dict[str, Any] | None = None,
+    passes: int = 1,
 ) -> dict[str, float]:
     """The control step (``controller`` + QP) replayed on a run's logged states, wall and CPU time.
 
@@ -291,31 +297,42 @@ def _replay(
     whose wall time exceeds its own thread's CPU time by more than 0.5 ms was preempted (another
     process got the core: with 4 ms scheduler ticks a preempted step shows ~4 ms). The CPU-time
     tail is what this code costs; the wall-time tail includes the machine's other load.
+
+    With ``passes`` > 1 the whole replay runs that many times, each on a fresh step (the same
+    computations, warm starts included), and ``cpu_best_*`` are the statistics of each step's
+    least CPU time over the passes: on a shared machine other load only adds to a step, and a
+    single pass's p99 is mostly that load (the first pass gives the other figures).
     """
     a = run.arrays
-    alloc = make_allocator("qp", robot)
-    ctrl = make_controller(controller, robot, **(params or {}))
-    if ctrl.observer is not None:
-        ctrl.observer.limits = ForceLimits.of(alloc, mu=0.5)
-    step = ControlStep(robot, ctrl, alloc)
     feet = robot.foot_names
     ticks = np.flatnonzero(np.isfinite(a["step_time"]))
-    wall = np.empty(ticks.size)
-    cpu = np.empty(ticks.size)
-    clock, cpu_clock = time.perf_counter, time.thread_time
     reference = scenario.reference_function(robot)
-    for i, k in enumerate(ticks):
+    inputs = []
+    for k in ticks:
         mask = a["stance"][k]
         contacts = Contacts.flat(
             [f for f, s in zip(feet, mask, strict=True) if s], a["anchors"][k][mask]
         )
         state = MeasuredState.from_arrays(a["q"][k], a["v"][k], robot.torso_joints)
-        ref = reference(float(a["t"][k]))
-        c0, t0 = cpu_clock(), clock()
-        step(state, contacts, ref)
-        t1, c1 = clock(), cpu_clock()
-        wall[i], cpu[i] = t1 - t0, c1 - c0
-    wall, cpu = wall[WARMUP:] * 1e6, cpu[WARMUP:] * 1e6
+        inputs.append((state, contacts, reference(float(a["t"][k]))))
+    wall = np.empty(ticks.size)
+    cpu = np.empty(ticks.size)
+    best = np.full(ticks.size, np.inf)
+    clock, cpu_clock = time.perf_counter, time.thread_time
+    for n in range(max(1, int(passes))):
+        alloc = make_allocator("qp", robot)
+        ctrl = make_controller(controller, robot, **(params or {}))
+        if ctrl.observer is not None:
+            ctrl.observer.limits = ForceLimits.of(alloc, mu=0.5)
+        step = ControlStep(robot, ctrl, alloc)
+        for i, (state, contacts, ref) in enumerate(inputs):
+            c0, t0 = cpu_clock(), clock()
+            step(state, contacts, ref)
+            t1, c1 = clock(), cpu_clock()
+            if n == 0:
+                wall[i], cpu[i] = t1 - t0, c1 - c0
+            best[i] = min(best[i], c1 - c0)
+    wall, cpu, best = wall[WARMUP:] * 1e6, cpu[WARMUP:] * 1e6, best[WARMUP:] * 1e6
     return {
         "wall_median_us": float(np.median(wall)),
         "wall_p99_us": float(np.percentile(wall, 99)),
@@ -324,6 +341,10 @@ def _replay(
         "cpu_max_us": float(np.max(cpu)),
         "cpu_within_1ms_pct": float(100.0 * np.mean(cpu <= 1000.0)),
         "preempted_pct": float(100.0 * np.mean(wall - cpu > 500.0)),
+        "passes": int(max(1, int(passes))),
+        "cpu_best_median_us": float(np.median(best)),
+        "cpu_best_p99_us": float(np.percentile(best, 99)),
+        "cpu_best_max_us": float(np.max(best)),
         "steps": int(wall.size),
     }
 
@@ -400,7 +421,8 @@ def run_bench(
                     float(np.median(solved[WARMUP:]) * 1e6) if solved.size else None
                 )
                 params = _controller_params(name, observer, observer_bandwidth)
-                replay = _replay(robot, run, scenario, name, params)
+                passes = 5 if name == "vf-fasa" and not quick else 1
+                replay = _replay(robot, run, scenario, name, params, passes)
                 row["replay_cpu_max_us"] = replay["cpu_max_us"]
                 if name == "vf-fasa":
                     results["replay"] = replay
@@ -433,6 +455,7 @@ def run_bench(
     results["ratio_to_floor"] = vf["median_us"] / floor["floor_us"]
     results["ratio_solved_to_floor"] = (vf["solved_median_us"] or math.nan) / floor["floor_us"]
     results["ratio_p99_to_floor"] = vf["p99_us"] / floor["floor_us"]
+    results["ratio_replay_p99_to_floor"] = results["replay"]["cpu_best_p99_us"] / floor["floor_us"]
     results["ratio_pinv_to_closed_form_floor"] = (
         results["pinv"]["vf-fasa"]["median_us"] / floor["floor_closed_form_us"]
     )
@@ -531,7 +554,10 @@ def format_table(res: dict[str, Any]) -> str:
         f"{f['proxsuite_us']:.1f} µs): {f['floor_us']:.1f} µs; VF-FASA + QP median / floor = "
         f"{res['ratio_to_floor']:.2f}",
         f"  QP-solved steps' median / floor = {res['ratio_solved_to_floor']:.2f}; "
-        f"p99 / floor = {res['ratio_p99_to_floor']:.2f}",
+        f"p99 / floor = {res['ratio_p99_to_floor']:.2f} (closed loop, one pass); replayed, each "
+        f"step's least CPU time over {res['replay']['passes']} passes: p99 "
+        f"{res['replay']['cpu_best_p99_us']:.1f} µs = "
+        f"{res['ratio_replay_p99_to_floor']:.2f} × floor",
         f"closed-form floor (Pinocchio + LAPACK Cholesky {f['lapack_us']:.1f} µs, what a step "
         f"costs when the exact shortcut applies): {f['floor_closed_form_us']:.1f} µs; "
         f"QP median / that = {res['ratio_to_closed_form_floor']:.2f}, pseudoinverse median / "
