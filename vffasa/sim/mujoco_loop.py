@@ -42,14 +42,14 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar, overload
 
 import numpy as np
 import pinocchio as pin
 
 from vffasa.allocation.base import Allocator
 from vffasa.control_step import ControlStep
-from vffasa.controllers.base import Controller
+from vffasa.controllers.base import Controller, Reference
 from vffasa.errors import VFFASAError
 from vffasa.leg_control import LegController, LegGains, SwingTarget
 from vffasa.measurement import MeasuredState
@@ -60,9 +60,10 @@ from vffasa.sim.log import Run, package_versions
 from vffasa.sim.mujoco_model import MuJoCoSettings
 from vffasa.sim.mujoco_plant import MuJoCoPlant
 from vffasa.sim.noise import NoiseModel
-from vffasa.sim.plant import PlantStep
+from vffasa.sim.plant import ExternalForce, PlantStep
 from vffasa.sim.realtime import paused_gc
 from vffasa.sim.recorder import RunRecorder, run_metadata
+from vffasa.sim.scenario_reference import reference_timeline
 from vffasa.sim.scenarios import Scenario
 from vffasa.sim.schedules import PushSchedule, WeightSchedule
 
@@ -169,8 +170,9 @@ def simulate_mujoco(
         logs["com"] = np.zeros((n_steps, 3))
     falls = FallDetector(robot.standing_height, terrain)
     falls.stood = scenario.start_height > falls.stand_height
-    reference = scenario.reference_function(robot)
-    pushes = PushSchedule(scenario, robot)
+    times = (t_start + np.arange(n_steps) * dt).tolist()  # t_start + k dt, as floats
+    reference, pushes = scenario.reference_function(robot), PushSchedule(scenario, robot)
+    refs, pushed = _timelines(reference, pushes, dt, t_start, times)
     weights = WeightSchedule(allocator.weights, scenario)
     push_joint = {
         j: (None if j <= 1 else str(robot.model.names[j])) for j in range(robot.model.njoints)
@@ -199,8 +201,7 @@ def simulate_mujoco(
     )
 
     with paused_gc():  # no collector pause on some tick (vffasa.sim.realtime)
-        for k in range(n_steps):
-            t = t_start + k * dt
+        for k, t in enumerate(times):
             contacts = plant.contacts
             np.copyto(last_contact, contacts.positions, where=contacts.in_contact[:, None])
             q_true, v_true = plant.state()
@@ -208,7 +209,7 @@ def simulate_mujoco(
             if not math.isfinite(sum(q_true.tolist()) + sum(v_true.tolist())):
                 end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
                 break
-            ref = reference(t)
+            ref = refs[k]  # the reference and pushes at t, evaluated for the run at once
             w = weights.at(t)
             # Which feet the allocator sees: in contact, and not lifting off by plan.
             stance = contacts.in_contact.copy()
@@ -265,7 +266,7 @@ def simulate_mujoco(
                 end_status, message = "failed", f"t = {t:.3f} s: {exc}"
                 break
             t2 = time.perf_counter()
-            for push in pushes.at(t):
+            for push in pushed[k]:
                 plant.push(push_joint[push.joint_id], push.local_point, push.force)
             try:
                 contacts_next = plant.step(cmd.torques)
@@ -322,6 +323,50 @@ def simulate_mujoco(
     return recorder.run(
         _metadata(robot, step, scenario, plant, legs, noise, seed, dt, mu, end_status, message)
     )
+
+
+_T = TypeVar("_T")
+
+
+class _AtTimes(Sequence[_T]):
+    """``function`` read by step index: entry ``k`` is ``function(times[k])``, when read."""
+
+    def __init__(self, function: Callable[[float], _T], times: Sequence[float]) -> None:
+        self._function, self._times = function, times
+
+    @overload
+    def __getitem__(self, k: int) -> _T: ...
+    @overload
+    def __getitem__(self, k: slice) -> Sequence[_T]: ...
+    def __getitem__(self, k: int | slice) -> _T | Sequence[_T]:
+        if isinstance(k, slice):
+            return [self._function(t) for t in self._times[k]]
+        return self._function(self._times[k])
+
+    def __len__(self) -> int:
+        return len(self._times)
+
+
+def _timelines(
+    reference: Callable[[float], Reference],
+    pushes: PushSchedule,
+    dt: float,
+    t_start: float,
+    times: Sequence[float],
+) -> tuple[Sequence[Reference], Sequence[Sequence[ExternalForce]]]:
+    """The reference and the pushes of every step ``k``, at ``times[k]`` = t_start + k dt [s].
+
+    A run that starts at 0 (every scenario without a gait) reads the timelines
+    :func:`vffasa.sim.simulate` reads (:func:`vffasa.sim.scenario_reference.reference_timeline`,
+    :meth:`PushSchedule.timeline`: evaluated for the whole run at once, the values of
+    ``reference(k dt)`` and ``pushes.at(k dt)`` bit for bit, and 0 + k dt is k dt). A crawl starts
+    at its stand-up's first instant at the start height, not on the dt grid, so its times are
+    not k dt: both are evaluated at ``times[k]`` when step ``k`` reads them, as before.
+    """
+    if t_start == 0.0:
+        n = len(times)
+        return reference_timeline(reference, dt, 0, n), pushes.timeline(dt, 0, n)
+    return _AtTimes(reference, times), _AtTimes(pushes.at, times)
 
 
 def _gait_start(gait: CrawlPlan, height: float) -> float:
