@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 import pinocchio as pin
@@ -180,7 +181,7 @@ def test_every_non_finite_input_entry_is_refused_by_name() -> None:
     v0, f0, t0 = np.zeros(model.nv), np.tile([0.0, 0.0, 70.0], (4, 1)), np.zeros(2)
     swing = [False, True, True, True]
     cases = []
-    for bad in (np.nan, np.inf):
+    for bad in (np.nan, np.inf, -np.inf):
         for i in range(model.nq):
             cases.append(("q", (np.where(np.arange(model.nq) == i, bad, q0), v0, f0, t0)))
         for i in range(model.nv):
@@ -190,9 +191,28 @@ def test_every_non_finite_input_entry_is_refused_by_name() -> None:
             f.ravel()[i] = bad
             cases.append(("forces", (q0, v0, f, t0)))
         cases.append(("torso", (q0, v0, f0, np.array([0.0, bad]))))
-    for label, (q, v, f, t) in cases:
-        with pytest.raises(ConfigurationError, match=f"input {label} is not finite"):
-            lc.command(q, v, swing, f, t)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # refused before any arithmetic: no numpy warning
+        for label, (q, v, f, t) in cases:
+            with pytest.raises(ConfigurationError, match=f"input {label} is not finite"):
+                lc.command(q, v, swing, f, t)
+
+
+def test_huge_finite_inputs_are_not_taken_for_non_finite() -> None:
+    """A finite torso torque of 1e200 N m (its square overflows) is clipped, not refused."""
+    robot = vffasa.robots.load("crocodile-full")
+    lc = LegController(robot)
+    model = robot.full_model
+    q0 = robot.reference_configuration.copy()
+    q0[2] = 0.2
+    f0 = np.tile([0.0, 0.0, 70.0], (4, 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the overflow of the fast test
+        cmd = lc.command(q0, np.zeros(model.nv), [True] * 4, f0, np.array([0.0, 1e200]))
+    torso = [model.joints[model.getJointId(n)].idx_v - 6 for n in robot.torso_joints]
+    assert cmd.unclipped[torso[1]] == 1e200
+    assert cmd.torques[torso[1]] == lc.effort_limit[torso[1]]
+    assert cmd.saturated[torso[1]] and not cmd.saturated[torso[0]]
 
 
 def _reference_torques(

@@ -279,6 +279,16 @@ class LegController:
         self._z_tail = np.r_[0.0, 1.0, np.zeros(n_sel)]
         self._w0 = self._nz + 2  # the torques' slice of z
         self._z_size = self._w0 + n_sel
+        self._qvt_size = nq + nv + nt
+        # z lives in one buffer, so its parts are views made once: q, v, the PD joints' torques
+        # y, and the legs' rows of y flat and per foot (k, n_leg).
+        self._z = np.zeros(self._z_size)
+        self._z_q, self._z_v = self._z[:nq], self._z[nq : nq + nv]
+        self._z_y = self._z[self._w0 :]
+        self._z_y_leg_flat = self._z_y[: self._kn]
+        self._z_y_legs = self._z_y_leg_flat.reshape(k, nl)
+        self._jts = np.empty((k, nl, 1))  # Jᵀ s of each leg
+        self._jts_flat = self._jts.reshape(-1)
         self._f_shape = (k, 3)
         self._force_rows: dict[bytes, np.ndarray] = {}
         # M[r, c] with r ≤ c (CRBA fills the upper triangle) is entry c · nv + r of M.T's rows.
@@ -305,6 +315,8 @@ class LegController:
         self._neg_skew = np.zeros((3, 9))  # p @ _neg_skew = −[p]×, row-major
         self._neg_skew[2, 1], self._neg_skew[1, 2], self._neg_skew[2, 3] = 1.0, -1.0, -1.0
         self._neg_skew[0, 5], self._neg_skew[1, 6], self._neg_skew[0, 7] = 1.0, 1.0, -1.0
+        self._skew = np.empty((k, 9))  # feet @ _neg_skew
+        self._skew_blocks = self._skew.reshape(k, 3, 3)
         # B = [[Jᵀ, y_leg], [λ I, 0]] (k, n_leg + 3, 4), so that one product [J | λ I] B gives
         # [A | J y] with A = J Jᵀ + λ² I; J, Jᵀ and [J | λ I] are views of it.
         self._b = np.zeros((k, nl + 3, 4))
@@ -425,22 +437,25 @@ class LegController:
         """
         t0 = time.perf_counter()
         model, data = self.model, self.data
-        k, nq, f0 = self.n_feet, self._nq, self._f0
+        k, nq = self.n_feet, self._nq
         forces = np.asarray(forces, dtype=float)
         if forces.shape != self._f_shape:
             raise ConfigurationError(f"forces has shape {forces.shape}; expected ({k}, 3) [N]")
-        # z = [q, v, f, τ_torso, 0, 1, room for torques]: one scalar test of every input before
-        # any arithmetic (a NaN or ±inf anywhere makes the sum non-finite), so a bad input raises
-        # without numpy's warnings on the way.
-        z = np.concatenate((q, v, forces.reshape(-1), torso_torques, self._z_tail))
-        if z.shape[0] != self._z_size:
+        # z = [q, v, f, τ_torso, 0, 1, room for torques]: one test of every input before any
+        # arithmetic, so a bad input raises without numpy's warnings on the way.
+        if np.size(q) + np.size(v) + np.size(torso_torques) != self._qvt_size:
             raise ConfigurationError(
                 f"q, v, torso_torques of sizes {np.size(q)}, {np.size(v)}, "
                 f"{np.size(torso_torques)}; expected {nq}, {model.nv}, {self.robot.n_torso}"
             )
-        if not math.isfinite(sum(z.tolist())):
+        z = self._z  # written whole: the inputs, then the tail's 0, 1 and zeroed torque room
+        np.concatenate((q, v, forces.reshape(-1), torso_torques, self._z_tail), out=z)
+        # z · z is finite when every entry is (a NaN or ±inf makes it NaN or +inf without a
+        # floating-point flag: no warning); only a finite z that overflows it takes the exact
+        # test.
+        if not math.isfinite(z.dot(z)) and not np.isfinite(z).all():
             self._raise_non_finite(*self._split(z))
-        q, v = z[:nq], z[nq:f0]
+        q, v = self._z_q, self._z_v
         if data is not self._views_of:
             self._bind(data)
         m_flat, nle, J6, j_flat, foot_t = self._views
@@ -452,7 +467,8 @@ class LegController:
         pin.updateFramePlacements(model, data)
         feet = np.array(foot_t)
         x = self._x
-        x[:, :, 3:] = feet.dot(self._neg_skew).reshape(k, 3, 3)
+        np.dot(feet, self._neg_skew, out=self._skew)  # −[p]× of each foot, row-major
+        x[:, :, 3:] = self._skew_blocks
         # (k, 3, n_leg), world-aligned: [I, −[p]×] times each leg's columns of J (k, 6, n_leg),
         # written into B's Jᵀ block.
         np.matmul(x, j_flat[self._j_index], out=self._j_leg)
@@ -461,13 +477,12 @@ class LegController:
         M_sel = m_flat[self._m_index]  # upper-triangle entries (column-major M)
         if self._m_block is not None:
             M_sel *= self._m_block
-        w0 = self._w0
-        y = z[w0:]  # the PD joints' torques, built in place: M_sel a, then + h − Jᵀ s
+        y = self._z_y  # the PD joints' torques, built in place: M_sel a, then + h − Jᵀ s
         M_sel.dot(self._kz.dot(z), out=y)
         # The null-space posture term N M_ll a = y − Jᵀ A⁻¹ J y, so neither J⁺ nor N is formed:
         # one product [J | λ I] B = [A | J y], one batched solve of A against J y (and the swing
         # accelerations).
-        self._b_y[...] = y[: self._kn].reshape(k, self.n_leg)
+        self._b_y[...] = self._z_y_legs
         np.matmul(self._j_aug, self._b, out=self._c)
         A = self._c_a
         idx = [i for i in swing if not stance[i]] if swing else ()
@@ -500,10 +515,11 @@ class LegController:
         rows = self._force_rows.get(mask.tobytes())
         s += z[self._stance_force_rows(mask) if rows is None else rows]
         y += nle[self._sel_v]
-        y[: self._kn] -= np.matmul(J_t, s).reshape(-1)
+        np.matmul(J_t, s, out=self._jts)
+        self._z_y_leg_flat -= self._jts_flat
         full = z[self._out_order]  # PD joints' and torso torques in velocity order
-        if not math.isfinite(sum(full.tolist())):  # finite inputs: a singular leg Jacobian
-            self._raise_non_finite(*self._split(z))
+        if not math.isfinite(full.dot(full)) and not np.isfinite(full).all():
+            self._raise_non_finite(*self._split(z))  # finite inputs: a singular leg Jacobian
         clipped = _clip(full, self._neg_limit, self.effort_limit)
         return LegCommand(
             clipped,
