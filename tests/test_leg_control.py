@@ -305,3 +305,22 @@ def test_torques_equal_the_equations_leg_by_leg(name: str) -> None:
         cmd = lc.command(q, v, stance, forces, torso, swing)
         ref = _reference_torques(robot, lc, q, v, stance, forces, torso, swing)
         np.testing.assert_allclose(cmd.unclipped, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("part", ["q", "v", "torso"])
+def test_inputs_of_the_wrong_size_are_refused(part: str) -> None:
+    """One entry too many or too few in q, v or the torso torques raises, naming the shapes."""
+    robot = vffasa.robots.load("crocodile-full")
+    lc = LegController(robot)
+    model = robot.full_model
+    q0 = robot.reference_configuration.copy()
+    q0[2] = 0.2
+    args = {"q": q0, "v": np.zeros(model.nv), "torso": np.zeros(2)}
+    f0 = np.tile([0.0, 0.0, 70.0], (4, 1))
+    for extra in (1, -1):
+        bad = dict(args)
+        bad[part] = np.zeros(args[part].shape[0] + extra)
+        with pytest.raises(ConfigurationError, match="expected"):
+            lc.command(bad["q"], bad["v"], [True] * 4, f0, bad["torso"])
+    with pytest.raises(ConfigurationError, match="expected"):  # a matrix, not a vector
+        lc.command(q0[None, :], args["v"], [True] * 4, f0, args["torso"])

@@ -279,7 +279,6 @@ class LegController:
         self._z_tail = np.r_[0.0, 1.0, np.zeros(n_sel)]
         self._w0 = self._nz + 2  # the torques' slice of z
         self._z_size = self._w0 + n_sel
-        self._qvt_size = nq + nv + nt
         # z lives in one buffer, so its parts are views made once: q, v, the PD joints' torques
         # y, and the legs' rows of y flat and per foot (k, n_leg).
         self._z = np.zeros(self._z_size)
@@ -443,13 +442,15 @@ class LegController:
             raise ConfigurationError(f"forces has shape {forces.shape}; expected ({k}, 3) [N]")
         # z = [q, v, f, τ_torso, 0, 1, room for torques]: one test of every input before any
         # arithmetic, so a bad input raises without numpy's warnings on the way.
-        if np.size(q) + np.size(v) + np.size(torso_torques) != self._qvt_size:
-            raise ConfigurationError(
-                f"q, v, torso_torques of sizes {np.size(q)}, {np.size(v)}, "
-                f"{np.size(torso_torques)}; expected {nq}, {model.nv}, {self.robot.n_torso}"
-            )
         z = self._z  # written whole: the inputs, then the tail's 0, 1 and zeroed torque room
-        np.concatenate((q, v, forces.reshape(-1), torso_torques, self._z_tail), out=z)
+        try:
+            np.concatenate((q, v, forces.reshape(-1), torso_torques, self._z_tail), out=z)
+        except ValueError:  # not one vector of z's size
+            raise ConfigurationError(
+                f"q, v, torso_torques of shapes {np.shape(q)}, {np.shape(v)}, "
+                f"{np.shape(torso_torques)}; expected ({nq},), ({model.nv},), "
+                f"({self.robot.n_torso},)"
+            ) from None
         # z · z is finite when every entry is (a NaN or ±inf makes it NaN or +inf without a
         # floating-point flag: no warning); only a finite z that overflows it takes the exact
         # test.
