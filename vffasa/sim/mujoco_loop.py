@@ -196,6 +196,7 @@ def simulate_mujoco(
         logs[n] for n in ("joint_torques", "joint_saturated", "slip_distance")
     )
     log_rot = np.zeros((n_steps, 3, 3))
+    qacc = plant.data.qacc  # a view of MuJoCo's buffer, valid as long as plant.data
     log_contact, log_q, log_v, log_a = (
         logs[n] for n in ("in_contact", "q_full", "v_full", "a_full")
     )
@@ -206,7 +207,11 @@ def simulate_mujoco(
             np.copyto(last_contact, contacts.positions, where=contacts.in_contact[:, None])
             q_true, v_true = plant.state()
             R_true = smap.rotation  # ^wR_b of (q_true, v_true)
-            if not math.isfinite(sum(q_true.tolist()) + sum(v_true.tolist())):
+            # q · q + v · v is NaN or +inf for a NaN or ±inf entry (no floating-point flag); a
+            # finite state that overflows it takes the exact test.
+            if not math.isfinite(q_true.dot(q_true) + v_true.dot(v_true)) and not (
+                np.isfinite(q_true).all() and np.isfinite(v_true).all()
+            ):
                 end_status, message = "diverged", f"non-finite state at t = {t:.3f} s"
                 break
             ref = refs[k]  # the reference and pushes at t, evaluated for the run at once
@@ -303,7 +308,7 @@ def simulate_mujoco(
             log_v[k] = v_true
             # MuJoCo's qacc of this step and the orientation it was computed at (qpos has moved
             # on): mapped to Pinocchio's v̇ for every step at once after the loop.
-            log_a[k] = plant.data.qacc
+            log_a[k] = qacc
             log_rot[k] = R_true
             if gait is not None:
                 logs["com"][k] = pin.centerOfMass(full, com_data, q_true)

@@ -170,6 +170,8 @@ class MuJoCoPlant:
         # Views of MuJoCo's buffers, which live as long as the MjData (read each step).
         self._site_xpos = self.data.site_xpos
         self._sensordata = self.data.sensordata
+        self._ctrl = self.data.ctrl
+        self._actuator = self.map.actuator
         self._up = np.array([0.0, 0.0, 1.0])
         self._last_positions = np.array(self.data.site_xpos[self._sites])
         mujoco.mj_kinematics(self.model, self.data)
@@ -258,14 +260,18 @@ class MuJoCoPlant:
             ConfigurationError: Torques of the wrong size or not finite (nothing is stepped).
         """
         tau = np.asarray(joint_torques, dtype=float)
-        if tau.shape != self._tau_shape or not math.isfinite(sum(tau.tolist())):
+        # τ · τ is NaN or +inf for a NaN or ±inf entry (without a floating-point flag); a finite
+        # τ that overflows it takes the exact test.
+        if tau.shape != self._tau_shape or (
+            not math.isfinite(tau.dot(tau)) and not np.isfinite(tau).all()
+        ):
             raise ConfigurationError(
                 f"MuJoCo plant: joint torques of shape {tau.shape} "
                 f"(finite: {bool(np.all(np.isfinite(tau)))}); expected "
                 f"({self.robot.full_model.nv - 6},) finite [N m]"
             )
         d = self.data
-        d.ctrl[self.map.actuator] = tau
+        self._ctrl[self._actuator] = tau
         t0 = time.perf_counter()
         mujoco.mj_step(self.model, d)
         #: Wall time of the last ``mj_step`` [s].

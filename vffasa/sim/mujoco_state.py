@@ -127,7 +127,7 @@ class MuJoCoStateMap:
         x, y, z, w = q[3:7].tolist()
         q[3:7] *= 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
         R = pin.Quaternion(q[3:7]).toRotationMatrix()
-        v[0:3] = R.T @ v[0:3]
+        v[0:3] = R.T.dot(v[0:3])  # the same BLAS product as R.T @ v[0:3], with less dispatch
         self.rotation = R
         return q, v
 
