@@ -93,3 +93,50 @@ def test_nan_command_never_reaches_mujoco(croc: vffasa.Robot) -> None:
     np.testing.assert_array_equal(plant.data.qpos, before)
     with pytest.raises(ConfigurationError):
         plant.step(np.zeros(3))
+
+
+def test_plants_of_one_robot_share_a_compiled_model_but_not_its_options() -> None:
+    """A second plant copies the first one's compiled model: the same model, its own options."""
+    from vffasa.sim.mujoco_model import build_mujoco_model
+    from vffasa.sim.terrain import Flat
+
+    croc = vffasa.robots.load("crocodile-full")  # a robot no plant has used yet
+    a, b = MuJoCoPlant(croc, mu=0.5), MuJoCoPlant(croc, mu=0.5)
+    fresh = build_mujoco_model(croc, None, 0.5)
+    assert a.model is not b.model
+    for m in (b.model, fresh.model):  # what a build gives, array for array
+        for name in (
+            "body_mass",
+            "body_inertia",
+            "geom_friction",
+            "jnt_range",
+            "actuator_ctrlrange",
+        ):
+            assert np.array_equal(getattr(a.model, name), getattr(m, name))
+        assert (m.nq, m.nv, m.ngeom, m.nsensor) == (
+            a.model.nq,
+            a.model.nv,
+            a.model.ngeom,
+            a.model.nsensor,
+        )
+    for changed in (a, b):  # the first plant's change and a later one's stay their own
+        changed.model.opt.timestep = 0.001
+        assert MuJoCoPlant(croc, mu=0.5).model.opt.timestep == 0.002
+    assert MuJoCoPlant(croc, mu=0.3).model.geom_friction[0, 0] == 0.3  # another μ: its own
+    assert MuJoCoPlant(croc, Flat(0.4)).model.geom_friction[0, 0] == 0.4  # a terrain: built
+
+
+def test_a_robots_cached_models_go_with_the_robot() -> None:
+    """The model cache holds its robots weakly: no entry outlives its robot."""
+    import gc
+
+    from vffasa.sim import mujoco_plant
+
+    robot = vffasa.robots.load("crocodile-full")
+    MuJoCoPlant(robot)
+    MuJoCoPlant(robot)
+    assert id(robot) in mujoco_plant._FLAT_MODELS
+    rid = id(robot)
+    del robot
+    gc.collect()
+    assert rid not in mujoco_plant._FLAT_MODELS

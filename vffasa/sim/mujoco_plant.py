@@ -22,11 +22,14 @@ Touchdown and lift-off therefore come from MuJoCo, not from a plan; the closed l
 
 from __future__ import annotations
 
+import copy
 import math
 import time
+import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import NamedTuple
+from dataclasses import dataclass, replace
+from functools import partial
+from typing import NamedTuple, cast
 
 import mujoco
 import numpy as np
@@ -60,6 +63,44 @@ class MuJoCoPush:
 _EFC_OFFSETS = np.arange(3)
 #: The contact frame's normal row, in contact-frame coordinates.
 _E0 = np.array([1.0, 0.0, 0.0])
+
+
+#: The compiled models of plants on the default flat ground, by robot (its id, held weakly) and
+#: ``(mu, settings)``: building one reads, cleans and compiles the whole URDF (5-9 ms, as long
+#: as 20-40 control steps), and every plant of a robot with the same arguments gets the same
+#: model. Each plant takes its own copy of the ``MjModel`` (``mj_copyModel``, ~0.2 ms), so a
+#: plant's changes to its model's options stay its own. The entries hold no reference to their
+#: robot (it is put back on the way out), so a robot's models go when the robot does.
+_FLAT_MODELS: dict[
+    int, tuple[weakref.ref[Robot], dict[tuple[float | None, MuJoCoSettings | None], MuJoCoModel]]
+] = {}
+
+
+def _mujoco_model(
+    robot: Robot, terrain: Terrain | None, mu: float | None, settings: MuJoCoSettings | None
+) -> MuJoCoModel:
+    """:func:`build_mujoco_model`, compiled once per robot and arguments on flat default ground.
+
+    A terrain object may change between runs (and a height field is large): with one, the model
+    is built each time. The cache reads the URDF once per robot: edits to the file on disk
+    after that reach neither Pinocchio's model (read when the robot was loaded) nor MuJoCo's.
+    """
+    if terrain is not None:
+        return build_mujoco_model(robot, terrain, mu, settings)
+    key = (None if mu is None else float(mu), settings)
+    entry = _FLAT_MODELS.get(id(robot))  # robots compare by value: keyed by identity
+    if entry is None or entry[0]() is not robot:
+        rid = id(robot)
+        forget = partial(_FLAT_MODELS.pop, rid, None)  # bound now: it may run at shutdown
+        entry = _FLAT_MODELS[rid] = (weakref.ref(robot, lambda _: forget()), {})
+    models = entry[1]
+    built = models.get(key)
+    if built is None:
+        built = build_mujoco_model(robot, None, mu, settings)
+        # kept: a copy of the model (the plant may change its own) and no reference back
+        models[key] = replace(built, robot=cast(Robot, None), model=copy.copy(built.model))
+        return built
+    return replace(built, robot=robot, model=copy.copy(built.model))
 
 
 class FootContacts(NamedTuple):
@@ -114,7 +155,7 @@ class MuJoCoPlant:
         slip_speed: float = 0.01,
     ) -> None:
         self.robot = robot
-        self.mj: MuJoCoModel = build_mujoco_model(robot, terrain, mu, settings)
+        self.mj: MuJoCoModel = _mujoco_model(robot, terrain, mu, settings)
         self.model = self.mj.model
         self.data = mujoco.MjData(self.model)
         self.map = MuJoCoStateMap(self.mj)
