@@ -26,7 +26,8 @@ forces, ``anchors`` the measured foot positions, ``slip`` MuJoCo's slipping feet
 (N, nq_full), ``v_full`` and ``a_full`` (N, nv_full) (the full model's state at the start of each
 step and the acceleration MuJoCo integrated over it, in Pinocchio's coordinates; ``a_full`` is
 filled when the run ends, so live observers see zeros), ``leg_time``
-(N,) [s] (the leg layer's share of ``step_time``) and ``mj_time`` (N,) [s] (one ``mj_step``);
+(N,) [s] (the leg layer's share of ``step_time``) and ``mj_time`` (N,) [s] (one ``mj_step``;
+these clocks and ``step_time`` are also written when the run ends);
 ``metadata["plant"] = "mujoco"``.
 
 Start: MuJoCo cannot start a body with legs with its torso in the ground, so a scenario whose start
@@ -201,6 +202,10 @@ def simulate_mujoco(
         logs[n] for n in ("in_contact", "q_full", "v_full", "a_full")
     )
 
+    # The clocks of each step, written into their columns when the run ends.
+    step_times: list[float] = []
+    leg_times: list[float] = []
+    mj_times: list[float] = []
     with paused_gc():  # no collector pause on some tick (vffasa.sim.realtime)
         for k, t in enumerate(times):
             contacts = plant.contacts
@@ -297,9 +302,9 @@ def simulate_mujoco(
                 _Feet(stance, contacts.positions),
                 w,
             )
-            log_step_time[k] = t2 - t0
-            log_leg_time[k] = t2 - t1
-            log_mj_time[k] = plant.last_step_time
+            step_times.append(t2 - t0)
+            leg_times.append(t2 - t1)
+            mj_times.append(plant.last_step_time)
             log_tau[k] = applied
             log_sat[k] = cmd.saturated
             log_slip[k] = plant.slip_distance
@@ -324,6 +329,9 @@ def simulate_mujoco(
     if progress is not None:
         progress(1.0)
     done = recorder.steps
+    for column, clocks in ((log_step_time, step_times), (log_leg_time, leg_times)):
+        column[: len(clocks)] = clocks
+    log_mj_time[: len(mj_times)] = mj_times
     log_a[:done] = smap.accelerations_to_pinocchio(log_a[:done], log_v[:done], log_rot[:done])
     return recorder.run(
         _metadata(robot, step, scenario, plant, legs, noise, seed, dt, mu, end_status, message)
