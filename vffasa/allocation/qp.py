@@ -48,10 +48,11 @@ the p99 by 10-15 µs, so the hard problem goes first.)
 Paper run (VF-FASA + QP, low noise, seed 0, the paper's model ``crocodile``; 2000 steps): the
 closed form ends 1,619 steps and DAQP the other 381: it solves 24 hard problems, proves 18
 demands infeasible (the other 339 infeasible ones are proven so by the certificate first) and
-solves the 357 relaxed problems. ProxSuite runs on none of them — nor on the DC-PD, MF-PD, VF-MPC, fault-leg and crawl
-runs. On the paper run's logged inputs (``benchmarks/qp_tail_paths.py --compare-proxsuite``,
-thread CPU, best of 5 passes, one run on a shared 2-core Xeon) the allocation takes 21 µs mean,
-93 µs p99 and 162 µs at most; with ProxSuite in DAQP's place 47, 408 and 1154 µs.
+solves the 357 relaxed problems. ProxSuite runs on none of them, nor on the DC-PD, MF-PD,
+VF-MPC, fault-leg and crawl runs. On the paper run's logged inputs
+(``benchmarks/qp_tail_paths.py --compare-proxsuite``: thread CPU, best of 5 passes, one run on a
+shared 2-core Xeon) the allocation takes 20 µs mean, 78 µs p99 and 198 µs at most; with
+ProxSuite in DAQP's place 47, 406 and 1130 µs.
 
 ProxSuite's own closest-feasible mode (``primal_infeasibility_solving``) is not used for step 3:
 on the 357 infeasible steps of the paper run it returned status PRIMAL_INFEASIBLE on 354, and on
@@ -88,6 +89,24 @@ from vffasa.errors import AllocationError, SingularMappingError
 from vffasa.robot import Dynamics, Robot
 
 __all__ = ["QPAllocator"]
+
+
+def _solved(
+    p: StanceProblem,
+    dynamics: Dynamics,
+    x: np.ndarray,
+    Cx: np.ndarray,
+    Bt: np.ndarray,
+    u_hat: np.ndarray,
+    t0: float,
+    iterations: int,
+    tol: float,
+) -> Allocation:
+    """The SOLVED allocation of the hard problem's optimum ``x`` (C x = ``Cx``)."""
+    p.y_prev = None  # no unmet demand to try as the next step's certificate
+    return finish(
+        dynamics, x, Bt, u_hat, AllocationStatus.SOLVED, t0, iterations, p.active(Cx, tol)
+    )
 
 
 class QPAllocator(Allocator):
@@ -261,34 +280,14 @@ class QPAllocator(Allocator):
             x, Cx, it, status = self._hard(p, Bt, u_hat)
             iterations += it
             if x is not None and Cx is not None:
-                p.y_prev = None
-                return finish(
-                    dynamics,
-                    x,
-                    Bt,
-                    u_hat,
-                    AllocationStatus.SOLVED,
-                    t0,
-                    iterations,
-                    p.active(Cx, tol),
-                )
+                return _solved(p, dynamics, x, Cx, Bt, u_hat, t0, iterations, tol)
         # Relaxed problem: closest feasible input.
         xr, Cur, it, status_r = self._relaxed(p, Bt, u_hat)
         iterations += it
         if xr is not None and Cur is not None and status.startswith("ProxSuite"):
             x = self._second_look(p, Bt, u_hat, xr, Cur)
             if x is not None:
-                p.y_prev = None
-                return finish(
-                    dynamics,
-                    x,
-                    Bt,
-                    u_hat,
-                    AllocationStatus.SOLVED,
-                    t0,
-                    iterations,
-                    p.active(p.C.dot(x), tol),
-                )
+                return _solved(p, dynamics, x, p.C.dot(x), Bt, u_hat, t0, iterations, tol)
         if xr is not None and Cur is not None:
             res = Bt.T.dot(xr) - u_hat
             p.y_prev = -res  # the unmet demand: next step's infeasibility test direction
