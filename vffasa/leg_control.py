@@ -34,8 +34,11 @@ operations on stacked (n_feet, ...) arrays (one batched LAPACK solve), the same 
 number of legs: the inputs are one vector z = [q, v, f, τ_torso, 0, 1, τ_pd] (one finiteness
 test; the PD accelerations are one product with it; a swing foot's force row reads its 0; the
 PD joints' torques are built in its tail, so one gather of z orders every joint's torque). The
-legs must have equal joint counts. On the 2-core Xeon here one call costs ~26 µs in a tight
-loop (35 µs before these measures; ``bench --plant mujoco`` measures it inside the loop).
+legs must have equal joint counts. z lives in one buffer whose parts (q, v, the torques' rows)
+are views made once, and the skew blocks −[p]× are one product into a buffer. On the 2-core Xeon
+here one call costs ~25 µs in a tight loop over the recorded inputs of the paper run (~27 µs
+before the z buffer, 35 µs before these measures; ``bench --plant mujoco`` measures it inside
+the loop, where it costs more: the rest of the tick has the caches).
 """
 
 from __future__ import annotations

@@ -19,6 +19,10 @@ controller at every step):
 4. :class:`vffasa.leg_control.LegController` maps the foot forces, torso torques and swing
    targets to every joint's torque; MuJoCo clips them at the effort limits and steps.
 
+The reference and the pushes are read by step index from the timelines
+:func:`vffasa.sim.simulate` reads (evaluated for the whole run at once; a crawl, whose start is
+off the dt grid, evaluates them at each step's time when the step reads them).
+
 The log has the arrays of :func:`vffasa.sim.simulate` (``forces`` are MuJoCo's measured contact
 forces, ``anchors`` the measured foot positions, ``slip`` MuJoCo's slipping feet), plus
 ``joint_torques`` (N, nv_full − 6) [N m] (after clipping), ``joint_saturated`` (N, nv_full − 6),
