@@ -163,3 +163,41 @@ def test_bad_input_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str]) ->
 def test_mujoco_start_height(croc: vffasa.Robot) -> None:
     paper = make_scenario("paper", croc)
     assert mujoco_scenario(croc, paper).start_height == pytest.approx(0.8 * croc.standing_height)
+
+
+@pytest.mark.parametrize("t_start", [0.0, 0.137])
+def test_the_loops_timelines_are_the_reference_and_pushes_at_each_steps_time(
+    croc: vffasa.Robot, t_start: float
+) -> None:
+    """Entry k of the loop's timelines is reference(t) and the pushes at t, t = t_start + k dt.
+
+    From 0 they are simulate()'s timelines (evaluated at once); from an off-grid start (a
+    crawl's) each entry is evaluated at its own time. The oracle calls the scenario's
+    reference and push schedule at the loop's own times, one by one.
+    """
+    from vffasa.sim.mujoco_loop import _timelines
+    from vffasa.sim.schedules import PushSchedule
+
+    scenario = make_scenario("paper", croc, duration=2.5, push_force=(0.0, 100.0, 0.0))
+    dt, n = 0.002, 1250
+    times = (t_start + np.arange(n) * dt).tolist()
+    assert times == [t_start + k * dt for k in range(n)]  # the loop's t, bit for bit
+    pushes = PushSchedule(scenario, croc)
+    refs, pushed = _timelines(scenario.reference_function(croc), pushes, dt, t_start, times)
+    assert len(refs) == len(pushed) == n
+    oracle_ref, oracle_pushes = scenario.reference_function(croc), PushSchedule(scenario, croc)
+    n_pushed = 0
+    for k, t in enumerate(times):
+        expected = oracle_ref(t)
+        got_r, want_r = refs[k], expected
+        for got, want in zip(
+            (got_r.q_d, got_r.v_d, got_r.a_d), (want_r.q_d, want_r.v_d, want_r.a_d), strict=True
+        ):
+            assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
+        got_f, want_f = pushed[k], oracle_pushes.at(t)
+        assert len(got_f) == len(want_f)
+        for a, b in zip(got_f, want_f, strict=True):
+            assert a.joint_id == b.joint_id
+            assert np.array_equal(a.force, b.force) and np.array_equal(a.local_point, b.local_point)
+        n_pushed += bool(want_f)
+    assert n_pushed == 250  # the 100 N push acts from 1.0 to 1.5 s
