@@ -47,7 +47,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
-from typing import NamedTuple, TypeVar, overload
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -68,7 +68,7 @@ from vffasa.sim.noise import NoiseModel
 from vffasa.sim.plant import ExternalForce, PlantStep
 from vffasa.sim.realtime import paused_gc
 from vffasa.sim.recorder import RunRecorder, run_metadata
-from vffasa.sim.scenario_reference import reference_timeline
+from vffasa.sim.scenario_reference import AtTimes, reference_timeline
 from vffasa.sim.scenarios import Scenario
 from vffasa.sim.schedules import PushSchedule, WeightSchedule
 
@@ -342,28 +342,6 @@ def simulate_mujoco(
     )
 
 
-_T = TypeVar("_T")
-
-
-class _AtTimes(Sequence[_T]):
-    """``function`` read by step index: entry ``k`` is ``function(times[k])``, when read."""
-
-    def __init__(self, function: Callable[[float], _T], times: Sequence[float]) -> None:
-        self._function, self._times = function, times
-
-    @overload
-    def __getitem__(self, k: int) -> _T: ...
-    @overload
-    def __getitem__(self, k: slice) -> Sequence[_T]: ...
-    def __getitem__(self, k: int | slice) -> _T | Sequence[_T]:
-        if isinstance(k, slice):
-            return [self._function(t) for t in self._times[k]]
-        return self._function(self._times[k])
-
-    def __len__(self) -> int:
-        return len(self._times)
-
-
 def _timelines(
     reference: Callable[[float], Reference],
     pushes: PushSchedule,
@@ -383,7 +361,7 @@ def _timelines(
     if t_start == 0.0:
         n = len(times)
         return reference_timeline(reference, dt, 0, n), pushes.timeline(dt, 0, n)
-    return _AtTimes(reference, times), _AtTimes(pushes.at, times)
+    return AtTimes(reference, times), AtTimes(pushes.at, times)
 
 
 def _gait_start(gait: CrawlPlan, height: float) -> float:

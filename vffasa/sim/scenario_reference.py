@@ -21,13 +21,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import cast, overload
+from typing import TypeVar, cast, overload
 
 import numpy as np
 
 from vffasa.controllers.base import Reference
 
-__all__ = ["ScenarioReference", "reference_timeline", "smoothstep"]
+__all__ = ["AtTimes", "ScenarioReference", "reference_timeline", "smoothstep"]
 
 #: A height step: (time [s], height [m]).
 HeightAt = tuple[float, float]
@@ -283,26 +283,34 @@ def _world_rates(q: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
     a[moving, 0:3] = np.matmul(J, rpy_ddot)[:, :, 0] + np.matmul(J_dot, rpy_dot)[:, :, 0]
 
 
-class _Evaluated(Sequence[Reference]):
-    """A reference function read by index: entry ``i`` is ``reference((start + i) dt)``."""
+_T = TypeVar("_T")
 
-    def __init__(
-        self, reference: Callable[[float], Reference], dt: float, start: int, stop: int
-    ) -> None:
-        self._reference, self._dt, self._start = reference, dt, start
-        self._size = max(0, stop - start)
+
+class AtTimes(Sequence[_T]):
+    """``function`` read by step index: entry ``k`` is ``function(times[k])``, evaluated when read.
+
+    The read-by-index form of a function of time that has no timeline of its own (a gait's
+    reference, a user's): the loops read every such input by step index.
+
+    Args:
+        function: The function of time [s].
+        times: The steps' times [s].
+    """
+
+    def __init__(self, function: Callable[[float], _T], times: Sequence[float]) -> None:
+        self._function, self._times = function, times
 
     @overload
-    def __getitem__(self, k: int) -> Reference: ...
+    def __getitem__(self, k: int) -> _T: ...
     @overload
-    def __getitem__(self, k: slice) -> Sequence[Reference]: ...
-    def __getitem__(self, k: int | slice) -> Reference | Sequence[Reference]:
+    def __getitem__(self, k: slice) -> Sequence[_T]: ...
+    def __getitem__(self, k: int | slice) -> _T | Sequence[_T]:
         if isinstance(k, slice):
-            return [self[i] for i in range(*k.indices(self._size))]
-        return self._reference((self._start + k) * self._dt)
+            return [self._function(t) for t in self._times[k]]
+        return self._function(self._times[k])
 
     def __len__(self) -> int:
-        return self._size
+        return len(self._times)
 
 
 def reference_timeline(
@@ -315,4 +323,4 @@ def reference_timeline(
     """
     if isinstance(reference, ScenarioReference):
         return reference.timeline(dt, start, stop)
-    return _Evaluated(reference, dt, start, stop)
+    return AtTimes(reference, [k * dt for k in range(start, max(start, stop))])
