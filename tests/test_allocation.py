@@ -402,8 +402,9 @@ def test_registry(croc):
 def test_demand_out_of_reach_by_a_hair_is_certified_not_chased(croc, monkeypatch):
     """A lateral demand 50 mN beyond what the limits reach (an LP says so) is relaxed at once.
 
-    ProxSuite can neither solve nor detect such a problem (it runs to its iteration cap); the
-    least-squares certificate proves it infeasible, so the hard problem is never attempted.
+    ProxSuite can neither solve nor detect such a problem (it runs to its iteration cap); DAQP
+    proves it infeasible (or the last unmet demand's certificate does), so the hard problem never
+    reaches ProxSuite, and the answer is the closest input inside the limits.
     """
     d = standing(croc)
     qp = QPAllocator(croc)
@@ -451,5 +452,5 @@ def test_demand_out_of_reach_by_a_hair_is_certified_not_chased(croc, monkeypatch
     a = qp.allocate(d, hair)
     assert a.status is AllocationStatus.RELAXED
     _check_inside(qp, a)
-    assert all(n_eq == 0 for n_eq, _ in calls), "the hard problem was attempted"
+    assert all(n_eq == 0 for n_eq, _ in calls), "the hard problem went to ProxSuite"
     assert np.linalg.norm(a.residual) < 0.05
