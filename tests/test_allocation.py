@@ -437,11 +437,11 @@ def test_demand_out_of_reach_by_a_hair_is_certified_not_chased(croc, monkeypatch
     )
     assert check.status == 2  # infeasible, by an independent solver
 
-    calls: list[tuple[int, int]] = []
+    calls: list[int] = []
     solve = qp_problem.ProxSuiteWorkspace.solve
 
     def counting(self, *args, **kwargs):
-        calls.append((self.n_eq, self.max_iter))
+        calls.append(self.n_eq)
         return solve(self, *args, **kwargs)
 
     monkeypatch.setattr(qp_problem.ProxSuiteWorkspace, "solve", counting)
@@ -452,5 +452,5 @@ def test_demand_out_of_reach_by_a_hair_is_certified_not_chased(croc, monkeypatch
     a = qp.allocate(d, hair)
     assert a.status is AllocationStatus.RELAXED
     _check_inside(qp, a)
-    assert all(n_eq == 0 for n_eq, _ in calls), "the hard problem went to ProxSuite"
+    assert all(n_eq == 0 for n_eq in calls), "the hard problem went to ProxSuite"
     assert np.linalg.norm(a.residual) < 0.05
