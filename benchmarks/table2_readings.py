@@ -28,7 +28,8 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from vffasa.errors import PhysicalInertiaWarning
-from vffasa.reproduce import LABELS, READINGS, _run_job, _specs
+from vffasa.reproduce import _run_job, _specs
+from vffasa.reproduce_setup import LABELS, READINGS
 from vffasa.robots import load
 from vffasa.table2 import PAPER_PUSH_FORCES, model_coupling
 
