@@ -23,6 +23,9 @@ def main() -> None:
     from vffasa.observers import ForceLimits, MomentumObserver
 
     warnings.simplefilter("ignore")
+    if len(sys.argv) != 2 or sys.argv[1].startswith("-"):
+        print(f"usage: python {sys.argv[0]} OLD_MOMENTUM_PY (the old observer's path)", file=sys.stderr)
+        sys.exit(2)
     spec = importlib.util.spec_from_file_location("old_momentum", sys.argv[1])
     assert spec is not None and spec.loader is not None
     old = importlib.util.module_from_spec(spec)
