@@ -24,7 +24,8 @@ def main() -> None:
 
     warnings.simplefilter("ignore")
     if len(sys.argv) != 2 or sys.argv[1].startswith("-"):
-        print(f"usage: python {sys.argv[0]} OLD_MOMENTUM_PY (the old observer's path)", file=sys.stderr)
+        usage = f"usage: python {sys.argv[0]} OLD_MOMENTUM_PY (the old observer's path)"
+        print(usage, file=sys.stderr)
         sys.exit(2)
     spec = importlib.util.spec_from_file_location("old_momentum", sys.argv[1])
     assert spec is not None and spec.loader is not None
