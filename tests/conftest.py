@@ -45,3 +45,20 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
             print(f"\nci: skipped {report.nodeid}: {reason}")
         print(f"ci: {len(skipped)} skipped tests fail the run (VFFASA_FAIL_ON_SKIP=1)")
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+@pytest.fixture
+def proxsuite_calls(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """The equality count n_eq of every ProxSuite solve the QP allocator makes from now on
+    (0: the relaxed problem, nv: the hard one), filled as the test runs."""
+    import vffasa.allocation.qp_problem as qp_problem
+
+    calls: list[int] = []
+    solve = qp_problem.ProxSuiteWorkspace.solve
+
+    def counting(self, *args, **kwargs):
+        calls.append(self.n_eq)
+        return solve(self, *args, **kwargs)
+
+    monkeypatch.setattr(qp_problem.ProxSuiteWorkspace, "solve", counting)
+    return calls

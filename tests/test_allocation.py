@@ -12,7 +12,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
-import vffasa.allocation.qp_problem as qp_problem
 from vffasa import robots
 from vffasa.allocation import (
     ALLOCATORS,
@@ -184,20 +183,13 @@ def test_cone_rejects_bad_parameters():
 
 
 # ----------------------------------------------------------------------------- QP
-def test_qp_equals_closed_form_when_limits_inactive(croc, monkeypatch):
+def test_qp_equals_closed_form_when_limits_inactive(croc, proxsuite_calls):
     d = standing(croc, 0.01, 0.01)
     rng = np.random.default_rng(3)
     u_hat = d.gravity + rng.normal(0, 2, 8)
     ref = WeightedPseudoInverse(croc).allocate(d, u_hat)
     # The closed form; the dual active-set method (DAQP); ProxSuite.
-    calls: list[int] = []
-    solve = qp_problem.ProxSuiteWorkspace.solve
-
-    def counting(self, *args, **kwargs):
-        calls.append(self.n_eq)
-        return solve(self, *args, **kwargs)
-
-    monkeypatch.setattr(qp_problem.ProxSuiteWorkspace, "solve", counting)
+    calls = proxsuite_calls
     for shortcut, dual_max_iter in ((True, 60), (False, 60), (False, 0)):
         calls.clear()
         qp = QPAllocator(croc, eps_abs=1e-10, shortcut=shortcut, dual_max_iter=dual_max_iter)
@@ -399,7 +391,7 @@ def test_registry(croc):
         make_allocator("lp", croc)
 
 
-def test_demand_out_of_reach_by_a_hair_is_certified_not_chased(croc, monkeypatch):
+def test_demand_out_of_reach_by_a_hair_is_certified_not_chased(croc, proxsuite_calls):
     """A lateral demand 50 mN beyond what the limits reach (an LP says so) is relaxed at once.
 
     ProxSuite can neither solve nor detect such a problem (it runs to its iteration cap); DAQP
@@ -437,14 +429,7 @@ def test_demand_out_of_reach_by_a_hair_is_certified_not_chased(croc, monkeypatch
     )
     assert check.status == 2  # infeasible, by an independent solver
 
-    calls: list[int] = []
-    solve = qp_problem.ProxSuiteWorkspace.solve
-
-    def counting(self, *args, **kwargs):
-        calls.append(self.n_eq)
-        return solve(self, *args, **kwargs)
-
-    monkeypatch.setattr(qp_problem.ProxSuiteWorkspace, "solve", counting)
+    calls = proxsuite_calls
     pull = d.gravity.copy()
     pull[2] = -50.0
     assert qp.allocate(d, pull).status is AllocationStatus.RELAXED  # leaves an unmet demand

@@ -225,24 +225,15 @@ def test_proxsuite_path_gives_the_same_answers(logged):
     assert n_solver >= alloc.min_relaxed  # ProxSuite did run
 
 
-def test_turning_pulling_demands_are_relaxed_minimizers_without_proxsuite(croc, monkeypatch):
+def test_turning_pulling_demands_are_relaxed_minimizers_without_proxsuite(croc, proxsuite_calls):
     """A demand asking the feet to pull (every foot then at f_min, its force on a pyramid edge),
     its lateral part turning from tick to tick, so that the last step's active set is often not
     this one's: DAQP ends every step without ProxSuite, at the relaxed minimizer (Clarabel's
     active set, solved exactly)."""
-    import vffasa.allocation.qp_problem as qp_problem
-
     q = croc.standing_configuration()
     d = croc.dynamics(q, np.zeros(croc.nv), foot_positions=croc.nominal_foot_positions())
     alloc = QPAllocator(croc)
-    calls: list[int] = []
-    solve = qp_problem.ProxSuiteWorkspace.solve
-
-    def counting(self, *args, **kwargs):
-        calls.append(self.n_eq)
-        return solve(self, *args, **kwargs)
-
-    monkeypatch.setattr(qp_problem.ProxSuiteWorkspace, "solve", counting)
+    calls = proxsuite_calls
     B = _mapping(np.asarray(d.foot_jacobians), d.n_torso)
     G, h = _rows(alloc, d.stance, d.nv, None)
     m = B.shape[1]

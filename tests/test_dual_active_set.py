@@ -83,7 +83,7 @@ def test_relaxed_problems_match_clarabel_from_cold_and_from_any_start(seed: int)
     H, g, C, lower, upper = _relaxed(seed)
     x_ref, true_set = _clarabel(H, g, None, None, C, lower, upper)
     dual = DualProblem(C, lower, upper)
-    assert dual.set_relaxed(H, g)
+    dual.set_relaxed(H, g)
     rng = np.random.default_rng(seed)
     rows = np.sort(rng.choice(N_IN, size=6, replace=False))
     wrong = ActiveSet(rows, rng.random(6) < 0.5)
@@ -105,7 +105,7 @@ def test_hard_problems_agree_with_highs_on_feasibility_and_clarabel_on_the_optim
 ) -> None:
     w, B, u_hat, C, lower, upper = _hard(seed, scale=0.3 + 0.2 * (seed % 10))
     dual = DualProblem(C, lower, upper)
-    assert dual.set_hard(w, B.T, u_hat)
+    dual.set_hard(w, B.T, u_hat)
     res = dual.solve()
     feasible = _feasible_by_highs(B, u_hat, C, lower, upper)
     assert (res.outcome is DualOutcome.OPTIMAL) == feasible
@@ -136,7 +136,7 @@ def test_both_feasibility_verdicts_occur_in_the_hard_sample() -> None:
 def test_iteration_cap_ends_unfinished_and_a_repeated_row_does_not_break_it() -> None:
     H, g, C, lower, upper = _relaxed(3)
     dual = DualProblem(C, lower, upper)
-    assert dual.set_relaxed(H, g)
+    dual.set_relaxed(H, g)
     full = dual.solve()
     assert full.outcome is DualOutcome.OPTIMAL and full.iterations >= 2
     capped = dual.solve(max_iter=1)
@@ -144,7 +144,7 @@ def test_iteration_cap_ends_unfinished_and_a_repeated_row_does_not_break_it() ->
     # Every row twice: the second copy is a combination of the first (degenerate), same optimum.
     C2, lo2, up2 = np.vstack([C, C]), np.concatenate([lower, lower]), np.concatenate([upper, upper])
     twice = DualProblem(C2, lo2, up2)
-    assert twice.set_relaxed(H, g)
+    twice.set_relaxed(H, g)
     res = twice.solve()
     assert res.outcome is DualOutcome.OPTIMAL and res.u is not None
     np.testing.assert_allclose(res.u, full.u, atol=1e-8)
@@ -167,7 +167,7 @@ def test_rows_changed_in_place_are_taken_by_set_rows() -> None:
     C[:] = np.random.default_rng(9).standard_normal(C.shape)  # the owner rebuilds its rows
     upper[:] = 0.2
     dual.set_rows()
-    assert dual.set_relaxed(H, g)
+    dual.set_relaxed(H, g)
     res = dual.solve()
     x_ref, _ = _clarabel(H, g, None, None, C, lower, upper)
     assert res.u is not None

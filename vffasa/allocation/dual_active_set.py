@@ -120,28 +120,22 @@ class DualProblem:
         self._W = np.zeros((C.shape[1], C.shape[1]))  # the hard problem's diagonal W_n
         self._zero = np.zeros(C.shape[1])
 
-    def set_relaxed(self, H: np.ndarray, g: np.ndarray) -> bool:
+    def set_relaxed(self, H: np.ndarray, g: np.ndarray) -> None:
         """Take the problem min ½uᵀHu + gᵀu inside the limits (no equality).
 
-        Returns:
-            True (the problem is taken; a Hessian that is not positive definite ends the solve
-            unfinished).
+        A Hessian that is not positive definite ends the next :meth:`solve` unfinished.
         """
         self._H, self._g = H, g
         self._A, self._bu, self._bl = self.C, self.upper, self.lower
         self._n_eq = 0
-        return True
 
-    def set_hard(self, w: np.ndarray, Bt: np.ndarray, u_hat: np.ndarray) -> bool:
+    def set_hard(self, w: np.ndarray, Bt: np.ndarray, u_hat: np.ndarray) -> None:
         """Take the problem min ½uᵀWu subject to B̂u = û (W = diag(w)) inside the limits.
 
         Args:
             w: Diagonal of W_n (m,), positive.
             Bt: B̂ᵀ (m, nv).
             u_hat: Demand û (nv,).
-
-        Returns:
-            True (the problem is taken).
         """
         nv = Bt.shape[1]
         blocks = self._hard_blocks
@@ -164,7 +158,6 @@ class DualProblem:
         self._A, self._bu, self._bl = A, bu, bl
         self._n_eq = nv
         self._Bt, self._u_hat = Bt, u_hat
-        return True
 
     def solve(self, start: ActiveSet | None = None, max_iter: int = 60) -> DualResult:
         """Solve the QP from ``start`` (an active set guessed from a recent step) or from none.

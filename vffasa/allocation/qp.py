@@ -336,7 +336,8 @@ class QPAllocator(Allocator):
             The optimum u and C u (None when infeasible or unsolved), the iterations, and the
             verdict when there is no optimum.
         """
-        if self.dual_max_iter and p.dual.set_hard(p.w, Bt, u_hat):
+        if self.dual_max_iter:
+            p.dual.set_hard(p.w, Bt, u_hat)
             res = p.dual.solve(p.guesses_hard[0] if p.guesses_hard else None, self.dual_max_iter)
             if res.outcome is DualOutcome.OPTIMAL and res.active is not None:
                 remember(p.guesses_hard, res.active)
@@ -399,7 +400,8 @@ class QPAllocator(Allocator):
         Hr.flat[:: p.m + 1] += p.w
         np.matmul(Bt, u_hat, out=gr)
         gr *= -rho
-        if self.dual_max_iter and p.dual.set_relaxed(Hr, gr):
+        if self.dual_max_iter:
+            p.dual.set_relaxed(Hr, gr)
             start = p.guesses_relaxed[0] if p.guesses_relaxed else None
             res = p.dual.solve(start, self.dual_max_iter)
             if res.outcome is DualOutcome.OPTIMAL and res.active is not None:
